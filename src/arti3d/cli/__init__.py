@@ -1,0 +1,1 @@
+"""Command-line interface: ``arti3d SUBCOMMAND ...``; each subcommand is one thin module."""

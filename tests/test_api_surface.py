@@ -1,0 +1,13 @@
+"""The public API is exactly what is listed here (kornia's test_api_surface)."""
+
+from __future__ import annotations
+
+import arti3d
+
+EXPECTED = {"Arti3dError", "Articulation", "Camera", "FrameDetection", "Track", "VideoResult", "__version__"}
+
+
+def test_public_api() -> None:
+    assert set(arti3d.__all__) == EXPECTED
+    for name in arti3d.__all__:
+        assert hasattr(arti3d, name)
