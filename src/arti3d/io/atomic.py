@@ -16,6 +16,10 @@ from typing import Any
 
 __all__ = ["atomic_write", "write_bytes_atomic", "write_json_atomic", "write_text_atomic"]
 
+# mkstemp creates files readable by their owner only; give the result the mode a plain open() would.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike[str], suffix: str | None = None) -> Iterator[Path]:
@@ -30,6 +34,7 @@ def atomic_write(path: str | os.PathLike[str], suffix: str | None = None) -> Ite
     os.close(fd)
     tmp = Path(tmp_name)
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)
         yield tmp
         os.replace(tmp, target)
     except BaseException:
