@@ -13,11 +13,12 @@ from collections.abc import Sequence
 from types import ModuleType
 
 from arti3d import __version__
+from arti3d.cli import eval as eval_cli
 from arti3d.cli import selfcheck
 from arti3d.errors import Arti3dError
 
 #: The subcommands, in help order. Add a module here when its subcommand works.
-SUBCOMMANDS: tuple[ModuleType, ...] = (selfcheck,)
+SUBCOMMANDS: tuple[ModuleType, ...] = (selfcheck, eval_cli,)
 
 
 def build_parser() -> argparse.ArgumentParser:

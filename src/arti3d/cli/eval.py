@@ -1,0 +1,37 @@
+"""``arti3d eval``: score predictions (result.json files) against official or synthetic ground truth."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from arti3d.eval import PROTOCOLS, EvalConfig, evaluate_paths, format_tables, write_report
+
+NAME = "eval"
+HELP = ("evaluate result.json predictions against a cached_set_<split>.json or a synthetic dataset: "
+        "AUROC, articulation AP (paper Tables 1-2) and 3D errors")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's flags."""
+    parser.add_argument("--pred", required=True, help="a result.json, or a folder searched recursively for them")
+    parser.add_argument("--gt", required=True,
+                        help="official cached_set_<split>.json, a synthetic dataset folder (clips/*/gt.json), "
+                             "or one gt.json")
+    parser.add_argument("--protocol", choices=PROTOCOLS, default="strict",
+                        help="strict (default: every prediction counted) or official (the authors' evaluator, "
+                             "quirks included, comparable with the paper)")
+    parser.add_argument("--out", default=None, help="folder for metrics.json, tables.txt and pr_<type>.png")
+    parser.add_argument("--gt-normals", choices=("auto", "official", "camera"), default="auto",
+                        help="frame of the normals in a cached_set JSON (auto: camera when the annotations "
+                             "carry plane_offset_m, as in our synthetic sets; else the authors' convention)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate, print the tables, and write the files when --out is given."""
+    report = evaluate_paths(args.pred, args.gt, EvalConfig(protocol=args.protocol), normal_frame=args.gt_normals)
+    sys.stdout.write(format_tables(report))
+    if args.out is not None:
+        written = write_report(report, args.out)
+        sys.stdout.write(f"wrote {', '.join(str(p) for p in written)}\n")
+    return 0

@@ -1,0 +1,131 @@
+"""Evaluate predictions against ground truth: recognition AUROC, articulation AP, and 3D metrics.
+
+Frame: image pixels for the 2D protocol, camera frame in metres for the 3D metrics
+(``arti3d.conventions``). The two protocols are described in :mod:`arti3d.eval.matching`; for
+recognition, ``official`` scores one unit per ground-truth record (a keyframe stored as two records
+counts twice, spec 7.2) and writes -1 when only one class is present, ``strict`` one unit per frame and
+None. The 3D metrics (:mod:`arti3d.eval.metrics3d`) are computed whenever the ground truth carries 3D
+articulations (synthetic gt.json), for both protocols.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arti3d.eval.ea_score import Protocol
+from arti3d.eval.ground_truth import GroundTruth, NormalFrame, load_ground_truth
+from arti3d.eval.matching import LEVELS, ApResult, MatchConfig, articulation_ap
+from arti3d.eval.metrics3d import Metrics3D, metrics_3d
+from arti3d.eval.predictions import Coverage, EvalFrame, PredictionSet, load_predictions, pair_frames
+from arti3d.eval.recognition import RecognitionResult, recognition
+from arti3d.results import MOTION_TYPES, MotionType
+
+__all__ = ["PROTOCOLS", "EvalConfig", "EvalReport", "evaluate", "evaluate_paths"]
+
+PROTOCOLS: tuple[Protocol, ...] = ("strict", "official")
+#: The authors' result keys (spec 6.4) for each of our (type, level) pairs.
+OFFICIAL_KEY_NAMES = {"rotation": "arti_rot", "translation": "arti_tran"}
+OFFICIAL_LEVEL_NAMES = {"bbox": "bbox", "bbox+axis": "bbox+axis", "bbox+normal": "bbox+normal",
+                        "bbox+axis+normal": "bbox+normal+axis"}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EvalConfig:
+    """Settings of one evaluation."""
+
+    protocol: Protocol = "strict"
+    """"strict" (every prediction counted; see arti3d.eval.matching) or "official" (the authors' evaluator)."""
+    match: MatchConfig = field(default_factory=MatchConfig)
+    """AP thresholds (spec 6.4)."""
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"EvalConfig.protocol must be one of {PROTOCOLS}. Got {self.protocol!r}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EvalReport:
+    """Everything one evaluation measured (``metrics.json``)."""
+
+    config: EvalConfig
+    gt_source: str
+    gt_format: str
+    pred_source: str
+    coverage: Coverage
+    recognition: RecognitionResult
+    ap: ApResult
+    metrics3d: Metrics3D | None
+
+    def official_keys(self) -> dict[str, float]:
+        """AP under the authors' key names ('<level> - arti_rot'), types without ground truth left out."""
+        out = {}
+        for kind in MOTION_TYPES:
+            for level in LEVELS:
+                value = self.ap.ap[kind][level]
+                if value is not None:
+                    out[f"{OFFICIAL_LEVEL_NAMES[level]} - {OFFICIAL_KEY_NAMES[kind]}"] = value
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (fractions in [0, 1], not percentages)."""
+        return {
+            "protocol": self.config.protocol, "config": asdict(self.config),
+            "gt": {"source": self.gt_source, "format": self.gt_format}, "pred": self.pred_source,
+            "coverage": self.coverage.to_dict(), "recognition": self.recognition.to_dict(),
+            "ap": self.ap.ap, "npos": self.ap.npos, "detections_counted": self.ap.detections,
+            "box_tp_ea_mean": self.ap.box_tp_ea_mean, "box_tp_normal_deg_median": self.ap.box_tp_normal_deg_median,
+            "official_keys": self.official_keys(),
+            "metrics3d": None if self.metrics3d is None else self.metrics3d.to_dict(),
+        }
+
+
+def _frame_score(frame: EvalFrame) -> float:
+    return max((d.score for d in frame.detections), default=0.0)
+
+
+def _recognition(frames: list[EvalFrame], protocol: Protocol) -> RecognitionResult:
+    if protocol == "official":
+        units = [(bool(rec), _frame_score(f)) for f in frames for rec in f.gt.records]
+    else:
+        units = [(f.gt.positive, _frame_score(f)) for f in frames]
+    labels = np.array([u[0] for u in units], dtype=bool)
+    scores = np.array([u[1] for u in units], dtype=np.float64)
+    return recognition(labels, scores, official=protocol == "official")
+
+
+def _npos(gt: GroundTruth, frames: list[EvalFrame], protocol: Protocol) -> dict[MotionType, int]:
+    source = gt.frames.values() if protocol == "official" else (f.gt for f in frames)
+    counts: dict[MotionType, int] = dict.fromkeys(MOTION_TYPES, 0)
+    for frame in source:
+        for part in frame.parts:
+            counts[part.kind] += 1
+    return counts
+
+
+def evaluate(predictions: PredictionSet, gt: GroundTruth, config: EvalConfig | None = None,
+             pred_source: str = "") -> EvalReport:
+    """Evaluate loaded predictions against loaded ground truth.
+
+    Raises:
+        EvalInputError: when the predictions refer to clips or frames the ground truth does not have.
+    """
+    cfg = config or EvalConfig()
+    frames, coverage = pair_frames(predictions, gt)
+    ap = articulation_ap(frames, cfg.protocol, _npos(gt, frames, cfg.protocol), cfg.match)
+    m3d = None
+    if gt.videos and any(v.articulations for v in gt.videos.values()):
+        m3d = metrics_3d([(clip, gt.videos[clip], pred) for clip, pred in predictions.results.items()])
+    return EvalReport(config=cfg, gt_source=gt.source, gt_format=gt.format, pred_source=pred_source,
+                      coverage=coverage, recognition=_recognition(frames, cfg.protocol), ap=ap, metrics3d=m3d)
+
+
+def evaluate_paths(pred: str | Path, gt: str | Path, config: EvalConfig | None = None,
+                   normal_frame: NormalFrame = "auto") -> EvalReport:
+    """Load predictions (a result.json or a folder of them) and ground truth (cached_set JSON, synthetic
+    folder or gt.json) and evaluate them."""
+    truth = load_ground_truth(gt, normal_frame)
+    return evaluate(load_predictions(pred), truth, config, pred_source=str(pred))

@@ -1,0 +1,355 @@
+"""Ground truth for evaluation: the official ``cached_set_<split>.json`` or synthetic ``gt.json`` results.
+
+Frame: pixels of each ground-truth frame (u right, v down, boxes xyxy); normals in the OpenCV camera
+frame (``arti3d.conventions``). Every reader returns a :class:`GroundTruth`, a map from
+(clip name, frame index) to :class:`GtFrame`.
+
+Official JSON (spec section 7.2): one record per keyframe and per annotated box; ``file_name`` is
+``<clip name>_<frame offset>.<ext>``. Records sharing a file name (the generator's way of storing several
+boxes in one keyframe) are merged into one :class:`GtFrame` whose ``records`` keep the original grouping,
+because the ``official`` protocol evaluates each record on its own. The annotated ``normal`` is converted
+as the authors' evaluator does, (g0, g1, g2) -> (g0, -g1, g2), and kept unnormalised (spec 6.4 step 2),
+unless the file is our synthetic one (annotations carry ``plane_offset_m``, contract 3), whose normals are
+already in the camera frame.
+
+Synthetic ground truth (contract 3): ``DIR/clips/<clip_id>/gt.json`` are :class:`VideoResult` files with
+one detection per visible part and the exact 3D articulation; every frame of the clip is listed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from arti3d.errors import SchemaError
+from arti3d.eval.errors import EvalInputError
+from arti3d.geometry.axis2d import OFFSET_SCALE_PX, encode_axis, encode_translation_axis
+from arti3d.geometry.boxes import box_center
+from arti3d.results import FrameDetection, MotionType, VideoResult
+
+__all__ = [
+    "GroundTruth",
+    "GtFrame",
+    "GtPart",
+    "NormalFrame",
+    "clip_name_of_result",
+    "ground_truth_from_results",
+    "gt_part_from_detection",
+    "load_ground_truth",
+    "read_cached_set",
+    "read_synthetic_gt",
+]
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+Box = tuple[float, float, float, float]
+NormalFrame = Literal["auto", "official", "camera"]
+
+#: Official category ids of ``cached_set_<split>.json`` (spec 7.2).
+CATEGORY_KINDS: dict[int, MotionType] = {0: "rotation", 1: "translation"}
+#: File stems that do not name a clip; the folder holding the file names it instead (contract 4).
+GENERIC_STEMS = frozenset({"clip", "result", "gt", "frames"})
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GtPart:
+    """One annotated articulating part in one frame.
+
+    Attributes:
+        kind: "rotation" or "translation".
+        box_xyxy_px: (x1, y1, x2, y2) in the frame's pixels.
+        rotation_axis: (sin t, cos t, offset_px) relative to the box centre, or None when not annotated.
+        translation_axis: (sin t, cos t) of the translation line's normal, never (0, 0), or None.
+        official_rotation_axis: (sin t, cos t, q = p / 100) exactly as the authors' encoder gives it.
+        official_translation_axis: (sin t, cos t) as the authors' encoder gives it; (0, 0) when the
+            annotated segment passes through the box centre (spec 2.4 quirk: decodes to a vertical line).
+        normal: plane normal in the camera frame (official files: converted, not renormalised), or None.
+    """
+
+    kind: MotionType
+    box_xyxy_px: Box
+    rotation_axis: Vec3 | None = None
+    translation_axis: Vec2 | None = None
+    official_rotation_axis: Vec3 | None = None
+    official_translation_axis: Vec2 | None = None
+    normal: Vec3 | None = None
+
+    @property
+    def center_px(self) -> tuple[float, float]:
+        """Box centre ((x1 + x2) / 2, (y1 + y2) / 2)."""
+        c = box_center(self.box_xyxy_px)[0]
+        return (float(c[0]), float(c[1]))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GtFrame:
+    """The ground truth of one frame.
+
+    Attributes:
+        clip: clip name.
+        frame_index: frame index in the clip (the official frame offset).
+        width, height: frame size in pixels.
+        parts: every annotated part of the frame (empty for a negative frame).
+        records: the parts grouped as the source stored them (indices into ``parts``); a negative
+            frame has one empty record.
+    """
+
+    clip: str
+    frame_index: int
+    width: int
+    height: int
+    parts: tuple[GtPart, ...]
+    records: tuple[tuple[int, ...], ...]
+
+    @property
+    def positive(self) -> bool:
+        """True when at least one part is annotated."""
+        return bool(self.parts)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GroundTruth:
+    """All ground-truth frames of a split.
+
+    Attributes:
+        source: the file or folder it was read from.
+        format: "cached_set" (official JSON; keyframes only) or "synthetic" (gt.json; every frame).
+        frames: (clip, frame index) -> frame, in reading order.
+        videos: clip -> the full ground-truth result (synthetic only; carries the 3D articulations).
+    """
+
+    source: str
+    format: Literal["cached_set", "synthetic"]
+    frames: dict[tuple[str, int], GtFrame]
+    videos: dict[str, VideoResult] = field(default_factory=dict)
+
+    @property
+    def lists_every_frame(self) -> bool:
+        """True when every frame of each clip is listed (so a prediction may not name others)."""
+        return self.format == "synthetic"
+
+    def clips(self) -> dict[str, tuple[int, ...]]:
+        """clip -> its ground-truth frame indices, increasing."""
+        out: dict[str, list[int]] = {}
+        for clip, frame in self.frames:
+            out.setdefault(clip, []).append(frame)
+        return {c: tuple(sorted(f)) for c, f in out.items()}
+
+
+def clip_name_of_result(result: VideoResult, path: Path) -> str:
+    """Clip name of a result file (contract 4): the stem of ``video.source``, or the name of the folder
+    holding the file when that stem is generic ("clip", "result", "gt", "frames")."""
+    stem = Path(result.video.source).stem
+    return path.resolve().parent.name if stem in GENERIC_STEMS or not stem else stem
+
+
+# --------------------------------------------------------------------------------------------- official JSON
+def _numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
+    if not isinstance(value, list | tuple) or len(value) != n:
+        raise EvalInputError(f"{where}: expected a list of {n} numbers. Got {value!r}")
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError) as exc:
+        raise EvalInputError(f"{where}: expected a list of {n} numbers. Got {value!r}") from exc
+    if not all(math.isfinite(v) for v in out):
+        raise EvalInputError(f"{where}: numbers must be finite. Got {value!r}")
+    return out
+
+
+def _segment(value: Any, where: str) -> tuple[float, ...] | None:
+    if value is None:
+        return None
+    seg = _numbers(value, 4, where)
+    return None if (seg[0] == seg[2] and seg[1] == seg[3]) else seg
+
+
+def _official_box(ann: dict[str, Any], where: str) -> Box:
+    x1, y1, a, b = _numbers(ann.get("bbox"), 4, f"{where}.bbox")
+    mode = ann.get("bbox_mode", 0)
+    if mode == 1:  # XYWH_ABS
+        a, b = x1 + a, y1 + b
+    elif mode != 0:
+        raise EvalInputError(f"{where}.bbox_mode: only 0 (XYXY_ABS) and 1 (XYWH_ABS) are supported. Got {mode!r}")
+    if not (x1 <= a and y1 <= b):
+        raise EvalInputError(f"{where}.bbox: expected x1 <= x2 and y1 <= y2. Got {ann.get('bbox')!r}")
+    return (x1, y1, a, b)
+
+
+def _official_part(ann: Any, where: str, camera_normals: bool) -> GtPart:
+    if not isinstance(ann, dict):
+        raise EvalInputError(f"{where}: expected an annotation object. Got {type(ann).__name__}")
+    kind = CATEGORY_KINDS.get(ann.get("category_id"))  # type: ignore[arg-type]
+    if kind is None:
+        raise EvalInputError(f"{where}.category_id: expected 0 (rotation) or 1 (translation). "
+                             f"Got {ann.get('category_id')!r}")
+    box = _official_box(ann, where)
+    center = box_center(box)[0]
+    rot_seg = _segment(ann.get("rot_axis"), f"{where}.rot_axis")
+    tra_seg = _segment(ann.get("tran_axis"), f"{where}.tran_axis")
+    rot = off_rot = tra = off_tra = None
+    if rot_seg is not None:
+        off_rot = encode_axis(rot_seg, center)
+        rot = (off_rot[0], off_rot[1], off_rot[2] * OFFSET_SCALE_PX)
+    if tra_seg is not None:
+        s, c, _ = encode_axis(tra_seg, center)
+        off_tra = (s, c)
+        tra = encode_translation_axis(tra_seg, center)
+    normal = None
+    if ann.get("normal") is not None:
+        g = _numbers(ann["normal"], 3, f"{where}.normal")
+        normal = g if camera_normals else (g[0], -g[1], g[2])
+    return GtPart(kind=kind, box_xyxy_px=box, rotation_axis=rot, translation_axis=tra,
+                  official_rotation_axis=off_rot, official_translation_axis=off_tra, normal=normal)
+
+
+def _clip_and_offset(file_name: Any, where: str) -> tuple[str, int]:
+    if not isinstance(file_name, str) or not file_name:
+        raise EvalInputError(f"{where}.file_name: expected a keyframe path. Got {file_name!r}")
+    clip, _, offset = Path(file_name).stem.rpartition("_")
+    if not clip or not offset.isdigit():
+        raise EvalInputError(f"{where}.file_name: expected '<clip name>_<frame offset>.<ext>'. Got {file_name!r}")
+    return clip, int(offset)
+
+
+def _uses_camera_normals(records: list[Any], normal_frame: NormalFrame) -> bool:
+    if normal_frame != "auto":
+        return normal_frame == "camera"
+    return any(isinstance(r, dict) and any(isinstance(a, dict) and "plane_offset_m" in a
+                                           for a in r.get("annotations") or ()) for r in records)
+
+
+def _record_size(rec: dict[str, Any], where: str) -> tuple[int, int]:
+    try:
+        width, height = int(rec.get("width", 640)), int(rec.get("height", 480))
+    except (TypeError, ValueError) as exc:
+        raise EvalInputError(f"{where}: width/height must be integers") from exc
+    if width <= 0 or height <= 0:
+        raise EvalInputError(f"{where}: width/height must be positive. Got {width}x{height}")
+    return width, height
+
+
+def read_cached_set(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
+    """Read an official-format ``cached_set_<split>.json`` (spec 7.2).
+
+    Args:
+        path: the JSON file.
+        normal_frame: frame of the annotations' ``normal``: "official" (converted with (g0, -g1, g2)),
+            "camera" (used as is), or "auto" (camera when the annotations carry ``plane_offset_m``).
+
+    Raises:
+        EvalInputError: naming the file and the record/field on any problem.
+    """
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise EvalInputError(f"{p}: no such file") from exc
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise EvalInputError(f"{p}: not valid JSON ({exc})") from exc
+    return _parse_cached_set(doc, p, normal_frame)
+
+
+def _parse_cached_set(doc: Any, p: Path, normal_frame: NormalFrame) -> GroundTruth:
+    records = doc.get("data") if isinstance(doc, dict) else None
+    if not isinstance(records, list):
+        raise EvalInputError(f"{p}: expected an object with a 'data' list of keyframe records (spec 7.2)")
+    camera_normals = _uses_camera_normals(records, normal_frame)
+    parts: dict[tuple[str, int], list[GtPart]] = {}
+    groups: dict[tuple[str, int], list[tuple[int, ...]]] = {}
+    sizes: dict[tuple[str, int], tuple[int, int]] = {}
+    try:
+        for i, rec in enumerate(records):
+            where = f"data[{i}]"
+            if not isinstance(rec, dict):
+                raise EvalInputError(f"{where}: expected a record object")
+            key = _clip_and_offset(rec.get("file_name"), where)
+            size = _record_size(rec, where)
+            if sizes.setdefault(key, size) != size:
+                raise EvalInputError(f"{where}: size {size} differs from an earlier record of the same keyframe")
+            anns = rec.get("annotations") or []
+            if not isinstance(anns, list):
+                raise EvalInputError(f"{where}.annotations: expected a list")
+            frame_parts = parts.setdefault(key, [])
+            start = len(frame_parts)
+            frame_parts.extend(_official_part(a, f"{where}.annotations[{j}]", camera_normals)
+                               for j, a in enumerate(anns))
+            groups.setdefault(key, []).append(tuple(range(start, len(frame_parts))))
+    except EvalInputError as exc:
+        raise EvalInputError(f"{p}: {exc}") from exc
+    frames = {key: GtFrame(clip=key[0], frame_index=key[1], width=sizes[key][0], height=sizes[key][1],
+                           parts=tuple(parts[key]), records=tuple(groups[key])) for key in parts}
+    return GroundTruth(source=str(p), format="cached_set", frames=frames)
+
+
+# --------------------------------------------------------------------------------------------- synthetic
+def gt_part_from_detection(det: FrameDetection) -> GtPart:
+    """A ground-truth part from a ground-truth :class:`FrameDetection` (synthetic gt.json)."""
+    rot = det.rotation_axis
+    tra = det.translation_axis
+    return GtPart(kind=det.kind, box_xyxy_px=det.box_xyxy_px, rotation_axis=rot, translation_axis=tra,
+                  official_rotation_axis=None if rot is None else (rot[0], rot[1], rot[2] / OFFSET_SCALE_PX),
+                  official_translation_axis=tra, normal=det.plane_normal)
+
+
+def _frames_of_result(clip: str, result: VideoResult) -> dict[tuple[str, int], GtFrame]:
+    out = {}
+    for frame_index, dets in zip(result.video.frame_indices, result.detections, strict=True):
+        parts = tuple(gt_part_from_detection(d) for d in dets)
+        records = tuple((i,) for i in range(len(parts))) or ((),)
+        out[(clip, frame_index)] = GtFrame(clip=clip, frame_index=frame_index, width=result.video.width,
+                                           height=result.video.height, parts=parts, records=records)
+    return out
+
+
+def ground_truth_from_results(videos: dict[str, VideoResult], source: str = "<memory>") -> GroundTruth:
+    """Ground truth from in-memory :class:`VideoResult` records keyed by clip name (synthetic format)."""
+    frames: dict[tuple[str, int], GtFrame] = {}
+    for clip, result in videos.items():
+        frames.update(_frames_of_result(clip, result))
+    return GroundTruth(source=source, format="synthetic", frames=frames, videos=dict(videos))
+
+
+def read_synthetic_gt(paths: list[Path], source: str, clip_names: list[str] | None = None) -> GroundTruth:
+    """Read synthetic ``gt.json`` files (``VideoResult``; contract 3) into one :class:`GroundTruth`.
+
+    Args:
+        paths: the gt.json files.
+        source: what to report as the source.
+        clip_names: the clip name of each file (default: :func:`clip_name_of_result`).
+    """
+    videos: dict[str, VideoResult] = {}
+    for i, path in enumerate(paths):
+        try:
+            result = VideoResult.load(path)
+        except SchemaError as exc:
+            raise EvalInputError(str(exc)) from exc
+        clip = clip_names[i] if clip_names is not None else clip_name_of_result(result, path)
+        if clip in videos:
+            raise EvalInputError(f"{path}: clip name {clip!r} is used by two ground-truth files")
+        videos[clip] = result
+    return ground_truth_from_results(videos, source)
+
+
+def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
+    """Read ground truth from an official ``cached_set_<split>.json``, a synthetic dataset folder
+    (``DIR/clips/*/gt.json``), or a single ``gt.json`` (contract 4)."""
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(p.glob("clips/*/gt.json"))
+        if not files:
+            sets = sorted(x.name for x in p.glob("cached_set_*.json"))
+            hint = f"; pass one of its official files instead ({', '.join(sets)})" if sets else ""
+            raise EvalInputError(f"{p}: no clips/*/gt.json ground truth found{hint}")
+        return read_synthetic_gt(files, str(p), [f.parent.name for f in files])
+    if not p.is_file():
+        raise EvalInputError(f"{p}: no such file or folder")
+    try:
+        head = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise EvalInputError(f"{p}: not valid JSON ({exc})") from exc
+    if isinstance(head, dict) and "schema_version" in head:
+        return read_synthetic_gt([p], str(p))
+    return _parse_cached_set(head, p, normal_frame)

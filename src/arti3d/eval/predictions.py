@@ -1,0 +1,154 @@
+"""Predictions for evaluation: our ``result.json`` files, matched to the ground truth (contract 4).
+
+Frame: pixels of each video (boxes xyxy); normals in the OpenCV camera frame (``arti3d.conventions``).
+A prediction is matched to ground truth by clip name (the stem of ``video.source``, or the folder holding
+``result.json`` when that stem is generic) and frame index (``FrameDetection.frame_index``, the official
+frame offset). The evaluated frames are the ground-truth frames of predicted clips that the prediction
+analysed (``video.frame_indices``); :class:`Coverage` reports what was left out.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+from arti3d.errors import SchemaError
+from arti3d.eval.errors import EvalInputError
+from arti3d.eval.ground_truth import GroundTruth, GtFrame, clip_name_of_result
+from arti3d.results import FrameDetection, VideoResult
+
+__all__ = ["Coverage", "EvalFrame", "PredictionSet", "find_result_files", "load_predictions", "pair_frames"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PredictionSet:
+    """Loaded predictions.
+
+    Attributes:
+        results: clip name -> result.
+        paths: clip name -> the file it came from.
+    """
+
+    results: dict[str, VideoResult]
+    paths: dict[str, Path]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EvalFrame:
+    """One evaluated frame: its ground truth and the detections predicted for it."""
+
+    gt: GtFrame
+    detections: tuple[FrameDetection, ...]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Coverage:
+    """How much of the ground truth the predictions cover.
+
+    Attributes:
+        gt_clips, gt_frames: clips / frames in the ground truth.
+        clips, frames: clips / frames evaluated.
+        missing_clips: ground-truth clips without a prediction (first few names kept in ``examples``).
+    """
+
+    gt_clips: int
+    gt_frames: int
+    clips: int
+    frames: int
+    missing_clips: int
+    examples: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict."""
+        return {"gt_clips": self.gt_clips, "gt_frames": self.gt_frames, "clips": self.clips, "frames": self.frames,
+                "missing_clips": self.missing_clips, "missing_examples": list(self.examples)}
+
+
+def find_result_files(path: str | Path) -> list[Path]:
+    """``path`` itself if it is a file, else every ``result.json`` below the folder, sorted."""
+    p = Path(path)
+    if p.is_file():
+        return [p]
+    if not p.is_dir():
+        raise EvalInputError(f"{p}: no such file or folder")
+    files = sorted(p.rglob("result.json"))
+    if not files:
+        raise EvalInputError(f"{p}: no result.json found in this folder or below")
+    return files
+
+
+def load_predictions(path: str | Path) -> PredictionSet:
+    """Load one ``result.json`` or a folder of them (searched recursively); clip names must be unique."""
+    results: dict[str, VideoResult] = {}
+    paths: dict[str, Path] = {}
+    for f in find_result_files(path):
+        try:
+            result = VideoResult.load(f)
+        except SchemaError as exc:
+            raise EvalInputError(str(exc)) from exc
+        clip = clip_name_of_result(result, f)
+        if clip in results:
+            raise EvalInputError(f"{f}: clip {clip!r} was already predicted by {paths[clip]}")
+        _check_frame_indices(result, f)
+        results[clip] = result
+        paths[clip] = f
+    return PredictionSet(results=results, paths=paths)
+
+
+def _check_frame_indices(result: VideoResult, path: Path) -> None:
+    for i, (frame_index, dets) in enumerate(zip(result.video.frame_indices, result.detections, strict=True)):
+        for j, det in enumerate(dets):
+            if det.frame_index != frame_index:
+                raise EvalInputError(f"{path}: detections[{i}][{j}].frame_index is {det.frame_index} but "
+                                     f"video.frame_indices[{i}] is {frame_index}")
+
+
+def _check_against_gt(clip: str, result: VideoResult, path: Path, gt: GroundTruth,
+                      gt_frames: tuple[int, ...]) -> None:
+    analysed = set(result.video.frame_indices)
+    if gt.lists_every_frame:
+        extra = sorted(analysed - set(gt_frames))
+        if extra:
+            raise EvalInputError(f"{path}: frame {extra[0]} of clip {clip!r} is not in the ground truth "
+                                 f"{gt.source} (it has frames {gt_frames[0]}..{gt_frames[-1]})")
+    elif not analysed & set(gt_frames):
+        raise EvalInputError(f"{path}: the analysed frames of clip {clip!r} include none of its ground-truth "
+                             f"keyframes {list(gt_frames)}")
+    first = gt.frames[(clip, gt_frames[0])]
+    if (result.video.width, result.video.height) != (first.width, first.height):
+        raise EvalInputError(f"{path}: clip {clip!r} was analysed at {result.video.width}x{result.video.height} "
+                             f"but its ground truth is {first.width}x{first.height} pixels")
+
+
+def pair_frames(predictions: PredictionSet, gt: GroundTruth) -> tuple[list[EvalFrame], Coverage]:
+    """The evaluated frames, in ground-truth order, and the coverage.
+
+    Raises:
+        EvalInputError: a prediction names a clip the ground truth does not have, a frame outside a
+            fully listed ground-truth clip, none of a keyframe-only clip's keyframes, or another size.
+    """
+    gt_clips = gt.clips()
+    for clip, result in predictions.results.items():
+        if clip not in gt_clips:
+            known = ", ".join(sorted(gt_clips)[:3]) + (", ..." if len(gt_clips) > 3 else "")
+            raise EvalInputError(f"{predictions.paths[clip]}: clip {clip!r} is not in the ground truth {gt.source} "
+                                 f"({len(gt_clips)} clips: {known})")
+        _check_against_gt(clip, result, predictions.paths[clip], gt, gt_clips[clip])
+    by_frame: dict[tuple[str, int], tuple[FrameDetection, ...]] = {}
+    for clip, result in predictions.results.items():
+        for frame_index, dets in zip(result.video.frame_indices, result.detections, strict=True):
+            by_frame[(clip, frame_index)] = dets
+    frames = [EvalFrame(gt=g, detections=by_frame[key]) for key, g in gt.frames.items() if key in by_frame]
+    missing = sorted(set(gt_clips) - set(predictions.results))
+    coverage = Coverage(gt_clips=len(gt_clips), gt_frames=len(gt.frames),
+                        clips=len(gt_clips) - len(missing), frames=len(frames),
+                        missing_clips=len(missing), examples=tuple(missing[:5]))
+    if missing:
+        log.warning("%d of %d ground-truth clips have no prediction (e.g. %s)", len(missing), len(gt_clips),
+                    ", ".join(missing[:3]))
+    if len(frames) < sum(len(gt_clips[c]) for c in predictions.results):
+        log.warning("some ground-truth frames of predicted clips were not analysed; they are not evaluated")
+    return frames, coverage
