@@ -13,12 +13,13 @@ from collections.abc import Sequence
 from types import ModuleType
 
 from arti3d import __version__
+from arti3d.cli import convert_official, selfcheck
 from arti3d.cli import eval as eval_cli
-from arti3d.cli import selfcheck
+from arti3d.cli import train as train_cli
 from arti3d.errors import Arti3dError
 
 #: The subcommands, in help order. Add a module here when its subcommand works.
-SUBCOMMANDS: tuple[ModuleType, ...] = (selfcheck, eval_cli,)
+SUBCOMMANDS: tuple[ModuleType, ...] = (selfcheck, eval_cli, train_cli, convert_official)
 
 
 def build_parser() -> argparse.ArgumentParser:

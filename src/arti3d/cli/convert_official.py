@@ -1,0 +1,24 @@
+"""``arti3d convert-official model_final.pth OUT.pt``: the authors' checkpoint -> our ``official`` model file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from arti3d.detect.official import convert_official_file
+
+NAME = "convert-official"
+HELP = "convert the authors' detectron2 checkpoint (model_final.pth) into an arti3d detector weights file"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's flags."""
+    parser.add_argument("checkpoint", help="detectron2 checkpoint ({'model': state_dict} or a bare state dict)")
+    parser.add_argument("out", help="output weights file (.pt), loadable with Detector.load / --model")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Convert and report."""
+    path = convert_official_file(args.checkpoint, args.out)
+    sys.stdout.write(f"wrote {path}\n")
+    return 0

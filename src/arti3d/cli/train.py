@@ -1,0 +1,30 @@
+"""``arti3d train --config CONFIG.toml|json``: train the detector (staged or joint), resumable."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from arti3d.train import load_train_config, train
+
+NAME = "train"
+HELP = "train the articulation detector on a cached_set JSON (official or synthetic); resumes from out_dir"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's flags."""
+    parser.add_argument("--config", required=True, help="TrainConfig as TOML or JSON (see arti3d.train.config)")
+    parser.add_argument("--no-resume", action="store_true", help="ignore out_dir/checkpoint.pt and start over")
+    parser.add_argument("--device", default=None, help="override the config's device (cpu, cuda, cuda:N)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train and print where the weights went."""
+    cfg = load_train_config(args.config)
+    if args.device is not None:
+        cfg = dataclasses.replace(cfg, device=args.device)
+    result = train(cfg, resume=not args.no_resume, progress=not args.no_progress)
+    sys.stdout.write(f"trained {result.steps} steps in {result.wall_s:.0f} s; weights: {result.weights_path}\n")
+    return 0
