@@ -13,7 +13,7 @@ gives each articulation's value in that frame: the angle in degrees or the displ
 
 Encoding: H.264 (libx264, yuv420p, CRF 20) through PyAV; if PyAV's FFmpeg has no software H.264 encoder,
 MPEG-4 part 2 with a logged warning. Each frame keeps its real timestamp (``video.timestamps_s`` minus the
-first one, 1/90000 s time base). yuv420p needs even sizes, so an odd width or height is padded by one
+first one, 1/90000 s time base; 1/60000 s for MPEG-4). yuv420p needs even sizes, so an odd width or height is padded by one
 replicated pixel column/row on the right/bottom.
 """
 
@@ -46,6 +46,8 @@ MASK_ALPHA = 0.45
 H264_ENCODERS = ("libx264", "libopenh264")
 FALLBACK_ENCODER = "mpeg4"
 _TIME_BASE = Fraction(1, 90000)
+#: MPEG-4 part 2 allows time-base denominators up to 65535 only.
+_FALLBACK_TIME_BASE = Fraction(1, 60000)
 
 
 @cache
@@ -209,12 +211,12 @@ def draw_overlay(rgb: NDArray[np.uint8], result: VideoResult, position: int) -> 
 
 
 # --------------------------------------------------------------------------------------------- encoding
-def _pts(timestamps_s: tuple[float, ...]) -> list[int]:
-    """Strictly increasing presentation times in 1/90000 s, relative to the first frame."""
+def _pts(timestamps_s: tuple[float, ...], time_base: Fraction) -> list[int]:
+    """Strictly increasing presentation times in ``time_base`` units, relative to the first frame."""
     t0 = timestamps_s[0] if timestamps_s else 0.0
     out: list[int] = []
     for t in timestamps_s:
-        p = int(round((t - t0) / _TIME_BASE))
+        p = int(round((t - t0) / time_base))
         out.append(max(p, out[-1] + 1) if out else max(p, 0))
     return out
 
@@ -236,17 +238,18 @@ def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> l
     w, h = result.video.width, result.video.height
     even_w, even_h = w + (w % 2), h + (h % 2)
     codec = pick_encoder()
+    time_base = _FALLBACK_TIME_BASE if codec == FALLBACK_ENCODER else _TIME_BASE
     path = Path(outdir) / OVERLAY_NAME
     with atomic_write(path) as tmp:
         with av.open(str(tmp), "w", format="mp4") as container:
             stream = container.add_stream(codec, rate=_frame_rate(result))
             stream.width, stream.height, stream.pix_fmt = even_w, even_h, "yuv420p"
-            stream.codec_context.time_base = _TIME_BASE
-            stream.time_base = _TIME_BASE
+            stream.codec_context.time_base = time_base
+            stream.time_base = time_base
             stream.options = {"crf": "20", "preset": "veryfast"} if codec == "libx264" else {}
             if codec == FALLBACK_ENCODER:
                 stream.bit_rate = 4 * even_w * even_h
-            for i, pts in enumerate(_pts(result.video.timestamps_s)):
+            for i, pts in enumerate(_pts(result.video.timestamps_s, time_base)):
                 rgb = frames(i)
                 if rgb.shape != (h, w, 3):
                     raise ValueError(f"frame provider gave shape {rgb.shape} at position {i}; expected {(h, w, 3)}")
@@ -254,7 +257,7 @@ def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> l
                 if (even_w, even_h) != (w, h):
                     img = cv2.copyMakeBorder(img, 0, even_h - h, 0, even_w - w, cv2.BORDER_REPLICATE)
                 vf = av.VideoFrame.from_ndarray(img, format="rgb24")
-                vf.pts, vf.time_base = pts, _TIME_BASE
+                vf.pts, vf.time_base = pts, time_base
                 for packet in stream.encode(vf):
                     container.mux(packet)
             for packet in stream.encode():

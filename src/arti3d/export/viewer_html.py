@@ -3,10 +3,12 @@
 Frame of the 3D view: glTF's (metres, +Y up, the camera at the origin looking along -Z; see
 :func:`arti3d.conventions.camera_to_gltf`). The page holds no external resource at all (no CDN, no fonts):
 a small canvas viewer written here draws the part polygon (its state at the selected frame, filled, with
-faint ghosts of the other states), the axis (blue rotation / pink translation), the backdrop rectangle of
-the image and the camera's frustum; drag to orbit, wheel to zoom, double-click to reset to the video's
-viewpoint. A frame slider (and a play button) selects an analysed frame: beside the 3D view it shows that
-frame with the overlay of ``overlay.mp4`` and the angle (degrees) or displacement (metres).
+faint ghosts of the other states), the axis (blue rotation / pink translation, a dot at the end its
+direction points to), the backdrop rectangle of the image and the camera's frustum. It opens on a
+three-quarter view; drag to orbit, wheel to zoom, double-click for the three-quarter view again, and the
+"video view" button looks from the camera. A frame slider (and a play button) selects an analysed frame:
+beside the 3D view it shows that frame with the overlay of ``overlay.mp4`` and the angle (degrees) or
+displacement (metres). ``viewer.html#frame=K`` opens on embedded frame K.
 
 To keep the file small, at most :data:`MAX_EMBEDDED_FRAMES` frames, evenly spread over the analysed ones,
 are embedded as JPEG data URIs, downscaled to :data:`MAX_SIDE_PX` pixels on the longer side. A result
@@ -136,12 +138,13 @@ canvas { background: #fff; border: 1px solid #ccc; cursor: grab; }
 <body>
 <h3>arti3d: __TITLE__</h3>
 <div id="message"></div>
-<div id="controls"><button id="play">play</button><input id="slider" type="range" min="0" value="0">
+<div id="controls"><button id="play">play</button><button id="videoview">video view</button>
+<input id="slider" type="range" min="0" value="0">
 <span id="frameinfo"></span></div>
 <div id="panes"><canvas id="view" width="560" height="420"></canvas>
 <div><img id="frame" alt="analysed frame"><div id="labels"></div></div></div>
 <p class="label">3D: metres, +Y up, camera at the origin looking along -Z. Drag to orbit, wheel to zoom,
-double-click to return to the video's viewpoint.</p>
+double-click for the three-quarter view.</p>
 <script type="application/json" id="arti3d-data">__DATA__</script>
 <script>
 "use strict";
@@ -160,12 +163,13 @@ if (D.parts.length) {
   target = [0, 1, 2].map((k) => pts.reduce((s, q) => s + q[k], 0) / pts.length);
 }
 const view = {};
-function resetView() {
+function resetView(fromCamera) {
   const d = norm(sub([0, 0, 0], target));
-  view.yaw = Math.atan2(d[0], d[2]); view.pitch = Math.asin(d[1]);
-  view.dist = Math.hypot(target[0], target[1], target[2]);
+  view.yaw = Math.atan2(d[0], d[2]) + (fromCamera ? 0 : 0.6);
+  view.pitch = Math.asin(d[1]) + (fromCamera ? 0 : 0.35);
+  view.dist = Math.hypot(target[0], target[1], target[2]) * (fromCamera ? 1 : 1.3);
 }
-resetView();
+resetView(false);
 function project(p) {
   const c = Math.cos(view.pitch);
   const eye = [target[0] + view.dist * Math.sin(view.yaw) * c, target[1] + view.dist * Math.sin(view.pitch),
@@ -201,6 +205,7 @@ function draw() {
     if (e) { g.fillStyle = p.colour; g.beginPath(); g.arc(e[0], e[1], 5, 0, 2 * Math.PI); g.fill(); }
   }
   g.lineWidth = 1;
+  if (!D.parts.length) { g.fillStyle = "#a33"; g.font = "14px sans-serif"; g.fillText("no 3D part", 10, 20); }
 }
 function show() {
   const k = Number(slider.value), fr = D.frames[k];
@@ -226,13 +231,16 @@ window.addEventListener("mousemove", (e) => {
   drag = [e.clientX, e.clientY]; draw();
 });
 cv.addEventListener("wheel", (e) => { e.preventDefault(); view.dist *= Math.exp(e.deltaY * 0.001); draw(); });
-cv.addEventListener("dblclick", () => { resetView(); draw(); });
+cv.addEventListener("dblclick", () => { resetView(false); draw(); });
+document.getElementById("videoview").addEventListener("click", () => { resetView(true); draw(); });
 let timer = null;
 document.getElementById("play").addEventListener("click", (e) => {
   if (timer) { clearInterval(timer); timer = null; e.target.textContent = "play"; return; }
   e.target.textContent = "pause";
   timer = setInterval(() => { slider.value = (Number(slider.value) + 1) % D.frames.length; show(); }, 150);
 });
+const m = /frame=(\\d+)/.exec(window.location.hash);
+if (m) slider.value = Math.min(Number(m[1]), D.frames.length - 1);
 show();
 </script>
 </body>
