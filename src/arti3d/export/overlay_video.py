@@ -13,8 +13,8 @@ gives each articulation's value in that frame: the angle in degrees or the displ
 
 Encoding: H.264 (libx264, yuv420p, CRF 20) through PyAV; if PyAV's FFmpeg has no software H.264 encoder,
 MPEG-4 part 2 with a logged warning. Each frame keeps its real timestamp (``video.timestamps_s`` minus the
-first one, 1/90000 s time base; 1/60000 s for MPEG-4). yuv420p needs even sizes, so an odd width or height is padded by one
-replicated pixel column/row on the right/bottom.
+first one, 1/90000 s time base; 1/60000 s for MPEG-4). yuv420p needs even sizes, so an odd width or height
+is padded by one replicated pixel column/row on the right/bottom.
 """
 
 from __future__ import annotations
