@@ -15,8 +15,9 @@ EA-score > 0.5, :mod:`arti3d.eval.ea_score`), ``bbox+normal`` (also normal error
 3. a detection is ignored (neither TP nor FP) unless its box IoU with the record's box is > 0.7;
 4. ``npos`` counts every ground-truth box of the whole split, evaluated or not;
 5. the normal error of the k-th detection in score order uses the normal of the k-th detection in
-   *input* order; it is arccos of the dot product without clamping (NaN fails), a missing ground-truth
-   normal counts 180 deg, a missing predicted normal is replaced by (1, 1, 1) / sqrt(3);
+   *input* order; it is arccos of the float32 dot product without clamping, so a dot product that rounds
+   above 1 (nearly identical normals) gives NaN and fails; a missing ground-truth normal counts 180 deg,
+   a missing predicted normal is replaced by (1, 1, 1) / sqrt(3);
 6. axes are decoded to integer segments by the authors' decoder (``decode_axis_official``), and a
    degenerate predicted *translation* segment zeroes the *rotation* EA of that detection (the authors'
    translation loop writes into the rotation matrix);
@@ -146,13 +147,14 @@ def _axis_ea(det: FrameDetection, part: GtPart, protocol: Protocol, width: int, 
 
 
 def _official_normal_deg(det_normal: tuple[float, ...] | None, gt_normal: tuple[float, ...] | None) -> float:
+    """The authors' normal error: float32, prediction normalised, ground truth as stored, no clamp."""
     if gt_normal is None:
         return 180.0
-    g = np.asarray(gt_normal, dtype=np.float64)
+    g = np.asarray(gt_normal, dtype=np.float32)
     if np.linalg.norm(g) > 1.1:
         return 180.0
-    p = np.asarray(det_normal if det_normal is not None else (1.0, 1.0, 1.0), dtype=np.float64)
-    p = p / max(float(np.linalg.norm(p)), 1e-12)
+    p = np.asarray(det_normal if det_normal is not None else (1.0, 1.0, 1.0), dtype=np.float32)
+    p = p / np.maximum(np.linalg.norm(p), np.float32(1e-12))
     with np.errstate(invalid="ignore"):
         return math.degrees(float(np.arccos(np.dot(p, g))))
 

@@ -110,7 +110,7 @@ def render_pr_curve(curves: dict[str, tuple[list[float], list[float]]], title: s
             cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
         value = ap.get(level)
         label = f"{level}: AP {'-' if value is None else f'{100 * value:.1f}'}"
-        cv2.putText(img, label, (x1 - 210, y1 + 25 + 20 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
+        cv2.putText(img, label, (x0 + 12, y0 - 75 + 20 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
                     cv2.LINE_AA)
     return img
 
