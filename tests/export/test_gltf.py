@@ -150,6 +150,23 @@ def test_glb_camera_and_axis_line(exported: tuple[Scene, gl.GLTF2]) -> None:
     np.testing.assert_allclose(camera_to_gltf(np.array([0.0, 1.0, 2.0])), [0.0, -1.0, -2.0])
 
 
+def test_glb_backdrop_has_the_part_painted_out(exported: tuple[Scene, gl.GLTF2]) -> None:
+    scene, doc = exported
+    bg = next(n for n in doc.nodes if n.name == "background")
+    material = doc.materials[doc.meshes[bg.mesh].primitives[0].material]
+    image = doc.images[doc.textures[material.pbrMetallicRoughness.baseColorTexture.index].source]
+    view = doc.bufferViews[image.bufferView]
+    jpeg = np.frombuffer(doc.binary_blob()[view.byteOffset:view.byteOffset + view.byteLength], dtype=np.uint8)
+    rgb = cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB).astype(float)
+    frame = scene.frames[0].astype(float)
+    mask = scene.result.detections[0][0].mask.decode()
+    far = cv2.dilate(mask.astype(np.uint8), np.ones((15, 15), np.uint8)) == 0
+    assert float(np.mean(np.abs(rgb[far] - frame[far]))) < 4.0  # the rest of the frame is kept
+    inner = cv2.erode(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    assert float(np.mean(np.abs(rgb[inner] - frame[inner]))) > 30.0  # the checkerboard part is gone
+    assert rgb[inner].std(axis=0).max() < 0.5 * frame[inner].std(axis=0).max()
+
+
 def test_glb_skipped_without_articulation(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     scene = negative_scene()
     with caplog.at_level(logging.INFO, logger="arti3d.export.gltf"):

@@ -27,8 +27,8 @@ def test_all_writers_on_one_result(tmp_path: Path) -> None:
     assert names["overlay"] == ["overlay.mp4"]
     assert names["glb"] == ["articulation.glb"]
     assert names["html"] == ["viewer.html"]
-    assert names["urdf"] == ["articulation.urdf", "meshes/base.mtl", "meshes/base.obj", "meshes/frame_0.jpg",
-                             "meshes/part_7.mtl", "meshes/part_7.obj"]
+    assert names["urdf"] == ["articulation.urdf", "meshes/background_0.jpg", "meshes/base.mtl", "meshes/base.obj",
+                             "meshes/frame_0.jpg", "meshes/part_7.mtl", "meshes/part_7.obj"]
     on_disk = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file())
     assert on_disk == sorted(sum(names.values(), []))  # nothing else, in particular no temporary files
     assert VideoResult.load(tmp_path / "result.json") == scene.result

@@ -6,7 +6,8 @@ camera frame with :func:`arti3d.conventions.camera_to_gltf` (x, -y, -z). The sce
 * ``camera``: a perspective camera at the origin with the video's vertical field of view and aspect, so a
   viewer that offers the file's camera shows the scene as the video did;
 * ``background``: the whole texture frame as a camera-facing quad ("depth-less backdrop") at 1.25 x the
-  largest depth the part reaches (at least 1 m), i.e. behind the part in every observed state;
+  largest depth the part reaches (at least 1 m), i.e. behind the part in every observed state, with the
+  part painted out of its texture (inpainted) so that it does not show twice;
 * per articulation, ``part_<track_id>``: the part's outline in its reference state lifted onto
   ``Articulation.plane`` (see ``arti3d.export.part_geometry``) and triangulated, textured with the frame it
   was outlined in (UV = its pixel positions). Its node is a pivot placed on the axis (node translation = the
@@ -35,7 +36,7 @@ from numpy.typing import NDArray
 from arti3d.conventions import camera_to_gltf
 from arti3d.export.frames import FrameProvider
 from arti3d.export.overlay_video import KIND_RGB
-from arti3d.export.part_geometry import PartModel, backdrop_quad, build_part_model
+from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model
 from arti3d.io.atomic import atomic_write
 from arti3d.results import VideoResult
 
@@ -131,13 +132,17 @@ class _SceneBuilder:
                                               extensions={_UNLIT: {}}))
         return len(self.doc.materials) - 1
 
+    def image_texture(self, name: str, rgb: NDArray[np.uint8]) -> int:
+        """Embed ``rgb`` as a JPEG image and return the index of a texture showing it."""
+        view = self.bin.image(_jpeg(rgb))
+        self.doc.images.append(gl.Image(bufferView=view, mimeType=gl.IMAGEJPEG, name=name))
+        self.doc.textures.append(gl.Texture(source=len(self.doc.images) - 1, sampler=0))
+        return len(self.doc.textures) - 1
+
     def texture(self, position: int, frames: FrameProvider) -> int:
         """Texture index of the frame at ``position`` (embedded once)."""
         if position not in self.textures:
-            view = self.bin.image(_jpeg(frames(position)))
-            self.doc.images.append(gl.Image(bufferView=view, mimeType=gl.IMAGEJPEG, name=f"frame_{position}"))
-            self.doc.textures.append(gl.Texture(source=len(self.doc.images) - 1, sampler=0))
-            self.textures[position] = len(self.doc.textures) - 1
+            self.textures[position] = self.image_texture(f"frame_{position}", frames(position))
         return self.textures[position]
 
     def mesh(self, name: str, positions: NDArray[np.float64], material: int, *, uv: NDArray[np.float64] | None = None,
@@ -214,7 +219,8 @@ def build_gltf(result: VideoResult, parts: list[PartModel], frames: FrameProvide
     roots = [sb.node(gl.Node(name="camera", camera=0))]
     depth = max(1.0, 1.25 * max(p.max_depth_m for p in parts))
     quad, quad_uv = backdrop_quad(cam, depth)
-    bg_mat = sb.material("background", texture=sb.texture(parts[0].texture_position, frames))
+    bg_position, bg_rgb = backdrop_image(parts, frames)
+    bg_mat = sb.material("background", texture=sb.image_texture(f"background_{bg_position}", bg_rgb))
     bg = sb.mesh("background", camera_to_gltf(quad), bg_mat, uv=quad_uv,
                  triangles=np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64))
     roots.append(sb.node(gl.Node(name="background", mesh=bg)))

@@ -20,14 +20,16 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from arti3d.export.frames import FrameProvider
 from arti3d.geometry.camera import Camera
-from arti3d.geometry.masks import mask_to_polygons
+from arti3d.geometry.masks import mask_to_polygons, polygon_to_mask
 from arti3d.geometry.motion import rotation_about_axis_4x4, translation_4x4
 from arti3d.geometry.plane import Plane, lift_pixels_to_plane
 from arti3d.results import Articulation, FrameDetection, VideoResult
 
 __all__ = [
     "PartModel",
+    "backdrop_image",
     "backdrop_quad",
     "build_part_model",
     "state_transforms",
@@ -39,6 +41,8 @@ _LOG = logging.getLogger(__name__)
 
 #: Most vertices kept in a part outline (ear clipping is quadratic; a door needs a handful).
 MAX_OUTLINE_VERTICES = 64
+#: The part's outline is grown by this much before it is painted out of the backdrop (JPEG/edge bleed).
+BACKDROP_CUT_MARGIN_PX = 3
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -192,6 +196,26 @@ def backdrop_quad(camera: Camera, depth_m: float) -> tuple[NDArray[np.float64], 
     verts = camera.unproject(corners, np.full(4, float(depth_m)))
     uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     return verts, uv
+
+
+def backdrop_image(parts: list[PartModel], frames: FrameProvider) -> tuple[int, NDArray[np.uint8]]:
+    """The backdrop's texture: (position, RGB) of the first part's texture frame with the parts painted out.
+
+    The parts outlined in that frame are removed (their outline grown by :data:`BACKDROP_CUT_MARGIN_PX` and
+    filled by OpenCV's Telea inpainting), so the backdrop does not show a second, static copy of the part.
+    """
+    position = parts[0].texture_position
+    rgb = np.ascontiguousarray(frames(position), dtype=np.uint8)
+    h, w = rgb.shape[:2]
+    cut = np.zeros((h, w), dtype=bool)
+    for part in parts:
+        if part.texture_position == position:
+            cut |= polygon_to_mask(part.outline_px, h, w)
+    if not cut.any():
+        return position, rgb
+    size = 2 * BACKDROP_CUT_MARGIN_PX + 1
+    grown = cv2.dilate(cut.astype(np.uint8), np.ones((size, size), np.uint8))
+    return position, cv2.inpaint(rgb, grown, 5, cv2.INPAINT_TELEA)
 
 
 def _signed_area(poly: NDArray[np.float64]) -> float:

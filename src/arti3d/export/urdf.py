@@ -8,8 +8,8 @@ direction.
 Links and joints:
 
 * ``base``: the static background, ``meshes/base.obj``: the texture frame as a camera-facing quad behind the
-  part (the same backdrop as ``articulation.glb``). Its geometry is only a backdrop: no depth is known
-  besides the part's plane.
+  part, with the part painted out (the same backdrop as ``articulation.glb``). Its geometry is only a
+  backdrop: no depth is known besides the part's plane.
 * per articulation, ``part_<track_id>``: ``meshes/part_<track_id>.obj``, the part's outline in its
   reference state (see ``arti3d.export.part_geometry``), textured with the frame it was outlined in,
   written in the link's frame (vertices relative to the joint origin).
@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from arti3d.conventions import camera_to_official
 from arti3d.export.frames import FrameProvider
 from arti3d.export.gltf import animation_times_s
-from arti3d.export.part_geometry import PartModel, backdrop_quad, build_part_model
+from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model
 from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_text_atomic
 from arti3d.results import VideoResult
 
@@ -91,12 +91,11 @@ def _write_mesh(mesh_dir: Path, name: str, vertices: NDArray[np.float64], uv: ND
             write_text_atomic(mesh_dir / f"{name}.obj", _obj_text(name, vertices, uv, triangles))]
 
 
-def _write_texture(mesh_dir: Path, position: int, frames: FrameProvider) -> Path:
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(frames(position), cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+def _write_texture(path: Path, rgb: NDArray[np.uint8]) -> Path:
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:
         raise ValueError("JPEG encoding of a texture frame failed")
-    return write_bytes_atomic(mesh_dir / f"frame_{position}.jpg", buf.tobytes())
+    return write_bytes_atomic(path, buf.tobytes())
 
 
 def _link(robot: ET.Element, name: str, mesh: str) -> None:
@@ -128,15 +127,18 @@ def build_urdf(result: VideoResult, parts: list[PartModel], outdir: Path, frames
     written: list[Path] = []
     textures: dict[int, str] = {}
     for pos in dict.fromkeys(p.texture_position for p in parts):
-        written.append(_write_texture(mesh_dir, pos, frames))
+        written.append(_write_texture(mesh_dir / f"frame_{pos}.jpg", frames(pos)))
         textures[pos] = written[-1].name
+    bg_position, bg_rgb = backdrop_image(parts, frames)
+    bg_texture = _write_texture(mesh_dir / f"background_{bg_position}.jpg", bg_rgb)
+    written.append(bg_texture)
     robot = ET.Element("robot", name=Path(result.video.source).stem or "arti3d")
     robot.append(ET.Comment(" arti3d: world = base frame: x right, y forward, z up, at the camera centre;"
                             " metres, radians "))
     depth = max(1.0, 1.25 * max(p.max_depth_m for p in parts))
     quad, quad_uv = backdrop_quad(result.camera, depth)
     written += _write_mesh(mesh_dir, "base", camera_to_urdf(quad), quad_uv, np.array([[0, 1, 2], [0, 2, 3]]),
-                           textures[parts[0].texture_position])
+                           bg_texture.name)
     _link(robot, "base", "base")
     for part in parts:
         name = f"part_{part.articulation.track_id}"
