@@ -8,6 +8,8 @@ import math
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arti3d.eval import EvalConfig, EvalReport, PredictionSet, evaluate
 from arti3d.eval.ground_truth import ground_truth_from_results
@@ -131,3 +133,33 @@ def test_missing_predicted_axis_fails_the_axis_levels() -> None:
     pred = {"c": video("c.mp4", [[no_axis]])}
     report = run(gt, pred)
     assert levels(report, "translation") == [1.0, 0.0, 1.0, 0.0]
+
+
+def test_identical_boxes_with_different_axes_are_matched_coco_style() -> None:
+    vertical, horizontal = (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)  # (sin t, cos t, offset_px) through the centre
+    gt = {"c": video("c.mp4", [[det(0, A, rot=vertical), det(0, A, rot=horizontal)]])}
+    assert levels(run(gt, gt)) == [pytest.approx(1.0)] * 4
+    # Both detections hold the box; the first (more confident) holds the *second* part's axis.
+    pred = {"c": video("c.mp4", [[det(0, A, rot=horizontal, score=0.9), det(0, A, rot=vertical, score=0.8)]])}
+    report = run(gt, pred)
+    assert report.ap.ap["rotation"]["bbox"] == pytest.approx(1.0)
+    # +axis: 0.9 is judged against part 1 (best free IoU, first on ties) and fails; 0.8 then takes part 1.
+    # FP, TP with npos 2: precision 1/2 at recall 1/2 -> AP 0.25.
+    assert report.ap.ap["rotation"]["bbox+axis"] == pytest.approx(0.25)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 3), st.sampled_from(["rotation", "translation"]),
+                                   st.floats(0, 6.28)), max_size=4), min_size=1, max_size=5))
+def test_truth_against_itself_is_perfect_with_any_parts_per_frame(frames: list[list[tuple]]) -> None:
+    per_frame = [[det(0, (40.0 * x, 30.0 * y, 40.0 * x + 120, 30.0 * y + 150), kind=kind,
+                      rot=(math.sin(t), math.cos(t), 10.0) if kind == "rotation" else None,
+                      tra=(math.sin(t), math.cos(t)) if kind == "translation" else None)
+                  for x, y, kind, t in parts] for parts in frames]
+    gt = {"c": video("c.mp4", per_frame)}
+    report = run(gt, gt)
+    for kind in ("rotation", "translation"):
+        n = sum(p[2] == kind for parts in frames for p in parts)
+        assert report.ap.npos[kind] == n
+        for value in levels(report, kind):
+            assert value is None if n == 0 else value == pytest.approx(1.0, abs=1e-12)

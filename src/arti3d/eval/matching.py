@@ -33,8 +33,15 @@ EA-score > 0.5, :mod:`arti3d.eval.ea_score`), ``bbox+normal`` (also normal error
    normal on either side fails the normal levels;
 5. axes are exact float lines clipped to the image (``axis_line_in_image``); a line that misses the image
    scores EA 0; the midpoint normaliser is max(W, H) of the frame;
-6. a detection is matched to the best-IoU part *of its own type* (VOC style); ties in IoU go to the first
-   part, ties in score keep the detections' input order (stable sort everywhere).
+6. at each level a detection is matched to the best-IoU part *of its own type* that is not yet covered at
+   that level (COCO style, so duplicate or overlapping parts are all reachable), then judged against that
+   part; ties in IoU go to the first part, ties in score keep the detections' input order (stable sort);
+7. as in ``official``, a part without an annotated axis (normal) is never a true positive at the levels
+   that need it.
+
+Both protocols decode and normalise at each frame's own size; the authors' code handles only 640x480.
+On synthetic ground truth (one :class:`~arti3d.eval.ground_truth.GtFrame` record per part) ``official``
+evaluates each part of a frame as its own record.
 """
 
 from __future__ import annotations
@@ -120,18 +127,10 @@ class ApResult:
     box_tp_normal_deg_median: dict[str, float | None]
 
 
-def _hits(box_ok: bool, ea: float, normal_deg: float, covered: dict[Level, set[int]], g: int,
-          cfg: MatchConfig) -> dict[Level, bool]:
+def _passes(level: Level, box_ok: bool, ea: float, normal_deg: float, cfg: MatchConfig) -> bool:
     axis_ok = ea > cfg.ea_min
     normal_ok = bool(normal_deg < cfg.normal_max_deg)  # NaN fails
-    wanted = {"bbox": box_ok, "bbox+axis": box_ok and axis_ok, "bbox+normal": box_ok and normal_ok,
-              "bbox+axis+normal": box_ok and axis_ok and normal_ok}
-    hits: dict[Level, bool] = {}
-    for level in LEVELS:
-        hits[level] = bool(wanted[level]) and g not in covered[level]
-        if hits[level]:
-            covered[level].add(g)
-    return hits
+    return box_ok and (axis_ok or "axis" not in level) and (normal_ok or "normal" not in level)
 
 
 def _axis_ea(det: FrameDetection, part: GtPart, protocol: Protocol, width: int, height: int) -> float:
@@ -181,7 +180,7 @@ def _official_unit(dets: tuple[FrameDetection, ...], parts: list[GtPart], frame:
                              "boxes; the official protocol supports one box per record (use --protocol strict)")
     part = parts[0]
     iou = box_iou([d.box_xyxy_px for d in dets], [part.box_xyxy_px])[:, 0]
-    covered: dict[Level, set[int]] = {level: set() for level in LEVELS}
+    covered: dict[Level, bool] = dict.fromkeys(LEVELS, False)
     for rank, idx in enumerate(_order(dets)):
         if not iou[idx] > cfg.filter_iou:
             continue
@@ -189,7 +188,11 @@ def _official_unit(dets: tuple[FrameDetection, ...], parts: list[GtPart], frame:
         ea = _axis_ea(det, part, "official", frame.gt.width, frame.gt.height)
         normal_deg = _official_normal_deg(dets[rank].plane_normal, part.normal)  # quirk 5: index ``rank``
         box_ok = det.kind == part.kind and bool(iou[idx] > cfg.iou_min)
-        out.add(det.kind, det.score, _hits(box_ok, ea, normal_deg, covered, 0, cfg), ea, normal_deg)
+        hits: dict[Level, bool] = {}
+        for level in LEVELS:
+            hits[level] = not covered[level] and _passes(level, box_ok, ea, normal_deg, cfg)
+            covered[level] = covered[level] or hits[level]
+        out.add(det.kind, det.score, hits, ea, normal_deg)
 
 
 def _strict_frame(frame: EvalFrame, cfg: MatchConfig, out: _Outcomes) -> None:
@@ -204,11 +207,27 @@ def _strict_frame(frame: EvalFrame, cfg: MatchConfig, out: _Outcomes) -> None:
         if iou is None or not same:
             out.add(det.kind, det.score, dict.fromkeys(LEVELS, False), 0.0, math.inf)
             continue
-        g = same[int(np.argmax(iou[idx, same]))]
-        ea = _axis_ea(det, parts[g], "strict", frame.gt.width, frame.gt.height)
-        normal_deg = _strict_normal_deg(det.plane_normal, parts[g].normal)
-        out.add(det.kind, det.score, _hits(bool(iou[idx, g] > cfg.iou_min), ea, normal_deg, covered, g, cfg),
-                ea, normal_deg)
+        errors: dict[int, tuple[float, float]] = {}  # part -> (EA, normal error), computed once
+        hits: dict[Level, bool] = {}
+        diag = same[int(np.argmax(iou[idx, same]))]  # the part whose EA / normal error ``out`` records
+        for level in LEVELS:  # COCO-style: the best-IoU part not yet covered at this level
+            free = [g for g in same if g not in covered[level]]
+            if not free:
+                hits[level] = False
+                continue
+            g = free[int(np.argmax(iou[idx, free]))]
+            if g not in errors:
+                errors[g] = (_axis_ea(det, parts[g], "strict", frame.gt.width, frame.gt.height),
+                             _strict_normal_deg(det.plane_normal, parts[g].normal))
+            hits[level] = _passes(level, bool(iou[idx, g] > cfg.iou_min), *errors[g], cfg)
+            if hits[level]:
+                covered[level].add(g)
+            if level == "bbox":
+                diag = g
+        if diag not in errors:
+            errors[diag] = (_axis_ea(det, parts[diag], "strict", frame.gt.width, frame.gt.height),
+                            _strict_normal_deg(det.plane_normal, parts[diag].normal))
+        out.add(det.kind, det.score, hits, *errors[diag])
 
 
 def articulation_ap(frames: list[EvalFrame], protocol: Protocol, npos: dict[MotionType, int],
