@@ -1,0 +1,131 @@
+"""``arti3d mine``: mine videos into annotation clips; import mosaic annotations; select Charades mini-clips."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from arti3d.errors import InputError
+
+NAME = "mine"
+HELP = ("mine videos into 3 s clips worth annotating (shots, hand filter, keyframes, mosaics, manifest); "
+        "or import mosaic annotations (--annotations) or cut Charades mini-clips (--charades)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's flags."""
+    parser.add_argument("videos", nargs="*", metavar="VIDEOS",
+                        help="video files, image folders or images (with --charades: folders holding <id>.mp4)")
+    parser.add_argument("-o", "--out", required=True, type=Path, metavar="OUTDIR", help="output folder")
+    run = parser.add_mutually_exclusive_group()
+    run.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count; 1: serial)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run on a dask distributed cluster (e.g. tcp://10.0.0.5:8786); workers must see OUTDIR")
+    shots = parser.add_argument_group("shots")
+    shots.add_argument("--stride", type=int, default=3, help="analyse every N-th frame (default 3)")
+    shots.add_argument("--analysis-size", type=int, default=480, help="longer side in px for analysis (480)")
+    shots.add_argument("--max-speed", type=float, default=0.25,
+                       help="largest camera motion, image diagonals per second (0.25)")
+    shots.add_argument("--max-drift", type=float, default=0.12,
+                       help="largest motion from a shot's first frame, image diagonals (0.12)")
+    shots.add_argument("--min-shot-s", type=float, default=1.0, help="shorter shots are dropped (1.0 s)")
+    filters = parser.add_argument_group("filters")
+    filters.add_argument("--no-hands", action="store_true", help="keep shots without hands (no mediapipe needed)")
+    filters.add_argument("--hand-interval-s", type=float, default=1.0, help="hand sampling interval (1.0 s)")
+    filters.add_argument("--category-model", default=None, metavar="PATH",
+                         help="articulation detector weights (or shipped name) scoring each clip's keyframes")
+    filters.add_argument("--category-min-score", type=float, default=0.3, help="keep clips scoring >= this (0.3)")
+    clips = parser.add_argument_group("clips")
+    clips.add_argument("--clip-size", type=int, default=640, help="longer side of written frames in px (640)")
+    clips.add_argument("--no-clip-video", action="store_true", help="write keyframes and mosaics only")
+    clips.add_argument("--source", choices=("video", "folder"), default="video",
+                       help="a video's source (uploader) for splits: itself, or its folder's name")
+    imp = parser.add_argument_group("annotation import (--annotations)")
+    imp.add_argument("--annotations", type=Path, default=None, metavar="FILE",
+                     help="mosaic annotations (JSON/JSON lines) -> OUTDIR/cached_set_<split>.json")
+    imp.add_argument("--split-seed", type=int, default=0, help="seed of the source split and negatives (0)")
+    imp.add_argument("--negatives-per-shot", type=int, default=1, help="negative clips per positive shot (1)")
+    imp.add_argument("--val-sources", type=Path, default=None, help="text file: one validation source a line")
+    imp.add_argument("--test-sources", type=Path, default=None, help="text file: one test source a line")
+    parser.add_argument("--charades", type=Path, default=None, metavar="CSV",
+                        help="Charades annotation CSV: cut the 3 s mini-clips of the 8 opening/closing actions")
+
+
+def _read_list(path: Path | None) -> list[str]:
+    if path is None:
+        return []
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    return [line.strip() for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def _import(args: argparse.Namespace) -> int:
+    from arti3d.mine.annotations import ImportConfig, import_annotations
+
+    config = ImportConfig(seed=args.split_seed, negatives_per_shot=args.negatives_per_shot,
+                          split_sources={"val": _read_list(args.val_sources), "test": _read_list(args.test_sources)})
+    report = import_annotations(args.out, args.annotations, config)
+    out = sys.stdout
+    out.write(f"{'split':<6} {'positive frames':>15} {'negative frames':>15} {'boxes':>6}  file\n")
+    for split, counts in report.counts.items():
+        out.write(f"{split:<6} {counts['positive_frames']:>15} {counts['negative_frames']:>15} "
+                  f"{counts['boxes']:>6}  {report.files[split]}\n")
+    for line in report.skipped:
+        out.write(f"skipped: {line}\n")
+    return 0
+
+
+def _charades(args: argparse.Namespace) -> int:
+    from arti3d.mine.charades import mine_charades
+    from arti3d.mine.clips import ClipConfig
+
+    records = mine_charades(args.charades, [Path(v) for v in args.videos], args.out,
+                            ClipConfig(max_side_px=args.clip_size, write_video=not args.no_clip_video))
+    written = sum(1 for r in records if r["decision"] == "written")
+    sys.stdout.write(f"charades: {written} mini-clips written, {len(records) - written} dropped, into {args.out}\n")
+    return 0
+
+
+def _mine(args: argparse.Namespace) -> int:
+    from arti3d.mine.category import CategoryConfig
+    from arti3d.mine.clips import ClipConfig
+    from arti3d.mine.hands import HandConfig
+    from arti3d.mine.runner import MineConfig, VideoSummary, run_mining
+    from arti3d.mine.shots import ShotConfig
+
+    if not args.videos:
+        raise InputError("no VIDEOS given (or use --annotations / --charades)")
+    try:
+        config = MineConfig(
+            shots=ShotConfig(stride=args.stride, max_side_px=args.analysis_size, max_speed_per_s=args.max_speed,
+                             max_drift=args.max_drift, min_shot_s=args.min_shot_s),
+            hands=HandConfig(enabled=not args.no_hands, interval_s=args.hand_interval_s),
+            category=CategoryConfig(model=args.category_model, min_score=args.category_min_score),
+            clips=ClipConfig(max_side_px=args.clip_size, write_video=not args.no_clip_video), source=args.source)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    out = sys.stdout
+    out.write(f"{'video':<32} {'status':<8} {'shots':>5} {'kept':>5} {'clips':>5}  error\n")
+
+    def show(v: VideoSummary) -> None:
+        out.write(f"{v.video_id[:32]:<32} {v.status:<8} {v.shots_found:>5} {v.shots_kept:>5} "
+                  f"{v.clips_written:>5}  {v.error or ''}\n")
+        out.flush()
+
+    try:
+        summary = run_mining(args.videos, args.out, config, workers=args.workers, scheduler=args.scheduler,
+                             on_video=show, progress=False)
+    except ImportError as exc:
+        raise InputError(f"{exc} (or pass --no-hands)") from None
+    out.write(f"manifest: {Path(args.out) / 'manifest.jsonl'}\n")
+    return 1 if summary.videos and len(summary.failed) == len(summary.videos) else 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Dispatch to mining, annotation import or Charades selection; exit 1 when every video failed."""
+    if args.annotations is not None:
+        return _import(args)
+    if args.charades is not None:
+        return _charades(args)
+    return _mine(args)
