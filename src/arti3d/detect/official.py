@@ -84,7 +84,9 @@ def official_key(d2_key: str) -> str | None:
 
 def official_key_shapes(model: ArtiRCNN | None = None) -> dict[str, tuple[int, ...]]:
     """The detectron2 keys and shapes the converter expects (spec Appendix A), derived from our model."""
-    model = model if model is not None else build_model(PRESETS["official"])
+    if model is None:
+        with torch.device("meta"):  # shapes only: no memory, no initialisation cost
+            model = build_model(PRESETS["official"])
     ours = {k: tuple(v.shape) for k, v in model.state_dict().items()}
     inverse: dict[str, str] = {}
     for key in ours:
@@ -147,8 +149,8 @@ def convert_official_state_dict(checkpoint: Mapping[str, Any], where: str = "che
     if not isinstance(state, Mapping):
         raise ConversionError(f"{where}: expected a state dict or {{'model': state_dict}}")
     state = {k: torch.as_tensor(v) for k, v in state.items()}
+    _check(state, official_key_shapes(), where)
     model = build_model(PRESETS["official"])
-    _check(state, official_key_shapes(model), where)
     ours: dict[str, torch.Tensor] = {}
     for d2_key, value in state.items():
         key = official_key(d2_key)

@@ -8,7 +8,6 @@ tensors may be stored as float16 to halve the file (they are cast back to float3
 from __future__ import annotations
 
 import dataclasses
-import io
 import pickle
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,7 @@ import torch
 from arti3d.detect.config import DetectorConfig
 from arti3d.detect.model import ArtiRCNN, build_model
 from arti3d.errors import InputError
-from arti3d.io.atomic import write_bytes_atomic
+from arti3d.io.atomic import atomic_write
 
 __all__ = ["WEIGHTS_FORMAT", "load_model", "read_weights", "save_weights"]
 
@@ -34,9 +33,9 @@ def save_weights(model: ArtiRCNN, path: str | Path, *, meta: dict[str, Any] | No
         state[key] = value.half() if half and value.is_floating_point() else value.clone()
     payload = {"format": WEIGHTS_FORMAT, "config": dataclasses.asdict(model.cfg), "model": state,
                "meta": dict(meta or {})}
-    buffer = io.BytesIO()
-    torch.save(payload, buffer)
-    return write_bytes_atomic(path, buffer.getvalue())
+    with atomic_write(path) as tmp:
+        torch.save(payload, tmp)
+    return Path(path)
 
 
 def read_weights(path: str | Path) -> dict[str, Any]:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import io
 import logging
 import math
 import time
@@ -29,7 +28,7 @@ from arti3d.detect.config import PRESETS, DetectorConfig
 from arti3d.detect.model import ArtiRCNN, build_model
 from arti3d.detect.weights import load_model, save_weights
 from arti3d.errors import InputError
-from arti3d.io.atomic import write_bytes_atomic
+from arti3d.io.atomic import atomic_write
 from arti3d.train.augment import make_example
 from arti3d.train.config import StageConfig, TrainConfig
 from arti3d.train.data import Sample, read_cached_set
@@ -103,9 +102,8 @@ def _save_checkpoint(path: Path, model: nn.Module, opt: torch.optim.Optimizer, s
                      cfg: TrainConfig) -> None:
     payload = {"model": model.state_dict(), "optimizer": opt.state_dict(), "stage": stage_idx, "step": step,
                "config": dataclasses.asdict(cfg)}
-    buffer = io.BytesIO()
-    torch.save(payload, buffer)
-    write_bytes_atomic(path, buffer.getvalue())
+    with atomic_write(path) as tmp:
+        torch.save(payload, tmp)
 
 
 def _autocast(device: torch.device, enabled: bool) -> contextlib.AbstractContextManager[object]:
@@ -186,7 +184,8 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
             group["lr"] = _lr_at(step, stage, cfg.warmup_steps)
         with _autocast(device, cfg.bf16):
             losses = model(images, targets, tasks=stage.tasks)
-        assert isinstance(losses, dict)
+        if not isinstance(losses, dict):
+            raise TypeError("the model returned detections in training mode")
         total = sum(v.float() for v in losses.values())
         opt.zero_grad(set_to_none=True)
         total.backward()
