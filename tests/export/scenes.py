@@ -8,6 +8,7 @@ with a checkerboard over a gradient background.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,7 +79,7 @@ def _detection(frame: int, camera: Camera, corners: NDArray[np.float64], kind: s
 
 
 def _scene(kind: str, values: NDArray[np.float64], corners_ref: NDArray[np.float64], axis: Axis3D,
-           plane_ref: Plane, gaps: tuple[int, ...]) -> Scene:
+           plane_ref: Plane, gaps: tuple[int, ...], track_id: int = 7) -> Scene:
     camera = Camera.default(W, H)
     frame_indices = tuple(range(0, N_FRAMES * STRIDE, STRIDE))
     timestamps = tuple(1.5 + f / FPS for f in frame_indices)  # a clip that does not start at t = 0
@@ -94,10 +95,11 @@ def _scene(kind: str, values: NDArray[np.float64], corners_ref: NDArray[np.float
         frames.append(_render(camera, camera.project(states[i]), i))
         dets.append(() if i in gaps else (_detection(f, camera, states[i], kind, axis, normals[i]),))
     track_frames = tuple(f for i, f in enumerate(frame_indices) if i not in gaps)
-    track = Track(track_id=7, kind=kind, frames=track_frames, detection_indices=(0,) * len(track_frames))  # type: ignore[arg-type]
+    track = Track(track_id=track_id, kind=kind, frames=track_frames, detection_indices=(0,) * len(track_frames))  # type: ignore[arg-type]
     n = len(frame_indices)
     art = Articulation(
-        track_id=7, kind=kind, axis=axis, plane=plane_ref, reference_frame=frame_indices[0], frames=frame_indices,  # type: ignore[arg-type]
+        track_id=track_id, kind=kind, axis=axis, plane=plane_ref,  # type: ignore[arg-type]
+        reference_frame=frame_indices[0], frames=frame_indices,
         angle_deg=tuple(float(v) for v in values) if kind == "rotation" else None,
         displacement_m=tuple(float(v) for v in values) if kind == "translation" else None,
         interpolated=tuple(i in gaps for i in range(n)), inliers=(True,) * n, iou=(0.9,) * n,
@@ -122,13 +124,27 @@ def door_scene() -> Scene:
     return _scene("rotation", values, corners, axis, Plane.from_normal_offset([0, 0, 1], 2.0), gaps=(5,))
 
 
-def drawer_scene() -> Scene:
+def drawer_scene(offset_x_m: float = 0.0, track_id: int = 7) -> Scene:
     """A 0.5 x 0.25 m drawer front 1.8 m away sliding 0 -> 0.3 m towards the camera (and a little right)."""
     corners = np.array([[-0.25, 0.0, 1.8], [0.25, 0.0, 1.8], [0.25, 0.25, 1.8], [-0.25, 0.25, 1.8]])
+    corners[:, 0] += offset_x_m
     direction = np.array([0.2, 0.0, -1.0]) / np.linalg.norm([0.2, 0.0, -1.0])
-    axis = Axis3D.from_point_direction([0.0, 0.125, 1.8], direction)
+    axis = Axis3D.from_point_direction([offset_x_m, 0.125, 1.8], direction)
     values = np.linspace(0.0, 0.3, N_FRAMES)
-    return _scene("translation", values, corners, axis, Plane.from_normal_offset([0, 0, 1], 1.8), gaps=())
+    return _scene("translation", values, corners, axis, Plane.from_normal_offset([0, 0, 1], 1.8), gaps=(),
+                  track_id=track_id)
+
+
+def two_part_scene() -> tuple[Scene, Scene, VideoResult]:
+    """The door (track 7) and a drawer to its right (track 8) in one result; frames are the door's."""
+    door, drawer = door_scene(), drawer_scene(offset_x_m=0.45, track_id=8)
+    a, b = door.result, drawer.result
+    dets = tuple(da + db for da, db in zip(a.detections, b.detections, strict=True))
+    drawer_track = dataclasses.replace(b.tracks[0], detection_indices=tuple(
+        len(a.detections[a.video.frame_indices.index(f)]) for f in b.tracks[0].frames))
+    result = VideoResult(video=a.video, camera=a.camera, detections=dets, tracks=(a.tracks[0], drawer_track),
+                         articulations=(a.articulations[0], b.articulations[0]), config={"scene": "two parts"})
+    return door, drawer, result
 
 
 def negative_scene() -> Scene:

@@ -129,3 +129,14 @@ def test_overlay_failure_leaves_no_file(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="frame provider gave shape"):
         write_overlay(scene.result, tmp_path, lambda i: scene.frames[i][:, :-1])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_overlay_of_stills_is_spaced_evenly(tmp_path: Path, rng: np.random.Generator) -> None:
+    w, h, n = 64, 48, 3
+    video = VideoInfo(source="images/", width=w, height=h, fps=0.0, frame_indices=tuple(range(n)),
+                      timestamps_s=(0.0,) * n)
+    result = VideoResult(video=video, camera=Camera.default(w, h), detections=((),) * n)
+    frames = [rng.integers(0, 256, (h, w, 3), dtype=np.uint8) for _ in range(n)]
+    write_overlay(result, tmp_path, frames.__getitem__)
+    _, times, _ = _decode(tmp_path / OVERLAY_NAME)
+    np.testing.assert_allclose(times, [0.0, 0.2, 0.4], atol=1.5 / 90000)

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arti3d.export.part_geometry import build_part_model, state_transforms, triangulate_polygon
+from arti3d.geometry.masks import mask_to_rle
 from arti3d.results import Track, VideoResult
 from tests.export.helpers import OUTLINE_TOL_PX, outline_error_px
 from tests.export.scenes import Scene, door_scene, drawer_scene
@@ -91,3 +92,17 @@ def test_triangulate_star_polygons_cover_the_area(radii: list[float], clockwise:
     tris = triangulate_polygon(poly)
     assert tris.shape == (k - 2, 3)
     assert sum(_area(poly[t]) for t in tris) == pytest.approx(_area(poly), rel=1e-9)
+
+
+def test_part_model_falls_back_to_the_box_for_a_mask_of_another_size(caplog: pytest.LogCaptureFixture) -> None:
+    scene = door_scene()
+    r = scene.result
+    det = r.detections[0][0]
+    small = mask_to_rle(np.zeros((60, 80), dtype=bool))
+    dets = ((dataclasses.replace(det, mask=small),), *r.detections[1:])
+    part = build_part_model(dataclasses.replace(r, detections=dets), r.articulations[0])
+    assert part is not None and "mask size 80x60" in caplog.text
+    x1, y1, x2, y2 = det.box_xyxy_px
+    np.testing.assert_allclose(part.outline_px, [[x1, y1], [x2, y1], [x2, y2], [x1, y2]])
+    # the box is the mask's pixel-edge extent: within a pixel of the true outline
+    assert outline_error_px(part.vertices_m, scene.corners_ref_m, r.camera) < 1.5

@@ -16,7 +16,8 @@ camera frame with :func:`arti3d.conventions.camera_to_gltf` (x, -y, -z). The sce
 * ``axis_<track_id>``: the axis as a line primitive, blue (rotation) or pink (translation);
 * one animation ``articulation`` with one channel per part, keyed at every articulation frame at its real
   timestamp relative to the first analysed frame (``video.timestamps_s[i] - video.timestamps_s[0]``, the
-  clock of ``overlay.mp4``), LINEAR interpolation. The nodes' static pose is the first keyed state.
+  clock of ``overlay.mp4``; see ``arti3d.export.frames.export_times_s``), LINEAR interpolation. The
+  nodes' static pose is the first keyed state.
 
 Materials are unlit (``KHR_materials_unlit``; viewers without it fall back to plain PBR) and double-sided;
 frames are embedded as JPEG. A result without an articulation that can be built gives no file: the writer
@@ -34,7 +35,7 @@ import pygltflib as gl
 from numpy.typing import NDArray
 
 from arti3d.conventions import camera_to_gltf
-from arti3d.export.frames import FrameProvider
+from arti3d.export.frames import FrameProvider, export_times_s
 from arti3d.export.overlay_video import KIND_RGB
 from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model
 from arti3d.io.atomic import atomic_write
@@ -86,11 +87,10 @@ class _BinaryBuilder:
 
 
 def animation_times_s(result: VideoResult, frames: tuple[int, ...]) -> NDArray[np.float64]:
-    """Key times (s) of ``frames``: timestamps relative to the first analysed frame, strictly increasing."""
-    ts = result.video.timestamps_s
+    """Key times (s) of ``frames`` on the exports' clock (:func:`export_times_s`), strictly increasing."""
+    clock = export_times_s(result.video)
     pos = {f: i for i, f in enumerate(result.video.frame_indices)}
-    t0 = ts[0]
-    out = np.array([max(ts[pos[f]] - t0, 0.0) for f in frames], dtype=np.float64)
+    out = np.array([max(clock[pos[f]], 0.0) for f in frames], dtype=np.float64)
     for k in range(1, out.size):
         out[k] = max(out[k], out[k - 1] + _MIN_KEY_STEP_S)
     return out

@@ -13,7 +13,8 @@ gives each articulation's value in that frame: the angle in degrees or the displ
 
 Encoding: H.264 (libx264, yuv420p, CRF 20) through PyAV; if PyAV's FFmpeg has no software H.264 encoder,
 MPEG-4 part 2 with a logged warning. Each frame keeps its real timestamp (``video.timestamps_s`` minus the
-first one, 1/90000 s time base; 1/60000 s for MPEG-4). yuv420p needs even sizes, so an odd width or height
+first one, 1/90000 s time base; 1/60000 s for MPEG-4; stills without timestamps are spaced evenly, see
+``arti3d.export.frames.export_times_s``). yuv420p needs even sizes, so an odd width or height
 is padded by one replicated pixel column/row on the right/bottom.
 """
 
@@ -29,7 +30,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.export.frames import FrameProvider
+from arti3d.export.frames import STILLS_FPS, FrameProvider, export_times_s
 from arti3d.geometry.camera import Camera
 from arti3d.io.atomic import atomic_write
 from arti3d.results import Articulation, FrameDetection, MotionType, VideoResult
@@ -211,22 +212,21 @@ def draw_overlay(rgb: NDArray[np.uint8], result: VideoResult, position: int) -> 
 
 
 # --------------------------------------------------------------------------------------------- encoding
-def _pts(timestamps_s: tuple[float, ...], time_base: Fraction) -> list[int]:
-    """Strictly increasing presentation times in ``time_base`` units, relative to the first frame."""
-    t0 = timestamps_s[0] if timestamps_s else 0.0
+def _pts(times_s: NDArray[np.float64], time_base: Fraction) -> list[int]:
+    """Strictly increasing presentation times in ``time_base`` units."""
     out: list[int] = []
-    for t in timestamps_s:
-        p = int(round((t - t0) / time_base))
+    for t in times_s:
+        p = int(round(float(t) / time_base))
         out.append(max(p, out[-1] + 1) if out else max(p, 0))
     return out
 
 
 def _frame_rate(result: VideoResult) -> Fraction:
+    """The stream's nominal rate (players show it; the real times are in the timestamps)."""
     if result.video.fps > 0:
         return Fraction(result.video.fps).limit_denominator(1001)
-    ts = np.diff(np.asarray(result.video.timestamps_s, dtype=np.float64))
-    ts = ts[ts > 0]
-    return Fraction(float(1.0 / np.median(ts))).limit_denominator(1001) if ts.size else Fraction(25)
+    steps = np.diff(export_times_s(result.video))
+    return Fraction(float(1.0 / np.median(steps))).limit_denominator(1001) if steps.size else Fraction(STILLS_FPS)
 
 
 def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> list[Path]:
@@ -249,7 +249,7 @@ def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> l
             stream.options = {"crf": "20", "preset": "veryfast"} if codec == "libx264" else {}
             if codec == FALLBACK_ENCODER:
                 stream.bit_rate = 4 * even_w * even_h
-            for i, pts in enumerate(_pts(result.video.timestamps_s, time_base)):
+            for i, pts in enumerate(_pts(export_times_s(result.video), time_base)):
                 rgb = frames(i)
                 if rgb.shape != (h, w, 3):
                     raise ValueError(f"frame provider gave shape {rgb.shape} at position {i}; expected {(h, w, 3)}")

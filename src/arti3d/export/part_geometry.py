@@ -125,9 +125,12 @@ def _track_detections(result: VideoResult, art: Articulation) -> dict[int, Frame
     return out
 
 
-def _outline_px(det: FrameDetection) -> NDArray[np.float64]:
-    """The detection's outer mask outline (simplified), or its box when it has no mask."""
-    if det.mask is not None:
+def _outline_px(det: FrameDetection, camera: Camera) -> NDArray[np.float64]:
+    """The detection's outer mask outline (simplified), or its box when it has no mask of the camera's size."""
+    if det.mask is not None and (det.mask.height, det.mask.width) != (camera.height, camera.width):
+        _LOG.warning("frame %d: mask size %dx%d is not the camera's %dx%d; using the box as the part's outline",
+                     det.frame_index, det.mask.width, det.mask.height, camera.width, camera.height)
+    elif det.mask is not None:
         polys = mask_to_polygons(det.mask.decode())
         if polys:
             poly = polys[0].astype(np.float32).reshape(-1, 1, 2)
@@ -168,7 +171,7 @@ def build_part_model(result: VideoResult, art: Articulation) -> PartModel | None
     T_f = transforms[j]  # noqa: N806 - transform name
     ref = art.plane
     plane_f = Plane.from_point_normal(transform_points(T_f, ref.n[None] * ref.offset_m)[0], T_f[:3, :3] @ ref.n)
-    outline = _outline_px(dets[frame])
+    outline = _outline_px(dets[frame], result.camera)
     pts_f = lift_pixels_to_plane(outline, plane_f, result.camera)
     ok = np.all(np.isfinite(pts_f), axis=1)
     if int(ok.sum()) < 3:

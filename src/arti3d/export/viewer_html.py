@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from arti3d.conventions import camera_to_gltf
-from arti3d.export.frames import FrameProvider
+from arti3d.export.frames import FrameProvider, export_times_s
 from arti3d.export.overlay_video import KIND_RGB, draw_overlay
 from arti3d.export.part_geometry import PartModel, backdrop_quad, build_part_model
 from arti3d.io.atomic import write_text_atomic
@@ -93,6 +93,7 @@ def viewer_data(result: VideoResult, frames: FrameProvider) -> dict[str, Any]:
     depth = max(1.0, 1.25 * max((p.max_depth_m for p in parts), default=2.0))
     quad, _ = backdrop_quad(result.camera, depth)
     cam = result.camera
+    clock = export_times_s(result.video)
     if not result.articulations:
         message = "No articulation was found in this video: frames and detections only."
     elif not parts:
@@ -103,7 +104,7 @@ def viewer_data(result: VideoResult, frames: FrameProvider) -> dict[str, Any]:
         "source": result.video.source, "width": cam.width, "height": cam.height,
         "yfov_rad": float(2.0 * np.arctan(cam.height / (2.0 * cam.fy))),
         "frames": [{"position": p, "index": result.video.frame_indices[p],
-                    "time_s": round(result.video.timestamps_s[p] - result.video.timestamps_s[0], 6),
+                    "time_s": round(float(clock[p]), 6),
                     "image": _data_uri(draw_overlay(frames(p), result, p))} for p in positions],
         "backdrop": _pts(quad), "parts": [_part_data(result, p, positions) for p in parts], "message": message,
     }
