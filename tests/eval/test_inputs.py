@@ -8,9 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arti3d.eval import EvalConfig, EvalInputError, evaluate_paths, load_ground_truth
 from arti3d.eval.ground_truth import clip_name_of_result
+from arti3d.eval.predictions import rescale_detection
 from tests.eval.factories import (
     det,
     official_ann,
@@ -110,11 +113,39 @@ def test_prediction_for_unknown_frame(tmp_path: Path) -> None:
         evaluate_paths(pred, gt)
 
 
-def test_prediction_of_another_size(tmp_path: Path) -> None:
-    gt = _synthetic(tmp_path)
-    pred = save_predictions(tmp_path / "pred", {"k1": video("clip.mp4", [[], []], width=1280, height=720)})
-    with pytest.raises(EvalInputError, match="analysed at 1280x720 but its ground truth is 640x480"):
-        evaluate_paths(pred, gt)
+@pytest.mark.parametrize("protocol", ["strict", "official"])
+def test_prediction_of_another_size_is_mapped_onto_the_ground_truth(tmp_path: Path, protocol: str) -> None:
+    parts = [det(0, BOX, rot=(0.6, 0.8, 40.0)), det(0, (350, 100, 500, 300), kind="translation", tra=(0.28, 0.96))]
+    gt = save_synthetic(tmp_path / "synth", {"k1": video("clip.mp4", [parts])})
+    # The same parts seen in a 1280x720 video (x2 horizontally, x1.5 vertically: aspect changed).
+    big = [rescale_detection(d, 2.0, 1.5) for d in parts]
+    pred = save_predictions(tmp_path / "pred", {"k1": video("clip.mp4", [big], width=1280, height=720)})
+    report = evaluate_paths(pred, gt, EvalConfig(protocol=protocol))
+    assert report.coverage.rescaled_clips == 1
+    for kind in ("rotation", "translation"):
+        for level in ("bbox", "bbox+axis", "bbox+axis+normal"):
+            assert report.ap.ap[kind][level] == pytest.approx(1.0), (kind, level)
+    if protocol == "strict":
+        assert report.ap.box_tp_ea_mean["rotation"] == pytest.approx(1.0, abs=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0, 6.283), st.floats(0, 200), st.floats(0.2, 5), st.floats(0.2, 5))
+def test_rescaled_axis_is_the_mapped_line(t: float, offset_px: float, sx: float, sy: float) -> None:
+    import math
+
+    d = det(0, BOX, rot=(math.sin(t), math.cos(t), offset_px))
+    r = rescale_detection(d, sx, sy)
+    assert r.rotation_axis is not None and r.rotation_axis[2] >= 0
+    # Two points of the original line, mapped, satisfy the new line equation x . (cos, sin) = p.
+    c = d.center_px
+    foot = c + offset_px * np.array([math.cos(t), math.sin(t)])
+    s2, c2, p2 = r.rotation_axis
+    for k in (-50.0, 80.0):
+        x = (foot + k * np.array([-math.sin(t), math.cos(t)])) * [sx, sy] - r.center_px
+        assert abs(x @ [c2, s2] - p2) < 1e-6 * (1 + abs(k) * max(sx, sy) + offset_px * max(sx, sy))
+    back = rescale_detection(r, 1 / sx, 1 / sy)
+    np.testing.assert_allclose(back.box_xyxy_px, d.box_xyxy_px, atol=1e-9)
 
 
 def test_prediction_missing_every_keyframe(tmp_path: Path) -> None:
@@ -167,3 +198,18 @@ def test_official_json_end_to_end_reproduces_the_ea_vector(tmp_path: Path) -> No
     assert report.official_keys()["bbox+axis - arti_rot"] == 1.0
     assert report.ap.box_tp_ea_mean["rotation"] == pytest.approx(0.979215, abs=5e-7)
     assert report.coverage.frames == 2  # frame 10 is not a keyframe: not evaluated
+
+
+def test_synthetic_cached_set_uses_keyframes_and_the_3d_ground_truth_beside_it(tmp_path: Path) -> None:
+    from tests.eval.test_metrics3d import clip, gt_rotation
+
+    door = clip(gt_rotation(), source="/v/door.mp4")
+    root = save_synthetic(tmp_path / "synth", {"door": door})
+    records = [{"file_name": f"keyframes/door_{f}.jpg", "image_id": i, "height": 480, "width": 640,
+                "annotations": [official_ann((200, 100, 400, 400), rot_axis=None, normal=[0, 0, 1],
+                                             plane_offset_m=2.0)]} for i, f in enumerate((5, 15))]
+    gt_json = write_cached_set(root / "cached_set_test.json", records)
+    pred = save_predictions(tmp_path / "pred", {"door": door})
+    report = evaluate_paths(pred, gt_json)
+    assert report.gt_format == "cached_set" and report.coverage.frames == 1  # keyframe 15 is past frame 9
+    assert report.metrics3d is not None and report.metrics3d.summary["type_accuracy"] == 1.0

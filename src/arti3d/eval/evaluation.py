@@ -118,7 +118,8 @@ def evaluate(predictions: PredictionSet, gt: GroundTruth, config: EvalConfig | N
     ap = articulation_ap(frames, cfg.protocol, _npos(gt, frames, cfg.protocol), cfg.match)
     m3d = None
     if gt.videos and any(v.articulations for v in gt.videos.values()):
-        m3d = metrics_3d([(clip, gt.videos[clip], pred) for clip, pred in predictions.results.items()])
+        m3d = metrics_3d([(clip, gt.videos[clip], pred) for clip, pred in predictions.results.items()
+                          if clip in gt.videos])
     return EvalReport(config=cfg, gt_source=gt.source, gt_format=gt.format, pred_source=pred_source,
                       coverage=coverage, recognition=_recognition(frames, cfg.protocol), ap=ap, metrics3d=m3d)
 

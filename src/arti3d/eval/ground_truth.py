@@ -18,6 +18,7 @@ one detection per visible part and the exact 3D articulation; every frame of the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -335,7 +336,10 @@ def read_synthetic_gt(paths: list[Path], source: str, clip_names: list[str] | No
 
 def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
     """Read ground truth from an official ``cached_set_<split>.json``, a synthetic dataset folder
-    (``DIR/clips/*/gt.json``), or a single ``gt.json`` (contract 4)."""
+    (``DIR/clips/*/gt.json``), or a single ``gt.json`` (contract 4).
+
+    A cached_set JSON beside a ``clips/`` folder (our synthetic datasets) is evaluated on its keyframes,
+    and the 3D ground truth of its clips is read from ``clips/<clip>/gt.json`` for the 3D metrics."""
     p = Path(path)
     if p.is_dir():
         files = sorted(p.glob("clips/*/gt.json"))
@@ -352,4 +356,12 @@ def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> G
         raise EvalInputError(f"{p}: not valid JSON ({exc})") from exc
     if isinstance(head, dict) and "schema_version" in head:
         return read_synthetic_gt([p], str(p))
-    return _parse_cached_set(head, p, normal_frame)
+    truth = _parse_cached_set(head, p, normal_frame)
+    beside = {f.parent.name: f for f in sorted(p.parent.glob("clips/*/gt.json"))}
+    clips = {c for c, _ in truth.frames}
+    found = [c for c in sorted(clips) if c in beside]
+    if not found:
+        return truth
+    # A synthetic dataset's cached_set: keep its keyframes for the 2D protocol, add the 3D ground truth.
+    videos = read_synthetic_gt([beside[c] for c in found], str(p.parent), found).videos
+    return dataclasses.replace(truth, videos=videos)

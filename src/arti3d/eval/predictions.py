@@ -9,7 +9,9 @@ analysed (``video.frame_indices``); :class:`Coverage` reports what was left out.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +20,8 @@ from arti3d.eval.errors import EvalInputError
 from arti3d.eval.ground_truth import GroundTruth, GtFrame, clip_name_of_result
 from arti3d.results import FrameDetection, VideoResult
 
-__all__ = ["Coverage", "EvalFrame", "PredictionSet", "find_result_files", "load_predictions", "pair_frames"]
+__all__ = ["Coverage", "EvalFrame", "PredictionSet", "find_result_files", "load_predictions", "pair_frames",
+           "rescale_detection"]
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +55,7 @@ class Coverage:
         gt_clips, gt_frames: clips / frames in the ground truth.
         clips, frames: clips / frames evaluated.
         missing_clips: ground-truth clips without a prediction (first few names kept in ``examples``).
+        rescaled_clips: predicted clips whose frame size differs from the ground truth's, mapped onto it.
     """
 
     gt_clips: int
@@ -60,11 +64,13 @@ class Coverage:
     frames: int
     missing_clips: int
     examples: tuple[str, ...]
+    rescaled_clips: int = 0
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict."""
         return {"gt_clips": self.gt_clips, "gt_frames": self.gt_frames, "clips": self.clips, "frames": self.frames,
-                "missing_clips": self.missing_clips, "missing_examples": list(self.examples)}
+                "missing_clips": self.missing_clips, "missing_examples": list(self.examples),
+                "rescaled_clips": self.rescaled_clips}
 
 
 def find_result_files(path: str | Path) -> list[Path]:
@@ -117,18 +123,54 @@ def _check_against_gt(clip: str, result: VideoResult, path: Path, gt: GroundTrut
     elif not analysed & set(gt_frames):
         raise EvalInputError(f"{path}: the analysed frames of clip {clip!r} include none of its ground-truth "
                              f"keyframes {list(gt_frames)}")
-    first = gt.frames[(clip, gt_frames[0])]
-    if (result.video.width, result.video.height) != (first.width, first.height):
-        raise EvalInputError(f"{path}: clip {clip!r} was analysed at {result.video.width}x{result.video.height} "
-                             f"but its ground truth is {first.width}x{first.height} pixels")
+
+
+def _rescaled_axis(params: tuple[float, ...], center: tuple[float, float], sx: float,
+                   sy: float) -> tuple[float, float, float]:
+    """(sin t, cos t, offset_px) of an axis line after scaling the image by (sx, sy)."""
+    s, c = params[0], params[1]
+    p = params[2] if len(params) == 3 else 0.0
+    foot = (sx * (center[0] + p * c), sy * (center[1] + p * s))
+    dx, dy = -sx * s, sy * c  # the line direction (-sin t, cos t), scaled
+    norm = math.hypot(dx, dy)
+    if norm == 0.0:
+        return (s, c, p)
+    cos_t, sin_t = dy / norm, -dx / norm
+    offset = (foot[0] - sx * center[0]) * cos_t + (foot[1] - sy * center[1]) * sin_t
+    if offset < 0:
+        cos_t, sin_t, offset = -cos_t, -sin_t, -offset
+    return (sin_t, cos_t, offset)
+
+
+def rescale_detection(det: FrameDetection, sx: float, sy: float) -> FrameDetection:
+    """``det`` in an image scaled by (sx, sy) (the authors' 640x480 squash, for example): box and 2D axes
+    mapped, each axis kept as the same line; normals, offsets and masks are left as they are."""
+    x1, y1, x2, y2 = det.box_xyxy_px
+    cx, cy = (float(v) for v in det.center_px)
+    rot = None if det.rotation_axis is None else _rescaled_axis(det.rotation_axis, (cx, cy), sx, sy)
+    tra = None if det.translation_axis is None else _rescaled_axis(det.translation_axis, (cx, cy), sx, sy)[:2]
+    return dataclasses.replace(det, box_xyxy_px=(x1 * sx, y1 * sy, x2 * sx, y2 * sy), rotation_axis=rot,
+                               translation_axis=tra, mask=None)
+
+
+def _scale_to_gt(clip: str, result: VideoResult, gt: GroundTruth, first_frame: int) -> tuple[float, float] | None:
+    first = gt.frames[(clip, first_frame)]
+    if (result.video.width, result.video.height) == (first.width, first.height):
+        return None
+    log.info("clip %r: predictions at %dx%d are mapped onto the ground truth's %dx%d pixels", clip,
+             result.video.width, result.video.height, first.width, first.height)
+    return (first.width / result.video.width, first.height / result.video.height)
 
 
 def pair_frames(predictions: PredictionSet, gt: GroundTruth) -> tuple[list[EvalFrame], Coverage]:
     """The evaluated frames, in ground-truth order, and the coverage.
 
+    Predictions made at another frame size than the ground truth's (e.g. 1280x720 against the authors'
+    640x480) are mapped onto the ground truth's pixels with :func:`rescale_detection`.
+
     Raises:
         EvalInputError: a prediction names a clip the ground truth does not have, a frame outside a
-            fully listed ground-truth clip, none of a keyframe-only clip's keyframes, or another size.
+            fully listed ground-truth clip, or none of a keyframe-only clip's keyframes.
     """
     gt_clips = gt.clips()
     for clip, result in predictions.results.items():
@@ -138,14 +180,18 @@ def pair_frames(predictions: PredictionSet, gt: GroundTruth) -> tuple[list[EvalF
                                  f"({len(gt_clips)} clips: {known})")
         _check_against_gt(clip, result, predictions.paths[clip], gt, gt_clips[clip])
     by_frame: dict[tuple[str, int], tuple[FrameDetection, ...]] = {}
+    rescaled = 0
     for clip, result in predictions.results.items():
+        scale = _scale_to_gt(clip, result, gt, gt_clips[clip][0])
+        rescaled += scale is not None
         for frame_index, dets in zip(result.video.frame_indices, result.detections, strict=True):
-            by_frame[(clip, frame_index)] = dets
+            by_frame[(clip, frame_index)] = dets if scale is None else tuple(
+                rescale_detection(d, *scale) for d in dets)
     frames = [EvalFrame(gt=g, detections=by_frame[key]) for key, g in gt.frames.items() if key in by_frame]
     missing = sorted(set(gt_clips) - set(predictions.results))
     coverage = Coverage(gt_clips=len(gt_clips), gt_frames=len(gt.frames),
                         clips=len(gt_clips) - len(missing), frames=len(frames),
-                        missing_clips=len(missing), examples=tuple(missing[:5]))
+                        missing_clips=len(missing), examples=tuple(missing[:5]), rescaled_clips=rescaled)
     if missing:
         log.warning("%d of %d ground-truth clips have no prediction (e.g. %s)", len(missing), len(gt_clips),
                     ", ".join(missing[:3]))
