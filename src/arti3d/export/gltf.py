@@ -89,8 +89,8 @@ class _BinaryBuilder:
 def animation_times_s(result: VideoResult, frames: tuple[int, ...]) -> NDArray[np.float64]:
     """Key times (s) of ``frames`` on the exports' clock (:func:`export_times_s`), strictly increasing."""
     clock = export_times_s(result.video)
-    pos = {f: i for i, f in enumerate(result.video.frame_indices)}
-    out = np.array([max(clock[pos[f]], 0.0) for f in frames], dtype=np.float64)
+    # np.interp is exact on analysed frames and also places a frame between two analysed ones
+    out = np.maximum(np.interp(np.asarray(frames, dtype=np.float64), result.video.frame_indices, clock), 0.0)
     for k in range(1, out.size):
         out[k] = max(out[k], out[k - 1] + _MIN_KEY_STEP_S)
     return out
