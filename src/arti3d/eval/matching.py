@@ -22,7 +22,9 @@ EA-score > 0.5, :mod:`arti3d.eval.ea_score`), ``bbox+normal`` (also normal error
    degenerate predicted *translation* segment zeroes the *rotation* EA of that detection (the authors'
    translation loop writes into the rotation matrix);
 7. a detection of the wrong type is a false positive of its own type; the best-IoU box is chosen among
-   all types.
+   all types;
+8. an annotated translation segment through the box centre encodes to (0, 0) and decodes to a vertical
+   line (spec 2.4); ties in score are ordered stably (``torch.sort`` leaves their order unspecified).
 
 ``strict`` (the default) differs as follows:
 
@@ -37,7 +39,9 @@ EA-score > 0.5, :mod:`arti3d.eval.ea_score`), ``bbox+normal`` (also normal error
    that level (COCO style, so duplicate or overlapping parts are all reachable), then judged against that
    part; ties in IoU go to the first part, ties in score keep the detections' input order (stable sort);
 7. as in ``official``, a part without an annotated axis (normal) is never a true positive at the levels
-   that need it.
+   that need it;
+8. an annotated translation segment keeps its direction even through the box centre
+   (``encode_translation_axis``).
 
 Both protocols decode and normalise at each frame's own size; the authors' code handles only 640x480.
 On synthetic ground truth (one :class:`~arti3d.eval.ground_truth.GtFrame` record per part) ``official``
