@@ -92,6 +92,9 @@ def test_clip_names_follow_contract_4(tmp_path: Path) -> None:
     assert clip_name_of_result(r, tmp_path / "out" / "result.json") == "abc_1_2"
     r = video("/data/clips/xyz/clip.mp4", [[]])
     assert clip_name_of_result(r, tmp_path / "xyz" / "result.json") == "xyz"
+    # Saved in a folder with another name: the source's folder names the clip when the GT knows it.
+    assert clip_name_of_result(r, tmp_path / "run1" / "result.json") == "run1"
+    assert clip_name_of_result(r, tmp_path / "run1" / "result.json", {"xyz", "abc"}) == "xyz"
 
 
 def _synthetic(tmp_path: Path) -> Path:

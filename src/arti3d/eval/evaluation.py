@@ -129,4 +129,4 @@ def evaluate_paths(pred: str | Path, gt: str | Path, config: EvalConfig | None =
     """Load predictions (a result.json or a folder of them) and ground truth (cached_set JSON, synthetic
     folder or gt.json) and evaluate them."""
     truth = load_ground_truth(gt, normal_frame)
-    return evaluate(load_predictions(pred), truth, config, pred_source=str(pred))
+    return evaluate(load_predictions(pred, truth.clips()), truth, config, pred_source=str(pred))

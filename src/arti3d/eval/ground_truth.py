@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -140,11 +141,19 @@ class GroundTruth:
         return {c: tuple(sorted(f)) for c, f in out.items()}
 
 
-def clip_name_of_result(result: VideoResult, path: Path) -> str:
-    """Clip name of a result file (contract 4): the stem of ``video.source``, or the name of the folder
-    holding the file when that stem is generic ("clip", "result", "gt", "frames")."""
+def clip_name_of_result(result: VideoResult, path: Path, known: Collection[str] | None = None) -> str:
+    """Clip name of a result file (contract 4): the stem of ``video.source``, or, when that stem is generic
+    ("clip", "result", "gt", "frames"), the name of the folder holding the file. When that folder name is
+    not among ``known`` clips but the folder holding the source is (``.../clips/<id>/clip.mp4``), the
+    latter is used."""
     stem = Path(result.video.source).stem
-    return path.resolve().parent.name if stem in GENERIC_STEMS or not stem else stem
+    if stem and stem not in GENERIC_STEMS:
+        return stem
+    holder = path.resolve().parent.name
+    source_folder = Path(result.video.source).parent.name
+    if known is not None and holder not in known and source_folder in known:
+        return source_folder
+    return holder
 
 
 # --------------------------------------------------------------------------------------------- official JSON

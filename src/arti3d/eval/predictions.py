@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,8 +87,11 @@ def find_result_files(path: str | Path) -> list[Path]:
     return files
 
 
-def load_predictions(path: str | Path) -> PredictionSet:
-    """Load one ``result.json`` or a folder of them (searched recursively); clip names must be unique."""
+def load_predictions(path: str | Path, known_clips: Collection[str] | None = None) -> PredictionSet:
+    """Load one ``result.json`` or a folder of them (searched recursively); clip names must be unique.
+
+    ``known_clips`` (the ground truth's) only helps to name results of generically named sources
+    (see :func:`~arti3d.eval.ground_truth.clip_name_of_result`)."""
     results: dict[str, VideoResult] = {}
     paths: dict[str, Path] = {}
     for f in find_result_files(path):
@@ -95,7 +99,7 @@ def load_predictions(path: str | Path) -> PredictionSet:
             result = VideoResult.load(f)
         except SchemaError as exc:
             raise EvalInputError(str(exc)) from exc
-        clip = clip_name_of_result(result, f)
+        clip = clip_name_of_result(result, f, known_clips)
         if clip in results:
             raise EvalInputError(f"{f}: clip {clip!r} was already predicted by {paths[clip]}")
         _check_frame_indices(result, f)
