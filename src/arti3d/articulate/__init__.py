@@ -1,0 +1,10 @@
+"""Temporal optimisation: tracks -> one 3D articulation each (paper 4.2, spec 5). Frame: camera, metres.
+
+Public API (contract 2): :func:`optimize`, :func:`articulate_video`, :class:`ArticulationOutput`,
+:class:`ArticulationConfig`.
+"""
+
+from arti3d.articulate.config import ArticulationConfig
+from arti3d.articulate.optimize import ArticulationOutput, articulate_video, optimize
+
+__all__ = ["ArticulationConfig", "ArticulationOutput", "articulate_video", "optimize"]

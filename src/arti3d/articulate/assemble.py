@@ -1,0 +1,193 @@
+"""Turn an accepted solution into an :class:`arti3d.results.Articulation`. Frame: camera, metres; pixels.
+
+Conventions of the output (contract 2):
+
+* Inlier values are smoothed in time by a local weighted linear fit over +-``smoothing_window``
+  inlier frames (IoU-weighted; linear motion is unchanged; the per-frame IoU reported is the fit's).
+* Values cover every frame of the track's span. Frames without an inlier fit (gap frames, and observed
+  frames whose IoU is not above the inlier threshold) get values interpolated linearly in time
+  between the neighbouring inliers (held constant beyond the first/last one) and ``interpolated=True``.
+* Zero state: values are shifted so that the first frame of the span has value 0, and
+  ``Articulation.plane`` is the part's plane in that state (the reference detection that defined the
+  hypothesis is still named by ``reference_frame``).
+* Axis sign, so that opening is positive where it can be told: a translation direction more than 6
+  degrees out of the part's plane (a drawer) points towards the camera, as drawers are pulled out
+  towards the viewer. Otherwise (rotations, sliding parts) the direction follows the track's net
+  motion, so the last value is >= 0: the videos arti3d is made for show parts being opened, while the
+  geometry alone cannot tell (a door opening towards the camera and a laptop lid opening away from
+  it both start from a closed state). A clip that shows a closing motion therefore also reads as
+  positive.
+* Axis anchor: rotation: the hinge point closest to the segment's centroid; translation: the centroid.
+* ``axis_lines_px``: the 3D axis projected into every frame and clipped to the image (fixed for a
+  rotation; it follows the moving centroid for a translation).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.articulate.config import ArticulationConfig
+from arti3d.articulate.observations import TrackObservations
+from arti3d.articulate.solve import Solution
+from arti3d.geometry.axis2d import axis_line_in_image
+from arti3d.geometry.axis3d import Axis3D
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.motion import rotation_matrices
+from arti3d.geometry.plane import Plane
+from arti3d.results import Articulation, FitStats
+
+__all__ = ["build_articulation", "local_linear_smooth", "moving_span", "project_line_px"]
+
+#: |d . n| above this (sin 6 deg) makes a translation direction "out of plane" for the sign rule.
+_OUT_OF_PLANE = math.sin(math.radians(6.0))
+
+
+def project_line_px(point_m: NDArray[np.float64], direction: NDArray[np.float64], camera: Camera,
+                    half_length_m: float) -> tuple[float, float, float, float] | None:
+    """The image of the 3D line through ``point_m`` along ``direction``, clipped to the image, or None."""
+    length = max(half_length_m, 1e-3)
+    for _ in range(12):
+        ends = np.stack([point_m - length * direction, point_m + length * direction])
+        if np.all(ends[:, 2] > 1e-3):
+            break
+        length *= 0.5
+    else:
+        return None
+    px = camera.project(ends)
+    u = px[1] - px[0]
+    norm = float(np.hypot(*u))
+    if not np.isfinite(norm) or norm < 1e-9:
+        return None
+    u /= norm
+    line = axis_line_in_image(float(-u[0]), float(u[1]), 0.0, px[0], camera.width, camera.height)
+    return None if line is None else (float(line[0]), float(line[1]), float(line[2]), float(line[3]))
+
+
+def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], tolerance: float) -> tuple[int, int] | None:
+    """(first, last) frame of the motion: from the last frame still at the start value to the first at the end.
+
+    "At" means within ``tolerance`` of the median of the first (or last)
+    three values. None when the range does not exceed ``tolerance``.
+    """
+    if values.size == 0 or float(np.ptp(values)) <= tolerance:
+        return None
+    eps = tolerance
+    start, end = float(np.median(values[:3])), float(np.median(values[-3:]))
+    away = np.flatnonzero(np.abs(values - start) > eps)
+    before = np.flatnonzero(np.abs(values - end) > eps)
+    if away.size == 0 or before.size == 0:
+        return None
+    first = max(int(away[0]) - 1, 0)
+    last = min(int(before[-1]) + 1, values.size - 1)
+    return (int(frames[first]), int(frames[max(last, first)]))
+
+
+def local_linear_smooth(times: NDArray[np.float64], values: NDArray[np.float64], weights: NDArray[np.float64],
+                        window: int) -> NDArray[np.float64]:
+    """Each value replaced by a weighted least-squares line through its +-``window`` neighbours, at its time.
+
+    Neighbours are weighted by ``weights`` times a tricube kernel of the time distance (scaled to the
+    farthest neighbour plus one frame step), so a linear motion passes unchanged. ``window`` 0 returns
+    ``values``.
+    """
+    n = values.size
+    if window <= 0 or n < 3:
+        return values.copy()
+    out = values.copy()
+    for k in range(n):
+        lo, hi = max(0, k - window), min(n, k + window + 1)
+        t, v = times[lo:hi] - times[k], values[lo:hi]
+        reach = float(np.max(np.abs(t))) * (1.0 + 1.0 / max(hi - lo, 1)) or 1.0
+        w = weights[lo:hi] * (1.0 - np.clip(np.abs(t) / reach, 0.0, 1.0) ** 3) ** 3
+        sw = float(w.sum())
+        if sw <= 0:
+            continue
+        mt, mv = float(w @ t) / sw, float(w @ v) / sw
+        stt = float(w @ (t - mt) ** 2)
+        slope = float(w @ ((t - mt) * (v - mv))) / stt if stt > 1e-12 else 0.0
+        out[k] = mv - slope * mt
+    return out
+
+
+def _span_values(obs: TrackObservations, sol: Solution,
+                 window: int) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64]]:
+    inl = sol.summary.inliers
+    index_of = {int(p): k for k, p in enumerate(obs.positions)}
+    fitted = sol.fit.values.copy()
+    fitted[inl] = local_linear_smooth(obs.times[inl], fitted[inl], sol.fit.iou[inl], window)
+    values = np.interp(obs.span_times, obs.times[inl], fitted[inl])
+    inliers = np.zeros(obs.span_positions.size, dtype=bool)
+    iou = np.zeros(obs.span_positions.size)
+    for i, p in enumerate(obs.span_positions):
+        k = index_of.get(int(p))
+        if k is not None:
+            iou[i] = float(np.clip(sol.fit.iou[k], 0.0, 1.0))
+            if inl[k]:
+                inliers[i] = True
+                values[i] = fitted[k]
+    return values, inliers, ~inliers, iou
+
+
+def _zero_state(sol: Solution, x0: float) -> tuple[Plane, NDArray[np.float64], NDArray[np.float64]]:
+    """Plane, segment centroid and axis point at the state with value ``x0``."""
+    hyp = sol.hypothesis
+    c, p, d = hyp.centroid_m, hyp.axis.p, hyp.axis.d
+    if hyp.kind == "rotation":
+        rot = rotation_matrices(d, [x0])[0]
+        c0 = rot @ (c - p) + p
+        return Plane.from_point_normal(c0, rot @ hyp.plane.n), c0, p
+    c0 = c + x0 * d
+    return Plane.from_point_normal(c0, hyp.plane.n), c0, c0
+
+
+def _flip_sign(sol: Solution, plane: Plane, values: NDArray[np.float64]) -> bool:
+    if sol.hypothesis.kind == "translation":
+        along = float(sol.hypothesis.axis.d @ plane.n)
+        if abs(along) > _OUT_OF_PLANE:
+            return along > 0
+    return float(values[-1] - values[0]) < 0
+
+
+def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera,
+                       config: ArticulationConfig) -> Articulation:
+    """The :class:`Articulation` of an accepted solution (conventions in the module docstring)."""
+    hyp = sol.hypothesis
+    values, inliers, interpolated, iou = _span_values(obs, sol, config.smoothing_window)
+    plane, centroid, point = _zero_state(sol, float(values[0]))
+    values = values - values[0]
+    direction = hyp.axis.d
+    sign = -1.0 if _flip_sign(sol, plane, values) else 1.0
+    direction, values = sign * direction, sign * values
+    size = float(np.max(np.linalg.norm(hyp.outline_m - hyp.centroid_m, axis=1)))
+    if hyp.kind == "rotation":
+        anchor = point + float((centroid - point) @ direction) * direction
+        line = project_line_px(anchor, direction, camera, size)
+        lines = tuple(line for _ in values)
+    else:
+        anchor = centroid
+        lines = tuple(project_line_px(anchor + v * direction, direction, camera, size) for v in values)
+    per_time = sign * sol.summary.slope
+    unit = "s" if obs.time_unit == "s" else "frame"
+    if hyp.kind == "rotation":
+        slope, slope_unit, tol = math.degrees(per_time), f"deg/{unit}", math.radians(config.moving_tolerance_deg)
+    else:
+        slope, slope_unit, tol = per_time, f"m/{unit}", config.moving_tolerance_m
+    stats = FitStats(r2=sol.summary.r2, slope=float(slope), slope_unit=slope_unit,
+                     inlier_fraction=sol.summary.inlier_fraction, mean_iou=float(np.clip(sol.summary.mean_iou, 0, 1)),
+                     score=sol.summary.score)
+    frames = tuple(int(f) for f in obs.span_frames)
+    values_out = tuple(float(v) for v in (np.degrees(values) if hyp.kind == "rotation" else values))
+    return Articulation(
+        track_id=obs.track.track_id, kind=hyp.kind,
+        axis=Axis3D.from_point_direction(anchor, direction), plane=plane,
+        reference_frame=int(obs.span_frames[int(hyp.reference_position - obs.span_positions[0])]),
+        frames=frames,
+        angle_deg=values_out if hyp.kind == "rotation" else None,
+        displacement_m=values_out if hyp.kind == "translation" else None,
+        interpolated=tuple(bool(x) for x in interpolated), inliers=tuple(bool(x) for x in inliers),
+        iou=tuple(float(x) for x in iou), axis_lines_px=lines,
+        moving_frames=moving_span(values, obs.span_frames, tol), fit=stats,
+        confidence=float(np.clip(sol.summary.score, 0.0, 1.0)))

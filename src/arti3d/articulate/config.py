@@ -1,0 +1,167 @@
+"""Settings of the temporal optimisation (spec section 5, paper section 4.2). Units are in the field names.
+
+Angles are radians inside the code; the degree fields here are user-facing settings converted once
+(:attr:`ArticulationConfig.rotation_grid_rad` and friends).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.track.config import TrackerConfig
+
+__all__ = ["ArticulationConfig"]
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"ArticulationConfig.{name} must be a positive number. Got {value}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ArticulationConfig:
+    """How tracks are explained by one 3D plane, one 3D axis and a per-frame angle or displacement.
+
+    Attributes:
+        tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
+        num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
+        seed: seed of the reference-frame draw; combined with the track id, so a track's result does not
+            depend on the other tracks (the official code shares one global RNG, spec 5.2 1a).
+        rotation_grid_start_deg, rotation_grid_stop_deg, rotation_grid_step_deg: the angle grid
+            [start, stop) in degrees (spec 5.2 1c: -90, 180, 6 -> -90 ... 174, 45 values).
+        rotation_refine_steps_deg: successive local grids around each frame's best angle, each of
+            +-``refine_half_width`` steps of this size (degrees); the last step is the final resolution.
+        translation_grid_start_m, translation_grid_stop_m, translation_grid_step_m: displacement grid
+            [start, stop) in metres (spec 5.3: -1.0 ... 0.9, 20 values).
+        translation_refine_steps_m: as ``rotation_refine_steps_deg``, in metres.
+        refine_half_width: number of steps on each side of the current best in a refinement level.
+        refine_top: at most this many hypotheses (best grid scores first) are refined and tested, stopping
+            at the first accepted one.
+        inlier_iou: a frame is an inlier when its best reprojection IoU is strictly above this (paper: 0.5).
+        min_inliers: fewest inlier frames an accepted hypothesis needs (spec 5.2 2: 5).
+        min_inlier_fraction: fewest inliers as a fraction of the track's frames with a mask.
+        min_r2: least coefficient of determination of the linear fit value ~ time over the inliers
+            (paper: 0.4; the official code uses 0.3).
+        min_abs_slope: least absolute slope of that fit, in radians (rotation) or metres (translation)
+            per track duration, i.e. with time normalised to [0, 1] over the track's span: the fitted
+            change of angle or displacement from the first to the last frame (paper: k > 0.1, unit
+            unspecified). The slope reported in :class:`arti3d.results.FitStats` is in deg/s or m/s
+            (deg/frame or m/frame when no timestamps are given).
+        continuity_window: a frame's value is compared with the robust (Theil-Sen) local trend of its
+            inlier neighbours within this many observed frames on each side.
+        max_jump_deg, max_jump_m: a frame further than this from that trend is searched again around
+            it (see ``arti3d.articulate.fit.enforce_continuity``); 0 disables the check.
+        smoothing_window: the output values of inlier frames are smoothed by a local IoU-weighted linear
+            fit over this many inlier frames on each side (0: raw per-frame values). Per-frame IoU
+            maxima of noisy masks scatter by several degrees, most near fronto-parallel views.
+        front_only: reject candidate states in which the part would show the camera its other side
+            (the projected outline's winding flips), which removes the near-mirror solutions around
+            +-180 degrees of nearly edge-on references. Off for parts seen from both sides.
+        reference_normal_window: a hypothesis' plane normal is the tricube-weighted mean of the detected
+            normals within this many analysed frames of the reference frame (0: its own normal only).
+        consensus_iterations: how many times the reference plane normal is re-estimated from all
+            inlier frames' detected normals (each rotated back to the reference state by its fitted
+            angle) before refitting; a refit is kept when accepted and its score is at least the
+            previous one minus ``consensus_tolerance``. 0 disables it.
+        consensus_tolerance: see ``consensus_iterations`` (score units, i.e. IoU).
+        consensus_stop_deg: stop iterating once the normal moves by less than this (degrees).
+        crop_margin_frac: the working crop is the union of the track's boxes grown by this fraction of
+            its size on each side, plus ``crop_margin_px``. Masks only need to lie inside it: polygon
+            pixels outside it still count (as false positives), so no margin is needed for them;
+            occluder pixels outside it are not ignored.
+        crop_margin_px: see ``crop_margin_frac`` (pixels).
+        unexplained_score_factor: score multiplier of detections not explained by an accepted track
+            (spec 5.2: 0.6).
+        rewrite_explained_axes: give explained detections the 2D axis re-projected from the 3D axis
+            (the official code overwrites them with the reference frame's line).
+        moving_tolerance_deg, moving_tolerance_m: a frame counts as moved away from the track's start
+            (or not yet at its end) when its value differs by more than this; also at least 10 % of the
+            track's range (see ``moving_frames``).
+    """
+
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    num_hypotheses: int = 5
+    seed: int = 2020
+    rotation_grid_start_deg: float = -90.0
+    rotation_grid_stop_deg: float = 180.0
+    rotation_grid_step_deg: float = 6.0
+    rotation_refine_steps_deg: tuple[float, ...] = (1.5, 0.25)
+    translation_grid_start_m: float = -1.0
+    translation_grid_stop_m: float = 1.0
+    translation_grid_step_m: float = 0.1
+    translation_refine_steps_m: tuple[float, ...] = (0.025, 0.005)
+    refine_half_width: int = 3
+    refine_top: int = 2
+    inlier_iou: float = 0.5
+    min_inliers: int = 5
+    min_inlier_fraction: float = 0.3
+    min_r2: float = 0.4
+    min_abs_slope: float = 0.1
+    continuity_window: int = 8
+    max_jump_deg: float = 15.0
+    max_jump_m: float = 0.1
+    smoothing_window: int = 8
+    front_only: bool = False
+    reference_normal_window: int = 5
+    consensus_iterations: int = 4
+    consensus_tolerance: float = 0.01
+    consensus_stop_deg: float = 0.5
+    crop_margin_frac: float = 0.0
+    crop_margin_px: int = 1
+    unexplained_score_factor: float = 0.6
+    rewrite_explained_axes: bool = True
+    moving_tolerance_deg: float = 2.0
+    moving_tolerance_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.tracker, TrackerConfig):
+            raise ValueError(f"ArticulationConfig.tracker must be a TrackerConfig. Got {type(self.tracker).__name__}")
+        for name in ("num_hypotheses", "min_inliers", "refine_top", "refine_half_width", "continuity_window"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"ArticulationConfig.{name} must be >= 1. Got {getattr(self, name)}")
+        for name in ("rotation_grid_step_deg", "translation_grid_step_m", "moving_tolerance_deg",
+                     "moving_tolerance_m"):
+            _check_positive(name, getattr(self, name))
+        if self.rotation_grid_stop_deg <= self.rotation_grid_start_deg:
+            raise ValueError("ArticulationConfig.rotation_grid_stop_deg must exceed rotation_grid_start_deg. "
+                             f"Got {self.rotation_grid_start_deg}, {self.rotation_grid_stop_deg}")
+        if self.translation_grid_stop_m <= self.translation_grid_start_m:
+            raise ValueError("ArticulationConfig.translation_grid_stop_m must exceed translation_grid_start_m. "
+                             f"Got {self.translation_grid_start_m}, {self.translation_grid_stop_m}")
+        for name in ("rotation_refine_steps_deg", "translation_refine_steps_m"):
+            steps = getattr(self, name)
+            if not all(math.isfinite(s) and s > 0 for s in steps):
+                raise ValueError(f"ArticulationConfig.{name} must hold positive step sizes. Got {steps}")
+        for name in ("inlier_iou", "min_inlier_fraction", "min_r2", "unexplained_score_factor"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"ArticulationConfig.{name} must be in [0, 1]. Got {value}")
+        for name in ("min_abs_slope", "consensus_tolerance", "consensus_stop_deg", "crop_margin_frac", "max_jump_deg",
+                     "max_jump_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"ArticulationConfig.{name} must be >= 0. Got {value}")
+        for name in ("reference_normal_window", "consensus_iterations", "smoothing_window", "crop_margin_px"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"ArticulationConfig.{name} must be >= 0. Got {getattr(self, name)}")
+
+    @property
+    def rotation_grid_rad(self) -> NDArray[np.float64]:
+        """The rotation grid in radians (spec 5.2: 45 values, -90 ... 174 degrees)."""
+        deg = np.arange(self.rotation_grid_start_deg, self.rotation_grid_stop_deg - 1e-9, self.rotation_grid_step_deg)
+        return np.radians(deg)
+
+    @property
+    def rotation_refine_steps_rad(self) -> tuple[float, ...]:
+        """``rotation_refine_steps_deg`` in radians."""
+        return tuple(math.radians(s) for s in self.rotation_refine_steps_deg)
+
+    @property
+    def translation_grid_m(self) -> NDArray[np.float64]:
+        """The displacement grid in metres (spec 5.3: 20 values, -1.0 ... 0.9)."""
+        return np.arange(self.translation_grid_start_m, self.translation_grid_stop_m - 1e-9,
+                         self.translation_grid_step_m)
