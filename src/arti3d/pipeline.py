@@ -1,0 +1,370 @@
+"""``analyze()``: decode -> detect -> person masks -> track and optimise -> export.
+
+The main job of arti3d. It reads any source :func:`arti3d.io.video.open_video` accepts, runs the
+per-frame detector, optionally segments people (their pixels are occluders for the temporal
+optimisation), explains tracks with one 3D articulation each, and writes the requested files.
+
+Resolution: frames are decoded at most ``RunConfig.max_side_px`` on their longer side (aspect kept) so
+that absurd sizes neither exhaust memory nor slow the detector; everything is computed at that working
+size and mapped back to the video's own pixels before it is returned or written (boxes, masks, axes and
+the camera are scaled; 3D quantities do not change). Frames kept for the exports are stored as JPEG in
+memory (about 100 KB each at 640x480).
+
+Output folder: all files are first written into a temporary sibling folder which is renamed onto
+``outdir`` only once every file is complete, so a crash never leaves partial output.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from tqdm.auto import tqdm
+
+from arti3d.articulate import ArticulationConfig, articulate_video
+from arti3d.detect import DEFAULT_MODEL, Detector
+from arti3d.errors import Arti3dError, InputError
+from arti3d.export import WRITERS
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import mask_to_rle, rle_to_mask
+from arti3d.io.video import open_video
+from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
+
+__all__ = ["ALL_FORMATS", "RunConfig", "StageTimes", "analyze", "prepare_outdir"]
+
+logger = logging.getLogger(__name__)
+
+ALL_FORMATS: tuple[str, ...] = tuple(WRITERS)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RunConfig:
+    """Settings of one ``arti3d run``.
+
+    Attributes:
+        model: a shipped model name or a checkpoint path.
+        device: "cpu" or "cuda".
+        stride: analyse every ``stride``-th frame.
+        start: first frame index analysed.
+        end: analyse frames with index < ``end`` (None: to the end).
+        hfov_deg: horizontal field of view in degrees; None with no ``intrinsics``: the default camera.
+        intrinsics: (fx, fy, cx, cy) in the video's own pixels; overrides ``hfov_deg``.
+        score_threshold: detections below this score are dropped before tracking.
+        person_mask: segment people and ignore their pixels in the optimisation.
+        formats: which files to write (keys of ``arti3d.export.WRITERS``).
+        max_side_px: working resolution cap in pixels (longer side).
+        batch_size: frames per detector call.
+        articulation: the temporal optimisation's settings.
+    """
+
+    model: str = DEFAULT_MODEL
+    device: Literal["cpu", "cuda"] = "cpu"
+    stride: int = 1
+    start: int = 0
+    end: int | None = None
+    hfov_deg: float | None = None
+    intrinsics: tuple[float, float, float, float] | None = None
+    score_threshold: float = 0.5
+    person_mask: bool = True
+    formats: tuple[str, ...] = ALL_FORMATS
+    max_side_px: int = 1280
+    batch_size: int = 4
+    articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
+
+    def __post_init__(self) -> None:
+        if self.device not in ("cpu", "cuda"):
+            raise ValueError(f"RunConfig.device must be 'cpu' or 'cuda'. Got {self.device!r}")
+        if self.stride < 1:
+            raise ValueError(f"RunConfig.stride must be >= 1. Got {self.stride}")
+        if self.start < 0 or (self.end is not None and self.end <= self.start):
+            raise ValueError(f"RunConfig.start/end must satisfy 0 <= start < end. Got {self.start}, {self.end}")
+        if self.hfov_deg is not None and not 0 < self.hfov_deg < 180:
+            raise ValueError(f"RunConfig.hfov_deg must be in (0, 180) degrees. Got {self.hfov_deg}")
+        if not 0.0 <= self.score_threshold <= 1.0:
+            raise ValueError(f"RunConfig.score_threshold must be in [0, 1]. Got {self.score_threshold}")
+        unknown = [f for f in self.formats if f not in WRITERS]
+        if unknown:
+            raise ValueError(f"RunConfig.formats: unknown {unknown}; valid: {sorted(WRITERS)}")
+        if self.max_side_px < 64:
+            raise ValueError(f"RunConfig.max_side_px must be >= 64. Got {self.max_side_px}")
+        if self.batch_size < 1:
+            raise ValueError(f"RunConfig.batch_size must be >= 1. Got {self.batch_size}")
+
+    def camera_for(self, width: int, height: int) -> Camera:
+        """The camera of a ``width`` x ``height`` video under these settings."""
+        if self.intrinsics is not None:
+            fx, fy, cx, cy = self.intrinsics
+            return Camera(fx=fx, fy=fy, cx=cx, cy=cy, width=width, height=height)
+        if self.hfov_deg is not None:
+            return Camera.from_fov(width, height, self.hfov_deg)
+        return Camera.default(width, height)
+
+
+@dataclass(slots=True)
+class StageTimes:
+    """Wall-clock seconds spent in each stage of one run."""
+
+    decode_s: float = 0.0
+    detect_s: float = 0.0
+    person_s: float = 0.0
+    articulate_s: float = 0.0
+    export_s: float = 0.0
+
+    def as_dict(self) -> dict[str, float]:
+        """{stage: seconds}."""
+        return {k: getattr(self, k) for k in ("decode_s", "detect_s", "person_s", "articulate_s", "export_s")}
+
+
+# --------------------------------------------------------------------------------------------- output folder
+def prepare_outdir(outdir: str | Path, overwrite: bool) -> Path:
+    """Check that ``outdir`` can receive the results before any work is done.
+
+    Raises:
+        InputError: ``outdir`` is a file, is a non-empty folder without ``overwrite``, or is not writable.
+    """
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: output path exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise InputError(f"{out}: output folder is not empty (pass --overwrite to replace it)")
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=parent, prefix=f".{out.name}.check-"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{out}: output folder is not writable ({exc.strerror or exc})") from exc
+    return out
+
+
+def _commit_outdir(tmp: Path, out: Path) -> None:
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{time.time_ns()}")
+        out.rename(old)
+        tmp.rename(out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        tmp.rename(out)
+
+
+# --------------------------------------------------------------------------------------------- scaling
+def _scale_detection(det: FrameDetection, sx: float, sy: float, width: int, height: int) -> FrameDetection:
+    x1, y1, x2, y2 = det.box_xyxy_px
+    box = (min(x1 * sx, width), min(y1 * sy, height), min(x2 * sx, width), min(y2 * sy, height))
+    mask = None
+    if det.mask is not None:
+        m = rle_to_mask(det.mask).astype(np.uint8)
+        mask = mask_to_rle(cv2.resize(m, (width, height), interpolation=cv2.INTER_NEAREST).astype(bool))
+    rot = det.rotation_axis
+    if rot is not None:
+        # the line n . x = p (relative to the centre) maps to a line with normal (nx/sx, ny/sy)
+        s, c, p = rot
+        nx, ny = c / sx, s / sy
+        norm = float(np.hypot(nx, ny))
+        rot = (ny / norm, nx / norm, p / norm)
+    tra = det.translation_axis
+    if tra is not None:
+        s, c = tra
+        nx, ny = c / sx, s / sy
+        norm = float(np.hypot(nx, ny))
+        tra = (ny / norm, nx / norm)
+    return replace(det, box_xyxy_px=box, mask=mask, rotation_axis=rot, translation_axis=tra)
+
+
+def _scale_articulation(art: Articulation, sx: float, sy: float) -> Articulation:
+    lines = tuple(None if a is None else (a[0] * sx, a[1] * sy, a[2] * sx, a[3] * sy) for a in art.axis_lines_px)
+    return replace(art, axis_lines_px=lines)
+
+
+# --------------------------------------------------------------------------------------------- frames
+class _JpegFrames:
+    """The analysed frames, kept as JPEG in memory; ``frame(i)`` decodes position i at a given size."""
+
+    def __init__(self, quality: int = 92) -> None:
+        self._jpegs: list[bytes] = []
+        self._quality = quality
+
+    def add(self, rgb: NDArray[np.uint8]) -> None:
+        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, self._quality])
+        if not ok:
+            raise Arti3dError("could not encode a frame for the exports")
+        self._jpegs.append(buf.tobytes())
+
+    def __len__(self) -> int:
+        return len(self._jpegs)
+
+    def provider(self, width: int, height: int) -> Callable[[int], NDArray[np.uint8]]:
+        """A FrameProvider giving RGB frames at ``width`` x ``height``."""
+
+        def frame(i: int) -> NDArray[np.uint8]:
+            bgr = cv2.imdecode(np.frombuffer(self._jpegs[i], np.uint8), cv2.IMREAD_COLOR)
+            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+            if rgb.shape[1] != width or rgb.shape[0] != height:
+                rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_LINEAR)
+            return rgb
+
+        return frame
+
+
+def _person_segmenter(enabled: bool) -> Any:
+    if not enabled:
+        return None
+    try:
+        from arti3d.occluders import PersonSegmenter
+    except ImportError as exc:
+        logger.warning("person masks skipped: %s", exc)
+        return None
+    try:
+        return PersonSegmenter()
+    except ImportError as exc:
+        logger.warning("person masks skipped: %s", exc)
+        return None
+
+
+def _check_device(device: str) -> None:
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise InputError("--device cuda: CUDA is not available on this machine (use --device cpu)")
+
+
+# --------------------------------------------------------------------------------------------- main job
+def analyze(source: str | Path, outdir: str | Path | None = None, config: RunConfig | None = None, *,
+            overwrite: bool = False, progress: bool = True, detector: Detector | None = None,
+            times: StageTimes | None = None) -> VideoResult:
+    """Find and describe the articulations in a video, a folder of images or one image.
+
+    Args:
+        source: the input (any format :func:`arti3d.io.video.open_video` accepts).
+        outdir: folder for the files of ``config.formats``; None writes nothing.
+        config: settings (default :class:`RunConfig()`).
+        overwrite: replace a non-empty ``outdir``.
+        progress: show tqdm progress bars.
+        detector: an already loaded detector (else ``config.model`` is loaded).
+        times: filled with the seconds spent per stage.
+
+    Returns:
+        The :class:`VideoResult`, in the video's own pixels.
+
+    Raises:
+        Arti3dError: bad input, model or output folder (one line naming the file and the problem).
+    """
+    cfg = config or RunConfig()
+    st = times if times is not None else StageTimes()
+    out = prepare_outdir(outdir, overwrite) if outdir is not None else None
+    _check_device(cfg.device)
+    t0 = time.perf_counter()
+    reader = open_video(source, stride=cfg.stride, start=cfg.start, end=cfg.end, max_side_px=cfg.max_side_px)
+    info = reader.info
+    st.decode_s += time.perf_counter() - t0
+    det = detector if detector is not None else Detector.load(cfg.model, device=cfg.device)
+    segmenter = _person_segmenter(cfg.person_mask)
+    work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
+    detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress)
+    if not indices:
+        raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
+    t0 = time.perf_counter()
+    kept = [[d for d in frame if d.score >= cfg.score_threshold] for frame in detections]
+    output = articulate_video(kept, work_cam, cfg.articulation, occluders=occluders, timestamps_s=stamps)
+    st.articulate_s += time.perf_counter() - t0
+    result = _assemble(source, info, cfg, indices, stamps, output)
+    if out is not None:
+        t0 = time.perf_counter()
+        _write_outputs(result, out, store, cfg.formats, progress)
+        st.export_s += time.perf_counter() - t0
+    return result
+
+
+def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, st: StageTimes, progress: bool
+                   ) -> tuple[list[list[FrameDetection]], list[NDArray[np.bool_] | None] | None, list[int],
+                              list[float], _JpegFrames]:
+    detections: list[list[FrameDetection]] = []
+    occluders: list[NDArray[np.bool_] | None] | None = [] if segmenter is not None else None
+    indices: list[int] = []
+    stamps: list[float] = []
+    store = _JpegFrames()
+    batch: list[NDArray[np.uint8]] = []
+    batch_idx: list[int] = []
+
+    def flush() -> None:
+        t = time.perf_counter()
+        detections.extend(det(batch, frame_indices=batch_idx))
+        st.detect_s += time.perf_counter() - t
+        if segmenter is not None and occluders is not None:
+            t = time.perf_counter()
+            occluders.extend(segmenter(frame) for frame in batch)
+            st.person_s += time.perf_counter() - t
+        batch.clear()
+        batch_idx.clear()
+
+    bar = tqdm(total=reader.selected_count_estimate, desc="detect", unit="frame", disable=not progress)
+    it = iter(reader)
+    while True:
+        t = time.perf_counter()
+        frame = next(it, None)
+        st.decode_s += time.perf_counter() - t
+        if frame is None:
+            break
+        indices.append(frame.index)
+        stamps.append(frame.time_s)
+        store.add(frame.rgb)
+        batch.append(frame.rgb)
+        batch_idx.append(frame.index)
+        if len(batch) == cfg.batch_size:
+            flush()
+        bar.update(1)
+    if batch:
+        flush()
+    bar.close()
+    return detections, occluders, indices, stamps, store
+
+
+def _assemble(source: str | Path, info: Any, cfg: RunConfig, indices: Sequence[int], stamps: Sequence[float],
+              output: Any) -> VideoResult:
+    sx = info.native_width / info.width
+    sy = info.native_height / info.height
+    w, h = info.native_width, info.native_height
+    dets = output.detections
+    arts = output.articulations
+    if (w, h) != (info.width, info.height):
+        dets = [[_scale_detection(d, sx, sy, w, h) for d in frame] for frame in dets]
+        arts = [_scale_articulation(a, sx, sy) for a in arts]
+    config = asdict(cfg)
+    config["formats"] = list(cfg.formats)
+    return VideoResult(
+        video=VideoInfo(source=str(source), width=w, height=h, fps=float(info.fps),
+                        frame_indices=tuple(indices), timestamps_s=tuple(float(t) for t in stamps)),
+        camera=cfg.camera_for(w, h), detections=tuple(tuple(f) for f in dets),
+        tracks=tuple(output.tracks), articulations=tuple(arts), config=_jsonable(config))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float | int | str | bool) or value is None:
+        return value
+    return str(value)
+
+
+def _write_outputs(result: VideoResult, out: Path, store: _JpegFrames, formats: Sequence[str], progress: bool) -> None:
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    try:
+        provider = store.provider(result.video.width, result.video.height)
+        for name in tqdm(formats, desc="export", unit="file", disable=not progress):
+            WRITERS[name](result, tmp, provider)
+        _commit_outdir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
