@@ -107,7 +107,7 @@ def render_pr_curve(curves: dict[str, tuple[list[float], list[float]]], title: s
             prec, rec = curves[level]
             pts = np.array([to_px(0.0, prec[0])] + [to_px(r, p) for p, r in zip(prec, rec, strict=True)],
                            dtype=np.int32)
-            cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
+            cv2.polylines(img, [pts], False, colour, 5 - i, cv2.LINE_AA)  # thinner on top: overlaps stay visible
         value = ap.get(level)
         label = f"{level}: AP {'-' if value is None else f'{100 * value:.1f}'}"
         cv2.putText(img, label, (x0 + 12, y0 - 75 + 20 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
