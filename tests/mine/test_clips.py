@@ -10,8 +10,7 @@ import pytest
 from PIL import Image
 
 from arti3d.io import open_video
-from arti3d.mine.clips import (ClipAssembler, ClipConfig, even_crop, make_mosaic, nearest_indices, plan_clips,
-                               write_clip)
+from arti3d.mine.clips import ClipAssembler, ClipConfig, even_crop, make_mosaic, nearest_indices, plan_clips, write_clip
 from arti3d.mine.shots import Shot
 from tests.io.media import frame_number, numbered_frame, write_video
 

@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from arti3d.io import open_video
-from arti3d.mine.shots import ShotConfig, ShotDetector, detect_shots
+from arti3d.mine.shots import Shot, ShotConfig, ShotDetector, detect_shots
 from tests.mine.scenes import write_cut_and_pan
+
+
+@functools.cache
+def _real_shots(path: Path) -> tuple[list[Shot], int]:
+    """Shots of a real video with the default settings (cached: several tests look at the same files)."""
+    config = ShotConfig()
+    reader = open_video(path, stride=config.stride, max_side_px=config.max_side_px)
+    return detect_shots(reader, config), reader.info.frame_count
 
 
 def test_cut_and_pan_are_split(tmp_path: Path, rng: np.random.Generator) -> None:
@@ -19,7 +28,7 @@ def test_cut_and_pan_are_split(tmp_path: Path, rng: np.random.Generator) -> None
     usable = [s for s in shots if s.usable]
     assert len(usable) == 3, shots
     first, second, third = usable
-    # The cut lies between frames 59 and 60; analysed frames are 0, 3, ..., so the shot ends at 57, the next starts at 60.
+    # The cut lies between frames 59 and 60; analysed frames are 0, 3, ...: the shot ends at 57, the next starts at 60.
     assert (first.start_frame, first.end_frame, first.ended_by) == (0, 57, "cut")
     assert second.start_frame == 60
     # The pan starts at frame 120: the second shot ends there (too fast or too far), the pan itself is no shot.
@@ -64,9 +73,8 @@ def test_real_single_take_videos_give_one_long_shot(shared_data: Path, name: str
     # video must come out as one usable shot, with at most a few short fragments (RBO's first frames have
     # exposure drift).
     config = ShotConfig()
-    reader = open_video(shared_data / "video" / name, stride=config.stride, max_side_px=config.max_side_px)
-    shots = detect_shots(reader, config)
-    duration_s = reader.info.frame_count / fps
+    shots, frame_count = _real_shots(shared_data / "video" / name)
+    duration_s = frame_count / fps
     longest = max(shots, key=lambda s: s.duration_s)
     assert longest.usable and longest.duration_s > 0.85 * duration_s
     assert sum(1 for s in shots if s.usable) == 1
@@ -75,9 +83,6 @@ def test_real_single_take_videos_give_one_long_shot(shared_data: Path, name: str
 
 def test_real_handheld_video_moves(shared_data: Path) -> None:
     # A phone that follows a hand opening a cabinet: it drifts more than a static camera ever does.
-    config = ShotConfig()
-    shots = detect_shots(open_video(shared_data / "video" / "itaco_cabinet_door2.mp4", stride=config.stride,
-                                    max_side_px=config.max_side_px), config)
-    static = detect_shots(open_video(shared_data / "video" / "rbo_laptop01.avi", stride=config.stride,
-                                     max_side_px=config.max_side_px), config)
+    shots, _ = _real_shots(shared_data / "video" / "itaco_cabinet_door2.mp4")
+    static, _ = _real_shots(shared_data / "video" / "rbo_laptop01.avi")
     assert max(s.max_drift for s in shots) > 5 * max(s.max_drift for s in static)

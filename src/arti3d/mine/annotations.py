@@ -132,8 +132,9 @@ def mosaic_axis_to_frame(axis: Sequence[float], tile: int, width: int, height: i
     the frame); None when both endpoints fall in one pixel."""
     row, col = divmod(tile, 3)
     x1, y1, x2, y2 = (float(v) for v in axis)
-    out = [math.floor((3.0 * x1 - col) * width), math.floor((3.0 * y1 - row) * height),
-           math.floor((3.0 * x2 - col) * width), math.floor((3.0 * y2 - row) * height)]
+    eps = 1e-6  # a click exactly on a pixel boundary (k / W) must not fall to k - 1 by float rounding
+    out = [math.floor((3.0 * x1 - col) * width + eps), math.floor((3.0 * y1 - row) * height + eps),
+           math.floor((3.0 * x2 - col) * width + eps), math.floor((3.0 * y2 - row) * height + eps)]
     return None if out[:2] == out[2:] else out
 
 

@@ -262,10 +262,10 @@ def _run_dask(tasks: Sequence[tuple[Any, ...]], scheduler: str) -> Iterable[list
     except ImportError as exc:
         raise ImportError(f"dask distributed is not available ({exc}); install the 'mine' extra: "
                           "pip install 'arti3d[mine]'") from exc
-    with Client(scheduler, set_as_default=False) as client:
+    with Client(scheduler) as client:
         futures = [client.submit(_task, *t, pure=False) for t in tasks]
-        for future in dask_completed(futures):
-            yield future.result()
+        for _, result in dask_completed(futures, with_results=True):
+            yield result
 
 
 def run_mining(videos: Sequence[str | os.PathLike[str]], outdir: str | os.PathLike[str],
