@@ -1,0 +1,66 @@
+"""``arti3d synth``: generate synthetic articulation clips with full 3D ground truth (and a contact sheet)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from arti3d.errors import InputError
+from arti3d.synth import SynthConfig, generate_dataset, write_preview
+
+NAME = "synth"
+HELP = "generate synthetic videos of people opening/closing doors, drawers, laptops... with exact 3D ground truth"
+
+_LOG = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add this subcommand's flags."""
+    parser.add_argument("--out", required=True, type=Path, help="output folder (clips/, keyframes/, cached_set_*.json)")
+    parser.add_argument("--clips", type=int, default=10, help="number of clips to generate (default 10; 0 with "
+                                                               "--preview only draws the contact sheet)")
+    parser.add_argument("--seed", type=int, default=0, help="dataset seed (default 0); same seed, same ground truth")
+    parser.add_argument("--frames", type=int, default=90, help="frames per clip (default 90)")
+    parser.add_argument("--fps", type=float, default=30.0, help="frame rate in frames per second (default 30)")
+    parser.add_argument("--size", default="640x480", help="frame size WxH in pixels (default 640x480)")
+    parser.add_argument("--textures", default=None, help="folder of extra texture photos (jpg/png)")
+    parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    parser.add_argument("--negatives", type=float, default=0.2, help="fraction of clips without articulation")
+    parser.add_argument("--no-video", action="store_true", help="do not write clip.mp4")
+    parser.add_argument("--no-frames", action="store_true", help="write only the key frames, not frames/*.jpg")
+    parser.add_argument("--depth", choices=("keyframes", "all"), default="keyframes",
+                        help="which frames' depth maps extra.npz holds (default keyframes)")
+    parser.add_argument("--shake", type=float, default=1.0, help="hand-held camera motion scale (0 = tripod)")
+    parser.add_argument("--preview", action="store_true", help="also write OUT/preview.png (a contact sheet)")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError as exc:
+        raise InputError(f"--size must look like 640x480. Got {text!r}") from exc
+    return w, h
+
+
+def run(args: argparse.Namespace) -> int:
+    """Generate the clips, then the contact sheet if asked."""
+    width, height = _size(args.size)
+    try:
+        config = SynthConfig(width=width, height=height, num_frames=args.frames, fps=args.fps,
+                             negative_fraction=args.negatives, textures_dir=args.textures,
+                             depth_frames=args.depth, write_video=not args.no_video,
+                             write_frames=not args.no_frames, shake=args.shake)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+    if args.clips < 0 or args.workers < 1:
+        raise InputError(f"--clips must be >= 0 and --workers >= 1. Got {args.clips}, {args.workers}")
+    if args.clips:
+        summaries = generate_dataset(config, args.out, args.clips, args.seed, workers=args.workers)
+        positives = sum(s.positive for s in summaries)
+        sys.stdout.write(f"wrote {len(summaries)} clips ({positives} positive) to {args.out}\n")
+    if args.preview:
+        path = write_preview(args.out)
+        sys.stdout.write(f"contact sheet: {path}\n")
+    return 0

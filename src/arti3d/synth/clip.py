@@ -1,0 +1,265 @@
+"""Simulate one clip: scene, motion, person, camera, rendering. Frames: world -> camera of each frame.
+
+:func:`simulate_clip` draws everything from the clip seed, renders every frame with the analytic
+renderer and returns the images with their exact per-pixel ground truth (depth, labelled-face masks,
+amodal masks, person masks) and the part's state. The reference camera is frame 0's; the hand-held
+motion of frame f is ``T_cam_ref[f]`` (camera of frame f from camera of frame 0).
+
+A draw is rejected and redrawn (new attempt seed) when, in some frame, the labelled face turns away
+from the camera, leaves the image, or is less than a quarter visible.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.errors import Arti3dError
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import polygon_to_mask
+from arti3d.synth.config import GENERATOR_VERSION, SynthConfig
+from arti3d.synth.effects import Effects, apply_effects, sample_effects
+from arti3d.synth.motion import Timeline, camera_shake, sample_timeline, static_timeline
+from arti3d.synth.parts import Part
+from arti3d.synth.person import Person, sample_person
+from arti3d.synth.render import Light, MipTexture, Surface, clip_near, render_surfaces, shade, transform
+from arti3d.synth.scene import Scene, build_scene
+from arti3d.synth.shapes import LABEL_BACK, LABEL_FRONT, LABEL_PERSON, Sampler
+from arti3d.synth.textures import TextureBank, user_photo_paths
+from arti3d.synth.viewpoint import sample_intrinsics, sample_pose
+
+__all__ = ["SimulatedClip", "SynthError", "simulate_clip"]
+
+_LOG = logging.getLogger(__name__)
+_EXACT = frozenset({LABEL_FRONT, LABEL_BACK})
+
+
+class SynthError(Arti3dError):
+    """The generator could not make a valid clip (e.g. every draw failed the visibility checks)."""
+
+
+@dataclass
+class SimulatedClip:
+    """One rendered clip with exact ground truth (all arrays per frame, frame f in camera f).
+
+    Attributes:
+        camera: intrinsics (all frames).
+        rgb: (N, H, W, 3) uint8 frames (before compression).
+        depth_m: (N, H, W) float32 z-depth.
+        visible: (N, H, W) bool mask of the labelled face's visible pixels (all False for negatives).
+        amodal: (N, H, W) bool mask of the whole labelled face, occluders ignored.
+        person: (N, H, W) bool person mask.
+        T_cam_ref: (N, 4, 4) camera of frame f from camera of frame 0.
+        T_ref_world: (4, 4) camera of frame 0 from the world.
+        part: the articulated part; ``positive`` says whether it moves.
+        values: (N,) opening per frame (radians or metres).
+        face_label: LABEL_FRONT or LABEL_BACK: which face is labelled.
+        plan: every random parameter (JSON-ready).
+        effects: the camera effects (JPEG quality and H.264 CRF included).
+        label_pixels: (N, 6) visible pixels per surface label (``arti3d.synth.shapes`` LABEL_*) per frame.
+    """
+
+    camera: Camera
+    rgb: NDArray[np.uint8]
+    depth_m: NDArray[np.float32]
+    visible: NDArray[np.bool_]
+    amodal: NDArray[np.bool_]
+    person: NDArray[np.bool_]
+    T_cam_ref: NDArray[np.float64]
+    T_ref_world: NDArray[np.float64]
+    part: Part
+    positive: bool
+    values: NDArray[np.float64]
+    face_label: int
+    plan: dict[str, Any]
+    effects: Effects
+    label_pixels: NDArray[np.int64]
+
+
+def _hom(rot: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.eye(4)
+    out[:3, :3] = rot
+    out[:3, 3] = t
+    return out
+
+
+def _face_world(part: Part, label: int, value: float) -> NDArray[np.float64]:
+    rot, t = part.world_pose(value)
+    return part.faces[label] @ rot.T + t
+
+
+def _choose_face(part: Part, values: NDArray[np.float64], cams: NDArray[np.float64], camera: Camera) -> int | None:
+    """The panel face that faces the camera (cosine > 0.12) and stays in the image in every frame, or None."""
+    for label in (LABEL_FRONT, LABEL_BACK):
+        ok = True
+        for value, cam in zip(values, cams, strict=True):
+            verts = _face_world(part, label, float(value)) @ cam[:3, :3].T + cam[:3, 3]
+            centre = verts.mean(axis=0)
+            n = np.cross(verts[1] - verts[0], verts[2] - verts[0])
+            n /= np.linalg.norm(n)
+            cosine = abs(float(n @ centre)) / float(np.linalg.norm(centre))
+            # The face is seen from its outer side when the camera is on the side its outward normal points to.
+            rot, _ = part.world_pose(float(value))
+            outward = cam[:3, :3] @ rot @ (np.array([0.0, 0.0, 1.0]) if label == LABEL_FRONT else
+                                           np.array([0.0, 0.0, -1.0]))
+            if float(outward @ -centre) <= 0.0 or cosine < 0.12 or verts[:, 2].min() < 0.1:
+                ok = False
+                break
+            mask = polygon_to_mask(camera.project(verts), camera.height, camera.width)
+            if mask.sum() < 0.004 * camera.width * camera.height:
+                ok = False
+                break
+        if ok:
+            return label
+    return None
+
+
+def _light(sampler: Sampler, scene: Scene) -> tuple[NDArray[np.float64], Light]:
+    x0, x1, z1, hgt = scene.bounds
+    pos = np.array([sampler.uniform("light_x_m", x0 + 0.3, x1 - 0.3), hgt - 0.05,
+                    sampler.uniform("light_z_m", 0.5, z1 - 0.3)])
+    warm = sampler.uniform("light_warmth", -0.12, 0.15)
+    color = np.array([1.0 + warm, 1.0, 1.0 - warm])
+    light = Light(position_m=pos, intensity=sampler.uniform("light_intensity", 0.6, 1.6),
+                  ambient=sampler.uniform("ambient", 0.25, 0.6), color=color,
+                  falloff_m=sampler.uniform("light_falloff_m", 1.5, 4.0))
+    return pos, light
+
+
+def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...]) -> dict[str, Any] | None:
+    """One attempt at a clip's plan; None when it fails the analytic checks."""
+    negative = sampler.chance("negative", config.negative_fraction)
+    category = sampler.choice("category", config.categories)
+    bank = TextureBank(sampler.rng, user_paths)
+    scene = build_scene(sampler, bank, category)
+    part = scene.part
+    n = config.num_frames
+    timeline = static_timeline(sampler, n) if negative else sample_timeline(sampler, n, part.max_value)
+    camera = sample_intrinsics(sampler, config.width, config.height)
+    mid = float(np.median(timeline.values))
+    target = _face_world(part, LABEL_FRONT, mid).mean(axis=0)
+    rot_cw, t_cw = sample_pose(sampler, camera, target, max(part.width_m, part.height_m), scene.bounds)
+    shake_r, shake_t = camera_shake(sampler, n, config.fps, config.shake)
+    T_ref_world = _hom(rot_cw, t_cw)
+    cams = np.stack([_hom(shake_r[i], shake_t[i]) @ T_ref_world for i in range(n)])
+    face = _choose_face(part, timeline.values, cams, camera)
+    if face is None and not negative:
+        return None
+    present = sampler.chance("person_present", 1.0 if negative else 0.85)
+    walk = None
+    if negative and (not timeline.reach.any() or sampler.chance("walks_by", 0.5)):
+        z = sampler.uniform("walk_z_m", 0.5, 1.3) + part.t_wl[2]
+        xs = sorted((sampler.uniform("walk_x0_m", -2.0, -0.5), sampler.uniform("walk_x1_m", 0.5, 2.0)))
+        if sampler.chance("walk_leftwards", 0.5):
+            xs = xs[::-1]
+        walk = (np.array([xs[0], 0.0, z]), np.array([xs[1], 0.0, z]))
+        timeline = Timeline(values=timeline.values, holding=np.zeros(n, bool), reach=np.zeros(n),
+                            pattern="static")
+    person = sample_person(sampler, bank, walk) if present else None
+    return {"negative": negative, "category": category, "bank": bank, "scene": scene, "timeline": timeline,
+            "camera": camera, "T_ref_world": T_ref_world, "cams": cams, "face": face or LABEL_FRONT,
+            "person": person, "light": _light(sampler, scene)}
+
+
+def _person_frames(person: Person | None, part: Part, timeline: Timeline, cams: NDArray[np.float64]
+                   ) -> list[list[Surface]]:
+    n = len(timeline.values)
+    if person is None:
+        return [[] for _ in range(n)]
+    grips = np.stack([part.world_pose(float(v))[0] @ part.grip_l + part.world_pose(float(v))[1]
+                      for v in timeline.values])
+    outward = np.stack([part.world_pose(float(v))[0] @ np.array([0.0, 0.0, 1.0]) for v in timeline.values])
+    hands = grips + 0.02 * outward
+    rest = grips[0] + person.offset + np.array([0.0, 0.0, 0.25])
+    roots = person.roots(grips, timeline.reach, rest)
+    out = []
+    for i in range(n):
+        eye = -cams[i][:3, :3].T @ cams[i][:3, 3]
+        facing = grips[i] - roots[i] if person.walk is None else (person.walk[1] - person.walk[0])
+        out.append(person.surfaces(roots[i], facing, hands[i], float(timeline.reach[i]), eye, phase=i * 0.35))
+    return out
+
+
+def simulate_clip(config: SynthConfig, seed: int) -> SimulatedClip:
+    """Draw and render the clip of ``seed``; raises :class:`SynthError` if no draw passes the checks."""
+    user_paths = user_photo_paths(config.textures_dir)
+    for attempt in range(config.max_attempts):
+        sampler = Sampler(np.random.default_rng(np.random.SeedSequence([seed, attempt])))
+        plan = _draw(config, sampler, user_paths)
+        if plan is None:
+            continue
+        clip = _render(config, sampler, plan)
+        if clip is None:
+            continue
+        clip.plan = {"seed": seed, "attempt": attempt, "generator": GENERATOR_VERSION, "draws": sampler.record,
+                     "textures": plan["bank"].names()}
+        return clip
+    raise SynthError(f"seed {seed}: no valid clip in {config.max_attempts} attempts (visibility checks failed)")
+
+
+def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> SimulatedClip | None:
+    scene: Scene = plan["scene"]
+    part = scene.part
+    timeline: Timeline = plan["timeline"]
+    camera: Camera = plan["camera"]
+    cams: NDArray[np.float64] = plan["cams"]
+    light_pos, light = plan["light"]
+    textures = [MipTexture(t) for t in plan["bank"].textures]
+    people = _person_frames(plan["person"], part, timeline, cams)
+    n, h, w = config.num_frames, config.height, config.width
+    rgb = np.empty((n, h, w, 3), np.uint8)
+    depth = np.empty((n, h, w), np.float32)
+    visible = np.zeros((n, h, w), bool)
+    amodal = np.zeros((n, h, w), bool)
+    person = np.zeros((n, h, w), bool)
+    face: int = plan["face"]
+    label_pixels = np.zeros((n, 6), np.int64)
+    fx: Effects | None = None
+    for i in range(n):
+        rot, t = part.world_pose(float(timeline.values[i]))
+        world = list(scene.static) + [transform(s, rot, t) for s in part.moving] + people[i]
+        cam = cams[i]
+        surfaces = [transform(s, cam[:3, :3], cam[:3, 3]) for s in world]
+        frame = render_surfaces(surfaces, textures, camera, exact_labels=_EXACT)
+        light_i = Light(position_m=cam[:3, :3] @ light_pos + cam[:3, 3], intensity=light.intensity,
+                        ambient=light.ambient, color=light.color, falloff_m=light.falloff_m)
+        linear = shade(frame, camera, light_i)
+        if fx is None:
+            fx = sample_effects(sampler, linear)
+        labels = np.array([s.label for s in surfaces] + [-1], np.int32)[frame.index]
+        rgb[i] = apply_effects(linear, fx, sampler.rng, _image_shift(cams, i, camera))
+        depth[i] = frame.depth_m
+        person[i] = labels == LABEL_PERSON
+        label_pixels[i] = np.bincount(labels[labels >= 0].ravel(), minlength=6)[:6]
+        if not plan["negative"]:
+            visible[i] = labels == face
+            verts = clip_near(_face_world(part, face, float(timeline.values[i])) @ cam[:3, :3].T + cam[:3, 3])
+            amodal[i] = polygon_to_mask(camera.project(verts), h, w) if len(verts) >= 3 else False
+            if visible[i].sum() < max(0.25 * amodal[i].sum(), 0.002 * w * h):
+                _LOG.debug("attempt rejected: frame %d shows %d of %d face pixels", i, visible[i].sum(),
+                           amodal[i].sum())
+                return None
+    if fx is None:
+        raise SynthError("clip has no frames")
+    T_cam_ref = np.stack([c @ np.linalg.inv(cams[0]) for c in cams])
+    values = timeline.values if not plan["negative"] else np.zeros(n)
+    return SimulatedClip(camera=camera, rgb=rgb, depth_m=depth, visible=visible, amodal=amodal, person=person,
+                         T_cam_ref=T_cam_ref, T_ref_world=plan["T_ref_world"], part=part,
+                         positive=not plan["negative"], values=values, face_label=face, plan={}, effects=fx,
+                         label_pixels=label_pixels)
+
+
+def _image_shift(cams: NDArray[np.float64], i: int, camera: Camera) -> NDArray[np.float64]:
+    """Image motion (du, dv) in pixels of a point 2 m ahead between frames i-1 and i (camera shake)."""
+    if i == 0:
+        return np.zeros(2)
+    point_world = np.linalg.inv(cams[i]) @ np.array([0.0, 0.0, 2.0, 1.0])
+    a = camera.project((cams[i - 1] @ point_world)[:3])
+    b = camera.project((cams[i] @ point_world)[:3])
+    d = b - a
+    return d if np.all(np.isfinite(d)) else np.zeros(2)
+

@@ -1,0 +1,100 @@
+"""Settings of the synthetic articulation video generator. Units: pixels, frames, seconds, metres.
+
+:class:`SynthConfig` holds only what a user chooses (size, length, frame rate, how much of each kind of
+clip, where to find extra textures, what to write). Everything random is drawn per clip from the clip's
+seed and stored in that clip's ``gt.json`` (``config.plan``), so a clip is regenerated from
+``(SynthConfig, clip seed)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+__all__ = ["CATEGORIES", "GENERATOR_VERSION", "SynthConfig"]
+
+#: Bumped whenever the same (config, seed) would give different bytes.
+GENERATOR_VERSION = "synth-1"
+
+#: The paper's ten categories (section 4 of the paper), plus the sliding door (a translation).
+CATEGORIES: tuple[str, ...] = (
+    "door", "laptop", "oven", "refrigerator", "washing_machine", "dishwasher", "microwave", "drawer",
+    "cabinet", "box", "sliding_door",
+)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SynthConfig:
+    """What to generate.
+
+    Attributes:
+        width: frame width in pixels.
+        height: frame height in pixels.
+        num_frames: frames per clip (the official clips have 90 = 3 s at 30 fps).
+        fps: frame rate of the written video, frames per second.
+        negative_fraction: fraction of clips without any articulation (a person passes or touches).
+        categories: categories to draw from (uniformly), a subset of :data:`CATEGORIES`.
+        textures_dir: optional folder of extra texture photos (jpg/png), used besides the built-in ones.
+        keyframe_step: key frames are ``keyframe_step // 2, + keyframe_step, ...`` (5, 15, ..., 85 for 90).
+        depth_frames: which frames' depth maps ``extra.npz`` holds ("keyframes" keeps datasets small).
+        write_video: write ``clip.mp4`` (H.264).
+        write_frames: write ``frames/%06d.jpg`` (key frames are always written).
+        shake: scale of the hand-held camera motion (0 = tripod, 1 = typical phone).
+        max_attempts: how many scene draws a clip may try before giving up (each is checked for visibility).
+    """
+
+    width: int = 640
+    height: int = 480
+    num_frames: int = 90
+    fps: float = 30.0
+    negative_fraction: float = 0.2
+    categories: tuple[str, ...] = CATEGORIES
+    textures_dir: str | None = None
+    keyframe_step: int = 10
+    depth_frames: Literal["keyframes", "all"] = "keyframes"
+    write_video: bool = True
+    write_frames: bool = True
+    shake: float = 1.0
+    max_attempts: int = 40
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.width, int) and isinstance(self.height, int)) or self.width < 32 or self.height < 32:
+            raise ValueError(f"SynthConfig width/height must be integers >= 32 px. Got {self.width}x{self.height}")
+        if self.width % 2 or self.height % 2:
+            raise ValueError(f"SynthConfig width/height must be even (H.264). Got {self.width}x{self.height}")
+        if not isinstance(self.num_frames, int) or self.num_frames < 2:
+            raise ValueError(f"SynthConfig.num_frames must be an integer >= 2. Got {self.num_frames!r}")
+        if not self.fps > 0:
+            raise ValueError(f"SynthConfig.fps must be positive (frames per second). Got {self.fps}")
+        if not 0.0 <= self.negative_fraction <= 1.0:
+            raise ValueError(f"SynthConfig.negative_fraction must be in [0, 1]. Got {self.negative_fraction}")
+        unknown = [c for c in self.categories if c not in CATEGORIES]
+        if unknown or not self.categories:
+            raise ValueError(f"SynthConfig.categories must be a non-empty subset of {CATEGORIES}. Got {unknown}")
+        if not isinstance(self.keyframe_step, int) or self.keyframe_step < 1:
+            raise ValueError(f"SynthConfig.keyframe_step must be a positive integer. Got {self.keyframe_step!r}")
+        if self.depth_frames not in ("keyframes", "all"):
+            raise ValueError(f"SynthConfig.depth_frames must be 'keyframes' or 'all'. Got {self.depth_frames!r}")
+        if not 0.0 <= self.shake <= 5.0:
+            raise ValueError(f"SynthConfig.shake must be in [0, 5]. Got {self.shake}")
+        if self.max_attempts < 1:
+            raise ValueError(f"SynthConfig.max_attempts must be >= 1. Got {self.max_attempts}")
+
+    @property
+    def keyframes(self) -> tuple[int, ...]:
+        """Key-frame indices: 5, 15, ..., 85 for 90 frames (spec section 7.2)."""
+        return tuple(range(self.keyframe_step // 2, self.num_frames, self.keyframe_step))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        out = asdict(self)
+        out["categories"] = list(self.categories)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SynthConfig:
+        """Inverse of :meth:`to_dict`."""
+        values = dict(data)
+        if "categories" in values:
+            values["categories"] = tuple(values["categories"])
+        return cls(**values)

@@ -1,0 +1,120 @@
+"""Camera effects applied to the shaded linear image: exposure, vignetting, blur, noise, gamma. Units: pixels.
+
+All parameters are drawn once per clip (:func:`sample_effects`) so frames are consistent; the noise is
+drawn per frame from the clip's generator. Compression (JPEG for frames, H.264 for the video) happens
+in the writer.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.synth.shapes import Sampler
+
+__all__ = ["Effects", "apply_effects", "motion_kernel", "sample_effects"]
+
+
+@dataclass(frozen=True, slots=True)
+class Effects:
+    """Per-clip camera effect parameters.
+
+    Attributes:
+        exposure: multiplier of the linear image (set from the first frame).
+        vignette: darkening at the image corners (0 = none).
+        defocus_px: Gaussian blur sigma in pixels.
+        noise_dn: read-noise sigma in 8-bit levels.
+        shot_noise: shot-noise scale (sigma = shot_noise * sqrt(level)).
+        gamma: display gamma.
+        blur_fraction: exposure time as a fraction of the frame interval (motion blur length).
+        jpeg_quality: JPEG quality of the written frames.
+        crf: H.264 constant rate factor of the written video.
+    """
+
+    exposure: float
+    vignette: float
+    defocus_px: float
+    noise_dn: float
+    shot_noise: float
+    gamma: float
+    blur_fraction: float
+    jpeg_quality: int
+    crf: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return asdict(self)
+
+
+def sample_effects(sampler: Sampler, first_linear: NDArray[np.float32]) -> Effects:
+    """Random effects; the exposure puts the 97th percentile of the first frame at 0.8 to 1.05."""
+    p97 = float(np.percentile(first_linear.max(axis=2), 97))
+    return Effects(
+        exposure=sampler.uniform("exposure_target", 0.8, 1.05) / max(p97, 1e-3),
+        vignette=sampler.uniform("vignette", 0.0, 0.45),
+        defocus_px=sampler.uniform("defocus_px", 0.3, 1.1),
+        noise_dn=sampler.uniform("noise_dn", 0.5, 4.0),
+        shot_noise=sampler.uniform("shot_noise", 0.0, 0.6),
+        gamma=sampler.uniform("gamma", 2.0, 2.4),
+        blur_fraction=sampler.uniform("blur_fraction", 0.0, 0.6),
+        jpeg_quality=sampler.integer("jpeg_quality", 72, 95),
+        crf=sampler.integer("crf", 17, 28),
+    )
+
+
+def motion_kernel(shift_px: NDArray[np.float64]) -> NDArray[np.float32] | None:
+    """A normalised line kernel along ``shift_px`` (du, dv), or None when shorter than 1 px."""
+    length = float(np.hypot(*shift_px))
+    if length < 1.0:
+        return None
+    size = int(math.ceil(length)) | 1
+    k = np.zeros((size, size), np.float32)
+    c = size // 2
+    d = shift_px / length
+    for s in np.linspace(-length / 2, length / 2, max(2, int(length * 2))):
+        k[int(round(c + s * d[1])), int(round(c + s * d[0]))] = 1.0
+    return k / k.sum()
+
+
+@functools.cache
+def _vignette(height: int, width: int, strength: float) -> NDArray[np.float32]:
+    yy, xx = np.ogrid[0:height, 0:width]
+    r2 = ((xx - width / 2) / (width / 2)) ** 2 + ((yy - height / 2) / (height / 2)) ** 2
+    return (1.0 - strength * 0.5 * r2).astype(np.float32)[..., None]
+
+
+@functools.cache
+def _gamma_lut(gamma: float) -> NDArray[np.uint8]:
+    return np.round((np.arange(4096, dtype=np.float64) / 4095.0) ** (1.0 / gamma) * 255.0).astype(np.uint8)
+
+
+def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Generator,
+                  blur_shift_px: NDArray[np.float64] | None = None) -> NDArray[np.uint8]:
+    """Linear RGB (H, W, 3) -> displayed RGB uint8 with the clip's effects and fresh noise.
+
+    Order: exposure and vignetting (linear), gamma (12-bit table), motion blur and defocus (display
+    values, uint8), then read and shot noise.
+    """
+    h, w = linear.shape[:2]
+    img = linear * np.float32(fx.exposure * 4095.0)
+    if fx.vignette > 0:
+        img *= _vignette(h, w, round(fx.vignette, 6))
+    codes = np.clip(img + np.float32(0.5), 0, 4095).astype(np.uint16)
+    out = _gamma_lut(round(fx.gamma, 6))[codes]
+    if blur_shift_px is not None:
+        kernel = motion_kernel(blur_shift_px * fx.blur_fraction)
+        if kernel is not None:
+            out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT)
+    if fx.defocus_px > 0.25:
+        out = cv2.GaussianBlur(out, (0, 0), fx.defocus_px)
+    noise = rng.standard_normal(out.shape, dtype=np.float32)
+    sigma = np.sqrt(np.float32(fx.noise_dn ** 2) + np.float32(fx.shot_noise ** 2) * np.arange(256, dtype=np.float32))
+    noise *= sigma[out]
+    noise += out
+    return np.clip(noise, 0, 255).astype(np.uint8)

@@ -1,0 +1,295 @@
+"""Analytic renderer of textured planar polygons. Frame: OpenCV camera frame, metres; pixel centres.
+
+Every scene element is a planar polygon with a texture frame (origin, u and v axes in its plane). A
+polygon is clipped against the near plane, rasterised by pixel centres (``polygon_to_mask``), and its
+depth at every pixel is the exact ray/plane intersection z = d / (n . K^-1 [u, v, 1]); a per-pixel
+z-buffer keeps the nearest polygon. Its texture is mapped through the plane's homography
+(``cv2.warpPerspective``) from a mip level chosen by the polygon's texel footprint. So depth, visible
+and amodal masks and planes are exact; shading is applied afterwards from the per-pixel normal and
+depth (:func:`shade`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import polygon_to_mask
+from arti3d.synth.textures import Texture
+
+__all__ = ["Frame", "Light", "MipTexture", "Surface", "clip_near", "render_surfaces", "shade", "transform"]
+
+Z_NEAR_M = 0.02
+
+
+@dataclass(frozen=True, slots=True)
+class Surface:
+    """A textured planar polygon.
+
+    Attributes:
+        vertices: (K, 3) polygon corners in metres, in order, all in one plane.
+        origin: (3,) texture origin on the plane.
+        u_axis: (3,) unit texture u direction (image columns), in the plane.
+        v_axis: (3,) unit texture v direction (image rows), in the plane.
+        texture: index into the texture list.
+        tint: (3,) RGB multiplier of the texture (255 = unchanged).
+        label: what the polygon belongs to (see ``arti3d.synth.shapes`` LABEL_*).
+        gloss: specular strength in [0, 1].
+    """
+
+    vertices: NDArray[np.float64]
+    origin: NDArray[np.float64]
+    u_axis: NDArray[np.float64]
+    v_axis: NDArray[np.float64]
+    texture: int
+    tint: NDArray[np.float64]
+    label: int
+    gloss: float = 0.0
+
+    @property
+    def normal(self) -> NDArray[np.float64]:
+        """Unit normal u x v (right-handed with the texture axes)."""
+        return _unit_cross(self.u_axis, self.v_axis)
+
+
+def _unit_cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    n = np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return n / math.sqrt(float(n @ n))
+
+
+def transform(surface: Surface, rot: NDArray[np.float64], trans: NDArray[np.float64]) -> Surface:
+    """The surface moved by X' = R X + t."""
+    return Surface(surface.vertices @ rot.T + trans, rot @ surface.origin + trans, rot @ surface.u_axis,
+                   rot @ surface.v_axis, surface.texture, surface.tint, surface.label, surface.gloss)
+
+
+def clip_near(vertices: NDArray[np.float64], z_near: float = Z_NEAR_M) -> NDArray[np.float64]:
+    """Sutherland-Hodgman clip of a camera-frame polygon (K, 3) to z >= ``z_near``; (M, 3), maybe empty."""
+    inside = vertices[:, 2] >= z_near
+    if inside.all():
+        return vertices
+    if not inside.any():
+        return vertices[:0]
+    out: list[NDArray[np.float64]] = []
+    k = len(vertices)
+    for i in range(k):
+        a, b = vertices[i], vertices[(i + 1) % k]
+        ia, ib = a[2] >= z_near, b[2] >= z_near
+        if ia:
+            out.append(a)
+        if ia != ib:
+            t = (z_near - a[2]) / (b[2] - a[2])
+            out.append(a + t * (b - a))
+    return np.asarray(out)
+
+
+class MipTexture:
+    """A texture with its mip pyramid (each level half the size of the previous)."""
+
+    def __init__(self, texture: Texture) -> None:
+        self.texture = texture
+        levels = [np.ascontiguousarray(texture.image)]
+        while min(levels[-1].shape[:2]) >= 16:
+            levels.append(cv2.pyrDown(levels[-1], borderType=cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REFLECT))
+        self.levels = levels
+        self.border = cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REFLECT_101
+        self.texel_m = texture.tile_m / texture.image.shape[1]
+        self._tinted: dict[tuple[float, float, float], list[NDArray[np.uint8]]] = {}
+
+    def tinted(self, tint: NDArray[np.float64]) -> list[NDArray[np.uint8]]:
+        """The pyramid multiplied by ``tint`` / 255 (cached per tint)."""
+        key = (float(tint[0]), float(tint[1]), float(tint[2]))
+        if key == (255.0, 255.0, 255.0):
+            return self.levels
+        if key not in self._tinted:
+            gain = np.asarray(key, np.float32) / 255.0
+            self._tinted[key] = [np.clip(lv.astype(np.float32) * gain, 0, 255).astype(np.uint8) for lv in self.levels]
+        return self._tinted[key]
+
+
+@dataclass(slots=True)
+class Frame:
+    """Output of :func:`render_surfaces`.
+
+    Attributes:
+        albedo: (H, W, 3) uint8 tinted texture colour (before shading).
+        depth_m: (H, W) float32 z-depth of the nearest surface (inf where there is none).
+        index: (H, W) int32 index of the visible surface (-1 where there is none).
+        normals: (S, 3) camera-frame unit normals of the surfaces, oriented towards the camera.
+        gloss: (S,) specular strength of the surfaces.
+        offsets: (S,) plane offsets d of the surfaces (n . X = d with n away from the camera), metres.
+        glossy: (surface index, ROI (x0, y0, x1, y1)) of every drawn surface with gloss > 0.
+    """
+
+    albedo: NDArray[np.uint8]
+    depth_m: NDArray[np.float32]
+    index: NDArray[np.int32]
+    normals: NDArray[np.float64]
+    gloss: NDArray[np.float64]
+    offsets: NDArray[np.float64]
+    glossy: list[tuple[int, tuple[int, int, int, int]]]
+
+
+def _roi(uv: NDArray[np.float64], width: int, height: int) -> tuple[int, int, int, int] | None:
+    x0 = max(0, int(math.floor(uv[:, 0].min())))
+    y0 = max(0, int(math.floor(uv[:, 1].min())))
+    x1 = min(width, int(math.ceil(uv[:, 0].max())) + 1)
+    y1 = min(height, int(math.ceil(uv[:, 1].max())) + 1)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, y0, x1, y1
+
+
+def _warp(tex: MipTexture, surface: Surface, camera: Camera, roi: tuple[int, int, int, int],
+          plane_d: float, normal: NDArray[np.float64]) -> NDArray[np.uint8]:
+    x0, y0, x1, y1 = roi
+    # Texel footprint in pixels at the ROI centre picks the mip level.
+    cu, cv = (x0 + x1 - 1) / 2.0, (y0 + y1 - 1) / 2.0
+    ray = np.array([(cu - camera.cx) / camera.fx, (cv - camera.cy) / camera.fy, 1.0])
+    denom = float(ray @ normal)
+    z = plane_d / denom if denom > 1e-9 else 1e3
+    footprint_px = camera.fx * tex.texel_m / max(z, 1e-3) * max(abs(denom) / np.linalg.norm(ray), 0.2)
+    level = int(np.clip(math.floor(-math.log2(max(footprint_px, 1e-6))), 0, len(tex.levels) - 1))
+    img = tex.tinted(surface.tint)[level]
+    m = tex.texel_m * (2 ** level)
+    cols = np.stack([surface.u_axis * m, surface.v_axis * m, surface.origin], axis=1)
+    hom = camera.K @ cols
+    shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
+    return cv2.warpPerspective(img, shift @ hom, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
+                               borderMode=tex.border)
+
+
+def _project(camera: Camera, pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    z = pts[:, 2]
+    return np.stack([camera.fx * pts[:, 0] / z + camera.cx, camera.fy * pts[:, 1] / z + camera.cy], axis=1)
+
+
+def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera: Camera,
+                    exact_labels: frozenset[int] = frozenset()) -> Frame:
+    """Z-buffer render of camera-frame surfaces with the pinhole ``camera``.
+
+    Surfaces are drawn nearest first, and one whose nearest point lies behind everything already drawn
+    in its bounding box is skipped, so hidden carcass parts cost little. Surfaces whose label is in
+    ``exact_labels`` are rasterised exactly by pixel centres (``polygon_to_mask``), the others with
+    OpenCV's fill (within half a pixel).
+    """
+    w, h = camera.width, camera.height
+    depth = np.full((h, w), np.inf, np.float32)
+    index = np.full((h, w), -1, np.int32)
+    albedo = np.zeros((h, w, 3), np.uint8)
+    xs = ((np.arange(w) - camera.cx) / camera.fx).astype(np.float32)
+    ys = ((np.arange(h) - camera.cy) / camera.fy).astype(np.float32)
+    count = len(surfaces)
+    normals = np.zeros((count, 3))
+    gloss = np.zeros(count)
+    offsets = np.zeros(count)
+    glossy: list[tuple[int, tuple[int, int, int, int]]] = []
+    clipped = [clip_near(s.vertices) for s in surfaces]
+    zmin = [float(p[:, 2].min()) if len(p) >= 3 else math.inf for p in clipped]
+    for i in sorted(range(count), key=zmin.__getitem__):
+        s = surfaces[i]
+        n = s.normal
+        d = float(n @ s.origin)
+        if d < 0:
+            n, d = -n, -d
+        normals[i] = -n  # towards the camera
+        offsets[i] = d
+        gloss[i] = s.gloss
+        poly = clipped[i]
+        if d < 1e-9 or len(poly) < 3:
+            continue  # seen edge-on through the camera centre, or behind it
+        uv = _project(camera, poly)
+        roi = _roi(uv, w, h)
+        if roi is None:
+            continue
+        x0, y0, x1, y1 = roi
+        depth_roi = depth[y0:y1, x0:x1]
+        if zmin[i] >= float(depth_roi.max()):
+            continue
+        local = uv - np.array([x0, y0])
+        if s.label in exact_labels:
+            cover = polygon_to_mask(local, y1 - y0, x1 - x0)
+        else:
+            # OpenCV's scanline fill (1/16 px vertices) is 3x faster and within half a pixel of exact.
+            cover8 = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            cv2.fillPoly(cover8, [np.round(local * 16.0).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+            cover = cover8.view(bool)
+        denom = np.float32(n[0]) * xs[None, x0:x1] + np.float32(n[1]) * ys[y0:y1, None] + np.float32(n[2])
+        z = np.float32(d) / np.maximum(denom, np.float32(1e-9))
+        win = cover & (z < depth_roi)
+        if not win.any():
+            continue
+        np.copyto(depth_roi, z, where=win)
+        np.copyto(index[y0:y1, x0:x1], np.int32(i), where=win)
+        tex = _warp(textures[s.texture], s, camera, roi, d, n)
+        np.copyto(albedo[y0:y1, x0:x1], tex, where=win[..., None])
+        if s.gloss > 0:
+            glossy.append((i, roi))
+    return Frame(albedo=albedo, depth_m=depth, index=index, normals=normals, gloss=gloss, offsets=offsets,
+                 glossy=glossy)
+
+
+@dataclass(frozen=True, slots=True)
+class Light:
+    """Scene lighting in the camera frame.
+
+    Attributes:
+        position_m: (3,) point light position.
+        intensity: diffuse strength of the point light at 1 m.
+        ambient: ambient level.
+        color: (3,) RGB colour of the light (white balance).
+        falloff_m: distance at which the point light has dropped to half.
+    """
+
+    position_m: NDArray[np.float64]
+    intensity: float
+    ambient: float
+    color: NDArray[np.float64]
+    falloff_m: float
+
+
+def shade(frame: Frame, camera: Camera, light: Light) -> NDArray[np.float32]:
+    """Lambert + mirror-highlight shading of a rendered frame: (H, W, 3) float32 linear RGB (about [0, 1]).
+
+    For a planar surface with unit normal n towards the camera and offset d, n . (L - X) = n . L + d at
+    every point X of it, so the Lambert numerator is one number per surface; only the distance to the
+    light varies per pixel. The highlight of a glossy surface is (r . L')^24 along the pixel ray r, with
+    L' the light mirrored in the surface's plane.
+    """
+    valid = frame.index >= 0
+    idx = frame.index  # -1 selects the extra last row of the per-surface tables
+    ns = frame.normals
+    lpos = light.position_m
+    numer = np.zeros(len(ns) + 1, np.float32)
+    numer[:-1] = (ns @ lpos + frame.offsets).astype(np.float32)
+    z = np.where(valid, frame.depth_m, np.float32(10.0))
+    gx = ((np.arange(camera.width, dtype=np.float32) - np.float32(camera.cx)) / np.float32(camera.fx))[None, :]
+    gy = ((np.arange(camera.height, dtype=np.float32) - np.float32(camera.cy)) / np.float32(camera.fy))[:, None]
+    lx = np.float32(lpos[0]) - gx * z
+    ly = np.float32(lpos[1]) - gy * z
+    lz = np.float32(lpos[2]) - z
+    dist2 = lx * lx + ly * ly + lz * lz
+    lam = np.clip(numer[idx] / np.sqrt(dist2 + np.float32(1e-12)), 0.0, 1.0)
+    atten = 1.0 / (1.0 + dist2 * np.float32(1.0 / light.falloff_m ** 2))
+    diffuse = (np.float32(light.ambient) + np.float32(light.intensity) * lam * atten) * np.float32(1.0 / 255.0)
+    diffuse[~valid] = 0.0
+    out = frame.albedo.astype(np.float32) * diffuse[..., None]
+    for i, (x0, y0, x1, y1) in frame.glossy:
+        n = ns[i]
+        mirror = lpos - 2.0 * (n @ lpos + frame.offsets[i]) * n
+        mirror /= np.linalg.norm(mirror)
+        rx, ry = gx[:, x0:x1], gy[y0:y1]
+        c = np.clip((np.float32(mirror[0]) * rx + np.float32(mirror[1]) * ry + np.float32(mirror[2])) /
+                    np.sqrt(rx * rx + ry * ry + 1.0), 0.0, 1.0)
+        c3 = c * c * c
+        c12 = (c3 * c3) ** 2
+        spec = c12 * c12 * np.float32(frame.gloss[i] * light.intensity) * atten[y0:y1, x0:x1]
+        spec *= idx[y0:y1, x0:x1] == i
+        out[y0:y1, x0:x1] += spec[..., None]
+    out *= light.color.astype(np.float32)
+    return out

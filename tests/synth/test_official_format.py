@@ -1,0 +1,126 @@
+"""The official cached_set files (spec 7.2), negatives, distractors, the video and determinism."""
+
+from __future__ import annotations
+
+import json
+
+import jsonschema
+import numpy as np
+import pytest
+
+from arti3d.results import VideoResult
+from arti3d.synth import generate_clip
+from arti3d.synth.clip import simulate_clip
+from arti3d.synth.shapes import LABEL_DISTRACTOR
+
+from .conftest import small_config
+
+_AXIS = {"oneOf": [{"type": "null"}, {"type": "array", "items": {"type": "integer"}, "minItems": 4, "maxItems": 4}]}
+#: The official record layout (spec 7.2) plus our extra keys normal, plane_offset_m, segmentation.
+CACHED_SET_SCHEMA = {
+    "type": "object",
+    "required": ["info", "categories", "data"],
+    "properties": {
+        "info": {"type": "object", "required": ["description", "git_hexsha", "date_created"]},
+        "categories": {"const": [{"id": 0, "name": "arti_rot"}, {"id": 1, "name": "arti_tran"}]},
+        "data": {"type": "array", "items": {
+            "type": "object",
+            "required": ["file_name", "image_id", "height", "width", "annotations"],
+            "properties": {
+                "file_name": {"type": "string", "pattern": r"^keyframes/.+_\d+_\d+_\d+\.jpg$"},
+                "image_id": {"type": "integer", "minimum": 0},
+                "height": {"type": "integer"}, "width": {"type": "integer"},
+                "annotations": {"type": "array", "maxItems": 1, "items": {
+                    "type": "object",
+                    "required": ["bbox", "bbox_mode", "category_id", "rot_axis", "tran_axis", "normal",
+                                 "plane_offset_m"],
+                    "properties": {
+                        "bbox": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+                        "bbox_mode": {"const": 0}, "category_id": {"enum": [0, 1]},
+                        "rot_axis": _AXIS, "tran_axis": _AXIS,
+                        "normal": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+                        "plane_offset_m": {"type": "number", "exclusiveMinimum": 0},
+                        "segmentation": {"type": "object", "required": ["size", "counts"]},
+                    },
+                }},
+            },
+        }},
+    },
+}
+
+
+@pytest.mark.parametrize("split", ["train", "val", "test"])
+def test_cached_set_follows_official_layout(synth_dir, split):
+    root, _ = synth_dir
+    doc = json.loads((root / f"cached_set_{split}.json").read_text())
+    jsonschema.validate(doc, CACHED_SET_SCHEMA)
+    data = doc["data"]
+    assert [r["image_id"] for r in data] == list(range(len(data)))
+    labelled = [bool(r["annotations"]) for r in data]
+    assert labelled == sorted(labelled, reverse=True), "positives must come first"
+    for rec in data:
+        assert (root / rec["file_name"]).is_file()
+        for ann in rec["annotations"]:
+            x1, y1, x2, y2 = ann["bbox"]
+            assert 0 <= x1 < x2 <= rec["width"] and 0 <= y1 < y2 <= rec["height"]
+            assert (ann["rot_axis"] is None) or ann["category_id"] == 0
+            assert (ann["tran_axis"] is None) or ann["category_id"] == 1
+            assert abs(np.linalg.norm(ann["normal"]) - 1.0) < 1e-9
+
+
+def test_cached_set_annotation_matches_gt_json(synth_dir):
+    root, clips = synth_dir
+    data = json.loads((root / "cached_set_train.json").read_text())["data"]
+    clip = clips["cabinet"]
+    for rec in (r for r in data if clip.folder.name in r["file_name"]):
+        k = int(rec["file_name"].rsplit("_", 1)[1].split(".")[0])
+        det = clip.result.detections[k][0]
+        ann = rec["annotations"][0]
+        assert tuple(ann["bbox"]) == det.box_xyxy_px
+        assert tuple(ann["normal"]) == det.plane_normal and ann["plane_offset_m"] == det.plane_offset_m
+        assert ann["segmentation"] == det.mask.to_dict()
+
+
+def test_negative_clip_has_no_labels(synth_dir):
+    root, clips = synth_dir
+    clip = clips["negative"]
+    res = clip.result
+    assert all(len(frame) == 0 for frame in res.detections)
+    assert res.tracks == () and res.articulations == ()
+    assert res.config["positive"] is False
+    assert not clip.extra["visible"].any() and not clip.extra["amodal"].any()
+    data = json.loads((root / "cached_set_test.json").read_text())["data"]
+    recs = [r for r in data if clip.folder.name in r["file_name"]]
+    assert len(recs) == 2 and all(r["annotations"] == [] for r in recs)
+
+
+@pytest.mark.parametrize(("categories", "seed"), [(("cabinet",), 11), (("drawer",), 14)])
+def test_closed_distractors_are_visible_but_not_labelled(categories, seed):
+    clip = simulate_clip(small_config(categories, 0.0), seed)
+    seen = clip.label_pixels[:, LABEL_DISTRACTOR]
+    assert seen.min() > 0, "closed distractor fronts are in view in every frame"
+    face = clip.label_pixels[np.arange(len(seen)), clip.face_label]
+    assert np.array_equal(clip.visible.sum(axis=(1, 2)), face), "only the moving face is labelled"
+    assert not np.any(clip.visible & ~clip.amodal)
+
+
+def test_video_decodes_with_all_frames(synth_dir):
+    import av
+
+    _, clips = synth_dir
+    clip = clips["drawer"]
+    with av.open(str(clip.folder / "clip.mp4")) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == 12 and frames[0].shape == (120, 160, 3)
+    jpg = (clip.folder / "frames" / "000000.jpg").read_bytes()
+    assert jpg[:2] == b"\xff\xd8"
+
+
+def test_same_seed_gives_same_bytes(tmp_path, synth_dir):
+    _, clips = synth_dir
+    config = small_config(("drawer",), 0.0)
+    a = generate_clip(config, 14, tmp_path / "a", clip_id="t0000000003_00003_0", split="test")
+    assert (a.path / "gt.json").read_bytes() == (clips["drawer"].folder / "gt.json").read_bytes()
+    b = generate_clip(config, 15, tmp_path / "b", clip_id="t0000000003_00003_0", split="test")
+    assert (b.path / "gt.json").read_bytes() != (a.path / "gt.json").read_bytes()
+    assert VideoResult.load(a.path / "gt.json").config["seed"] == 14
