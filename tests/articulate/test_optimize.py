@@ -1,0 +1,160 @@
+"""Temporal optimisation on tracks built from known 3D motion (issue 3 accuracy targets)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from arti3d.articulate import ArticulationConfig, articulate_video, optimize
+from arti3d.errors import InputError
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import mask_to_rle
+from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult, validate_result_dict
+
+from .scenes import Noise, Scene, angle_between_deg, door_scene, drawer_scene, lid_scene, render
+
+#: The issue's corruption: 10 % mask area noise, 20 % frames missing, normals off by 10 degrees, and a
+#: person covering 25 % of the part in half of the frames.
+NOISY = Noise(mask_area_frac=0.1, missing_frac=0.2, normal_deg=10.0, occluded_frac=0.5, occluder_cover=0.25)
+SCENES = {"door": door_scene, "lid": lid_scene, "drawer": drawer_scene}
+
+
+def _errors(scene: Scene, art: Articulation) -> tuple[float, float]:
+    """(axis direction error in degrees, RMSE of the values in degrees or metres) against the truth."""
+    frames = np.asarray(art.frames)
+    truth = scene.values[frames] - scene.values[frames[0]]
+    values = np.asarray(art.values)
+    if scene.kind == "rotation":
+        truth = np.degrees(truth)
+    rmse = float(np.sqrt(np.mean((values - truth) ** 2)))
+    return angle_between_deg(np.asarray(art.axis.direction), scene.axis_direction), rmse
+
+
+def _run(name: str, noise: Noise | None, camera: Camera, seed: int = 0) -> tuple[Scene, Articulation]:
+    scene = SCENES[name]()
+    dets, occluders = render(scene, camera, noise, seed=seed)
+    arts = optimize(dets, camera, occluders=occluders)
+    assert len(arts) == 1, f"{name}: expected one articulation"
+    assert arts[0].kind == scene.kind
+    return scene, arts[0]
+
+
+@pytest.mark.parametrize("name", ["door", "lid", "drawer"])
+def test_clean_masks_are_explained_to_a_degree_and_a_centimetre(name: str, camera: Camera) -> None:
+    scene, art = _run(name, None, camera)
+    axis_err, rmse = _errors(scene, art)
+    assert axis_err <= 1.0
+    if scene.kind == "rotation":
+        assert rmse <= 1.0  # degrees
+    else:
+        assert rmse <= 0.01  # metres
+    assert all(art.inliers) and not any(art.interpolated)
+    assert art.frames == tuple(range(90)) and art.values[0] == 0.0
+
+
+@pytest.mark.parametrize("name", ["door", "lid", "drawer"])
+def test_noisy_detections_stay_within_the_issue_bounds(name: str, camera: Camera) -> None:
+    scene, art = _run(name, NOISY, camera)
+    axis_err, rmse = _errors(scene, art)
+    assert axis_err <= 5.0
+    if scene.kind == "rotation":
+        assert rmse <= 3.0  # degrees
+    else:
+        assert rmse <= 0.03  # metres
+
+
+def test_static_part_is_rejected_and_down_weighted(camera: Camera) -> None:
+    dets, _ = render(door_scene(frames=40, static_deg=30.0), camera, Noise(mask_area_frac=0.05), seed=3)
+    out = articulate_video(dets, camera)
+    assert len(out.tracks) == 1 and out.articulations == ()
+    assert all(d.score == pytest.approx(0.6) for frame in out.detections for d in frame)
+
+
+def test_track_of_random_boxes_is_rejected(camera: Camera, rng: np.random.Generator) -> None:
+    dets = []
+    for f in range(40):
+        x, y = 250 + rng.uniform(-6, 6), 150 + rng.uniform(-6, 6)
+        w, h = rng.uniform(90, 130), rng.uniform(150, 200)
+        mask = np.zeros((camera.height, camera.width), dtype=bool)
+        mask[int(y):int(y + h), int(x):int(x + w)] = True
+        normal = rng.normal(size=3) * [1, 1, 0.3] + [0, 0, 1]
+        normal /= np.linalg.norm(normal)
+        theta = rng.uniform(0, 2 * math.pi)
+        dets.append([FrameDetection(frame_index=f, box_xyxy_px=(int(x), int(y), int(x + w), int(y + h)), score=0.9,
+                                    kind="rotation", mask=mask_to_rle(mask), plane_normal=tuple(normal),
+                                    plane_offset_m=float(rng.uniform(1.5, 3.0)),
+                                    rotation_axis=(math.sin(theta), math.cos(theta), float(rng.uniform(0, 80))))])
+    out = articulate_video(dets, camera)
+    assert len(out.tracks) >= 1
+    assert out.articulations == ()
+
+
+def test_same_input_and_seed_give_the_same_result(camera: Camera) -> None:
+    dets, occluders = render(lid_scene(frames=40), camera, NOISY, seed=5)
+    first = [a.to_dict() for a in optimize(dets, camera, occluders=occluders)]
+    second = [a.to_dict() for a in optimize(dets, camera, occluders=occluders)]
+    assert first and first == second
+
+
+def test_output_covers_gaps_and_follows_the_schema(camera: Camera) -> None:
+    scene = door_scene(frames=60)
+    dets, occluders = render(scene, camera, Noise(missing_frac=0.2), seed=2)
+    missing = [f for f, frame in enumerate(dets) if not frame]
+    out = articulate_video(dets, camera, timestamps_s=[f / 30.0 for f in range(60)])
+    (art,) = out.articulations
+    assert art.frames == tuple(range(60)) and missing
+    assert all(art.interpolated[f] and art.iou[f] == 0.0 for f in missing)
+    assert art.fit.slope_unit == "deg/s"
+    assert art.fit.slope == pytest.approx(70.0 / 59 * 30.0, rel=0.05)
+    assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] >= 56
+    assert all(line is not None for line in art.axis_lines_px)
+    # the plane is the part's plane at the first frame (the zero state)
+    c = scene.corners_at(float(scene.values[0]))
+    normal = np.cross(c[1] - c[0], c[3] - c[0])
+    assert min(angle_between_deg(normal, art.plane.n), angle_between_deg(-normal, art.plane.n)) < 1.0
+    assert art.plane.signed_distance(c.mean(axis=0)) == pytest.approx(0.0, abs=0.01)
+    # explained detections keep their score; their 2D axis is the re-projected 3D hinge
+    assert all(d.score == 1.0 for frame in out.detections for d in frame)
+    result = VideoResult(video=VideoInfo(source="door.mp4", width=640, height=480, fps=30.0,
+                                         frame_indices=tuple(range(60)), timestamps_s=tuple(f / 30 for f in range(60))),
+                         camera=camera, detections=out.detections, tracks=out.tracks, articulations=out.articulations)
+    validate_result_dict(result.to_dict())
+    assert VideoResult.from_dict(result.to_dict()) == result
+
+
+def test_rewritten_axes_agree_with_the_true_hinge(camera: Camera) -> None:
+    scene = door_scene(frames=30)
+    dets, _ = render(scene, camera)
+    out = articulate_video(dets, camera)
+    for before, after in zip(dets, out.detections, strict=True):
+        a, b = before[0].rotation_axis, after[0].rotation_axis
+        assert a is not None and b is not None
+        assert math.degrees(abs(math.atan2(a[0], a[1]) - math.atan2(b[0], b[1]))) < 1.0
+        assert abs(a[2] - b[2]) < 2.0  # pixels
+
+
+def test_bad_inputs_raise_input_errors(camera: Camera) -> None:
+    dets, _ = render(door_scene(frames=12), camera)
+    with pytest.raises(InputError, match="occluders: expected one entry per analysed frame"):
+        optimize(dets, camera, occluders=[None])
+    with pytest.raises(InputError, match="timestamps_s"):
+        optimize(dets, camera, timestamps_s=[0.0] * 12)
+    with pytest.raises(InputError, match=r"mask: size 480x640 does not match the camera's 240x320"):
+        optimize(dets, Camera.default(320, 240))
+
+
+@pytest.mark.parametrize(("field", "value"), [("num_hypotheses", 0), ("inlier_iou", 1.5), ("min_r2", -0.1),
+                                              ("rotation_grid_step_deg", 0.0), ("rotation_refine_steps_deg", (0.0,)),
+                                              ("smoothing_window", -1), ("translation_grid_stop_m", -2.0)])
+def test_config_rejects_bad_values(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=f"ArticulationConfig.{field}"):
+        ArticulationConfig(**{field: value})  # type: ignore[arg-type]
+
+
+def test_official_grids() -> None:
+    cfg = ArticulationConfig()
+    assert np.degrees(cfg.rotation_grid_rad)[[0, -1]].tolist() == pytest.approx([-90.0, 174.0])
+    assert cfg.rotation_grid_rad.size == 45
+    assert cfg.translation_grid_m.size == 20 and cfg.translation_grid_m[[0, -1]].tolist() == pytest.approx([-1.0, 0.9])

@@ -1,0 +1,71 @@
+"""Pieces of the optimiser: the linear fit and acceptance test, smoothing, trends, motion spans, signs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from arti3d.articulate.accept import linear_fit, summarise_fit
+from arti3d.articulate.assemble import local_linear_smooth, moving_span, project_line_px
+from arti3d.articulate.config import ArticulationConfig
+from arti3d.articulate.fit import robust_local_trend
+from arti3d.geometry.camera import Camera
+
+
+def test_linear_fit_hand_computed() -> None:
+    slope, intercept, r2 = linear_fit(np.array([0.0, 1.0, 2.0, 3.0]), np.array([1.0, 3.0, 5.0, 7.0]))
+    assert (slope, intercept, r2) == pytest.approx((2.0, 1.0, 1.0))
+    # y = (0, 1, 0, 1): slope 0.2, r = 0.447..., R^2 = 0.2
+    slope, _, r2 = linear_fit(np.arange(4.0), np.array([0.0, 1.0, 0.0, 1.0]))
+    assert slope == pytest.approx(0.2) and r2 == pytest.approx(0.2)
+    assert linear_fit(np.arange(5.0), np.full(5, 0.3))[2] == 0.0  # a static part has R^2 = 0
+
+
+def test_acceptance_reasons() -> None:
+    cfg = ArticulationConfig()
+    t = np.arange(20.0)
+    moving = np.radians(np.linspace(0, 40, 20))
+    good = summarise_fit(moving, np.full(20, 0.9), t, 19.0, cfg)
+    assert good.accepted and good.score == pytest.approx(0.9) and good.normalised_slope == pytest.approx(np.radians(40))
+    assert summarise_fit(moving, np.full(20, 0.5), t, 19.0, cfg).reason.startswith("0 inliers")  # IoU must exceed 0.5
+    few = np.where(t < 4, 0.9, 0.2)
+    assert "inliers < 5" in summarise_fit(moving, few, t, 19.0, cfg).reason
+    slow = np.radians(np.linspace(0, 5, 20))  # 5 degrees over the track < 0.1 rad
+    assert "normalised slope" in summarise_fit(slow, np.full(20, 0.9), t, 19.0, cfg).reason
+    zigzag = np.radians(np.where(t % 2 == 0, 0.0, 30.0)) + 0.001 * t
+    assert "R^2" in summarise_fit(zigzag, np.full(20, 0.9), t, 19.0, cfg).reason
+
+
+def test_smoothing_keeps_lines_and_reduces_noise(rng: np.random.Generator) -> None:
+    t = np.arange(50.0)
+    line = 0.3 * t + 2.0
+    np.testing.assert_allclose(local_linear_smooth(t, line, np.ones(50), 6), line, atol=1e-9)
+    noisy = line + rng.normal(0, 1.0, 50)
+    smoothed = local_linear_smooth(t, noisy, np.ones(50), 6)
+    assert np.sqrt(np.mean((smoothed - line) ** 2)) < 0.6 * np.sqrt(np.mean((noisy - line) ** 2))
+    np.testing.assert_array_equal(local_linear_smooth(t, noisy, np.ones(50), 0), noisy)
+
+
+def test_robust_trend_ignores_a_run_of_wild_values() -> None:
+    t = np.arange(40.0)
+    values = 0.02 * t
+    wild = values.copy()
+    wild[18:23] += np.pi  # five mirrored frames in a row
+    trend = robust_local_trend(wild, t, np.ones(40, dtype=bool), 8)
+    np.testing.assert_allclose(trend[18:23], values[18:23], atol=1e-9)
+
+
+def test_moving_span() -> None:
+    frames = np.arange(100, 130)
+    values = np.concatenate([np.zeros(10), np.linspace(0, 1.0, 11)[1:], np.ones(10)])
+    assert moving_span(values, frames, 0.02) == (109, 119)  # last frame at rest, first frame at the end value
+    assert moving_span(np.zeros(30), frames, 0.02) is None
+
+
+def test_projected_line_is_clipped_to_the_image(camera: Camera) -> None:
+    line = project_line_px(np.array([0.0, 0.0, 2.0]), np.array([0.0, 1.0, 0.0]), camera, 0.5)
+    assert line is not None
+    x1, y1, x2, y2 = line
+    assert x1 == pytest.approx(camera.cx) and x2 == pytest.approx(camera.cx)
+    assert sorted([y1, y2]) == pytest.approx([0.0, camera.height - 1.0])
+    assert project_line_px(np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0, 1.0]), camera, 0.5) is None  # through the eye
