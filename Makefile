@@ -19,6 +19,7 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/arti3d selfcheck
+	$(BIN)/arti3d demo --out demo_out
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

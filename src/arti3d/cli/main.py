@@ -14,15 +14,18 @@ from types import ModuleType
 
 from arti3d import __version__
 from arti3d.cli import convert_official, selfcheck
-from arti3d.cli import run as run_cli
+from arti3d.cli import demo as demo_cli
 from arti3d.cli import eval as eval_cli
 from arti3d.cli import mine as mine_cli
+from arti3d.cli import run as run_cli
 from arti3d.cli import synth as synth_cli
 from arti3d.cli import train as train_cli
 from arti3d.errors import Arti3dError
 
 #: The subcommands, in help order. Add a module here when its subcommand works.
-SUBCOMMANDS: tuple[ModuleType, ...] = (run_cli, selfcheck, eval_cli, train_cli, convert_official, mine_cli, synth_cli)
+SUBCOMMANDS: tuple[ModuleType, ...] = (
+    run_cli, demo_cli, selfcheck, eval_cli, train_cli, convert_official, mine_cli, synth_cli,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
