@@ -57,7 +57,7 @@ def test_stride_start_end_select_by_index(tmp_path: Path) -> None:
     assert [f.index for f in frames] == [2, 5, 8]
     assert [frame_number(f.rgb) for f in frames] == [2, 5, 8]
     np.testing.assert_allclose([f.time_s for f in frames], [2 / 30, 5 / 30, 8 / 30], atol=1e-3)
-    assert reader.selected_count_estimate() == 3
+    assert reader.selected_count_estimate == 3
     assert [f.index for f in reader] == [2, 5, 8]  # a reader can be iterated again
 
 

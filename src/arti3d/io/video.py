@@ -146,6 +146,7 @@ class VideoReader:
         """The source path."""
         return self._path
 
+    @property
     def selected_count_estimate(self) -> int:
         """How many frames one iteration yields, estimated from ``info.frame_count``."""
         stop = self._info.frame_count if self._end is None else min(self._end, self._info.frame_count)
