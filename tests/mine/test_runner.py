@@ -110,9 +110,10 @@ def test_cli_mine_and_import(tmp_path: Path, rng: np.random.Generator, capsys: p
     video = _hand_video(tmp_path / "cli.mp4", rng)
     out = tmp_path / "out"
     assert main(["mine", str(video), "-o", str(out), "--no-hands", "--workers", "1", "--clip-size", "160",
-                 "--no-clip-video"]) == 0
+                 "--no-clip-video", "--shots"]) == 0
     printed = capsys.readouterr().out
     assert "cli" in printed and "manifest:" in printed
+    assert "kept: hand filter off" in printed  # the --shots table
     annotations = tmp_path / "ann.json"
     annotations.write_text(json.dumps([{"clip_id": "cli_0_0", "articulated": True, "boxes": [
         {"box": [0.4, 0.4, 0.6, 0.6], "type": "rotation", "axis": [0.45, 0.35, 0.45, 0.65]}]}]))

@@ -39,6 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     clips = parser.add_argument_group("clips")
     clips.add_argument("--clip-size", type=int, default=640, help="longer side of written frames in px (640)")
     clips.add_argument("--no-clip-video", action="store_true", help="write keyframes and mosaics only")
+    parser.add_argument("--shots", action="store_true", help="also list every shot found, with its decision")
     clips.add_argument("--source", choices=("video", "folder"), default="video",
                        help="a video's source (uploader) for splits: itself, or its folder's name")
     imp = parser.add_argument_group("annotation import (--annotations)")
@@ -87,6 +88,17 @@ def _charades(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_shots(outdir: Path, video_ids: set[str]) -> None:
+    from arti3d.mine.manifest import Manifest
+
+    out = sys.stdout
+    out.write(f"{'video':<32} {'shot':>4} {'frames':>11} {'seconds':>13} {'ended by':<8} decision\n")
+    for s in Manifest.in_folder(outdir).current("shot"):
+        if s["video_id"] in video_ids:
+            out.write(f"{s['video_id'][:32]:<32} {s['shot_id']:>4} {s['start_frame']:>5}-{s['end_frame']:<5} "
+                      f"{s['start_s']:>6.2f}-{s['end_s']:<6.2f} {s['ended_by']:<8} {s['decision']}: {s['reason']}\n")
+
+
 def _mine(args: argparse.Namespace) -> int:
     from arti3d.mine.category import CategoryConfig
     from arti3d.mine.clips import ClipConfig
@@ -118,6 +130,8 @@ def _mine(args: argparse.Namespace) -> int:
                              on_video=show, progress=False)
     except ImportError as exc:
         raise InputError(f"{exc} (or pass --no-hands)") from None
+    if args.shots:
+        _print_shots(args.out, {v.video_id for v in summary.videos})
     out.write(f"manifest: {Path(args.out) / 'manifest.jsonl'}\n")
     return 1 if summary.videos and len(summary.failed) == len(summary.videos) else 0
 
