@@ -87,8 +87,9 @@ def test_depth_of_visible_pixels_lies_on_plane(synth_dir, name):
     _, clips = synth_dir
     clip = clips[name]
     cam = clip.result.camera
+    position = {f: p for p, f in enumerate(clip.result.video.frame_indices)}
     for pos, i in enumerate(clip.extra["depth_frames"]):
-        det = clip.result.detections[i][0]
+        det = clip.result.detections[position[int(i)]][0]
         mask = det.mask.decode()
         v, u = np.nonzero(mask)
         pts = cam.unproject(np.stack([u, v], axis=-1).astype(float), clip.extra["depth_m"][pos][v, u])

@@ -124,3 +124,24 @@ def test_same_seed_gives_same_bytes(tmp_path, synth_dir):
     b = generate_clip(config, 15, tmp_path / "b", clip_id="t0000000003_00003_0", split="test")
     assert (b.path / "gt.json").read_bytes() != (a.path / "gt.json").read_bytes()
     assert VideoResult.load(a.path / "gt.json").config["seed"] == 14
+
+
+def test_keyframes_only_mode_writes_aligned_records(tmp_path):
+    from dataclasses import replace
+
+    config = replace(small_config(("cabinet",), 0.0), render_frames="keyframes", depth_frames="keyframes")
+    summary = generate_clip(config, 11, tmp_path, clip_id="t0000000009_00009_0")
+    res = VideoResult.load(summary.path / "gt.json")
+    assert res.video.frame_indices == config.keyframes == (3, 9)
+    assert [frame[0].frame_index for frame in res.detections] == [3, 9]
+    assert res.articulations[0].frames == (3, 9)
+    assert not (summary.path / "clip.mp4").exists()
+    assert sorted(p.name for p in (summary.path / "frames").iterdir()) == ["000003.jpg", "000009.jpg"]
+    with np.load(summary.path / "extra.npz") as data:
+        assert data["depth_m"].shape == (2, 120, 160) and data["visible"].shape == (2, 120, 160)
+        assert data["frame_indices"].tolist() == [3, 9]
+    # Same seed: the key frames' ground truth equals the one of the full render.
+    full = VideoResult.load(generate_clip(replace(config, render_frames="all"), 11, tmp_path / "full").path /
+                            "gt.json")
+    for pos, f in enumerate(res.video.frame_indices):
+        assert res.detections[pos][0] == full.detections[f][0]

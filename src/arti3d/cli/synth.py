@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--negatives", type=float, default=0.2, help="fraction of clips without articulation")
     parser.add_argument("--no-video", action="store_true", help="do not write clip.mp4")
     parser.add_argument("--no-frames", action="store_true", help="write only the key frames, not frames/*.jpg")
+    parser.add_argument("--keyframes-only", action="store_true",
+                        help="render only the key frames (5, 15, ..., 85): ~10x faster detector training data, "
+                             "no video")
     parser.add_argument("--depth", choices=("keyframes", "all"), default="keyframes",
                         help="which frames' depth maps extra.npz holds (default keyframes)")
     parser.add_argument("--shake", type=float, default=1.0, help="hand-held camera motion scale (0 = tripod)")
@@ -51,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         config = SynthConfig(width=width, height=height, num_frames=args.frames, fps=args.fps,
                              negative_fraction=args.negatives, textures_dir=args.textures,
                              depth_frames=args.depth, write_video=not args.no_video,
-                             write_frames=not args.no_frames, shake=args.shake)
+                             write_frames=not args.no_frames, shake=args.shake,
+                             render_frames="keyframes" if args.keyframes_only else "all")
     except ValueError as exc:
         raise InputError(str(exc)) from exc
     if args.clips < 0 or args.workers < 1:

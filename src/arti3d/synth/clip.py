@@ -44,7 +44,7 @@ class SynthError(Arti3dError):
 
 @dataclass
 class SimulatedClip:
-    """One rendered clip with exact ground truth (all arrays per frame, frame f in camera f).
+    """One rendered clip with exact ground truth (arrays per rendered frame, frame f in camera f).
 
     Attributes:
         camera: intrinsics (all frames).
@@ -61,6 +61,8 @@ class SimulatedClip:
         plan: every random parameter (JSON-ready).
         effects: the camera effects (JPEG quality and H.264 CRF included).
         label_pixels: (N, 6) visible pixels per surface label (``arti3d.synth.shapes`` LABEL_*) per frame.
+        frame_indices: (N,) the rendered frames' indices in the clip (all of them, or the key frames).
+        all_values: (F,) the opening at every frame of the clip, rendered or not.
     """
 
     camera: Camera
@@ -78,6 +80,8 @@ class SimulatedClip:
     plan: dict[str, Any]
     effects: Effects
     label_pixels: NDArray[np.int64]
+    frame_indices: NDArray[np.int64]
+    all_values: NDArray[np.float64]
 
 
 def _hom(rot: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -166,10 +170,11 @@ def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...]) ->
 
 
 def _person_frames(person: Person | None, part: Part, timeline: Timeline, cams: NDArray[np.float64]
-                   ) -> list[list[Surface]]:
+                   ) -> tuple[list[list[Surface]], NDArray[np.float64] | None]:
+    """Per frame, the person's surfaces (world frame); and the feet positions (N, 3), None without a person."""
     n = len(timeline.values)
     if person is None:
-        return [[] for _ in range(n)]
+        return [[] for _ in range(n)], None
     grips = np.stack([part.world_pose(float(v))[0] @ part.grip_l + part.world_pose(float(v))[1]
                       for v in timeline.values])
     outward = np.stack([part.world_pose(float(v))[0] @ np.array([0.0, 0.0, 1.0]) for v in timeline.values])
@@ -181,7 +186,35 @@ def _person_frames(person: Person | None, part: Part, timeline: Timeline, cams: 
         eye = -cams[i][:3, :3].T @ cams[i][:3, 3]
         facing = grips[i] - roots[i] if person.walk is None else (person.walk[1] - person.walk[0])
         out.append(person.surfaces(roots[i], facing, hands[i], float(timeline.reach[i]), eye, phase=i * 0.35))
-    return out
+    return out, roots
+
+
+def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64], min_m: float = 0.75) -> bool:
+    """True when the person's feet stay ``min_m`` (horizontally) away from the camera in every frame."""
+    eyes = np.stack([-c[:3, :3].T @ c[:3, 3] for c in cams])
+    gap = np.hypot(roots[:, 0] - eyes[:, 0], roots[:, 2] - eyes[:, 2])
+    return bool(gap.min() >= min_m)
+
+
+def _visible_enough(config: SynthConfig, plan: dict[str, Any], scale: int = 4) -> bool:
+    """Cheap pre-check at 1/``scale`` resolution, untextured: the labelled face is >= 30 % visible."""
+    camera: Camera = plan["camera"]
+    small = camera.scaled(max(8, camera.width // scale), max(8, camera.height // scale))
+    part: Part = plan["scene"].part
+    timeline: Timeline = plan["timeline"]
+    face: int = plan["face"]
+    for i in _frames_to_render(config):
+        cam = plan["cams"][i]
+        rot, t = part.world_pose(float(timeline.values[i]))
+        world = [transform(s, rot, t) for s in part.moving] + plan["people"][i]
+        surfaces = [transform(s, cam[:3, :3], cam[:3, 3]) for s in world]
+        frame = render_surfaces(surfaces, [], small, textured=False)
+        labels = np.array([s.label for s in surfaces] + [-1], np.int32)[frame.index]
+        verts = clip_near(_face_world(part, face, float(timeline.values[i])) @ cam[:3, :3].T + cam[:3, 3])
+        full = polygon_to_mask(small.project(verts), small.height, small.width).sum() if len(verts) >= 3 else 0
+        if (labels == face).sum() < 0.3 * full:
+            return False
+    return True
 
 
 def simulate_clip(config: SynthConfig, seed: int) -> SimulatedClip:
@@ -191,6 +224,13 @@ def simulate_clip(config: SynthConfig, seed: int) -> SimulatedClip:
         sampler = Sampler(np.random.default_rng(np.random.SeedSequence([seed, attempt])))
         plan = _draw(config, sampler, user_paths)
         if plan is None:
+            continue
+        plan["people"], roots = _person_frames(plan["person"], plan["scene"].part, plan["timeline"], plan["cams"])
+        if roots is not None and not _person_clear_of_camera(roots, plan["cams"]):
+            _LOG.debug("seed %d attempt %d rejected: the person stands too close to the camera", seed, attempt)
+            continue
+        if not plan["negative"] and not _visible_enough(config, plan):
+            _LOG.debug("seed %d attempt %d rejected: the part is hidden in some frame", seed, attempt)
             continue
         clip = _render(config, sampler, plan)
         if clip is None:
@@ -209,17 +249,19 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
     cams: NDArray[np.float64] = plan["cams"]
     light_pos, light = plan["light"]
     textures = [MipTexture(t) for t in plan["bank"].textures]
-    people = _person_frames(plan["person"], part, timeline, cams)
+    people = plan["people"]
     n, h, w = config.num_frames, config.height, config.width
-    rgb = np.empty((n, h, w, 3), np.uint8)
-    depth = np.empty((n, h, w), np.float32)
-    visible = np.zeros((n, h, w), bool)
-    amodal = np.zeros((n, h, w), bool)
-    person = np.zeros((n, h, w), bool)
+    order = _frames_to_render(config)
+    k = len(order)
+    rgb = np.empty((k, h, w, 3), np.uint8)
+    depth = np.empty((k, h, w), np.float32)
+    visible = np.zeros((k, h, w), bool)
+    amodal = np.zeros((k, h, w), bool)
+    person = np.zeros((k, h, w), bool)
     face: int = plan["face"]
-    label_pixels = np.zeros((n, 6), np.int64)
+    label_pixels = np.zeros((k, 6), np.int64)
     fx: Effects | None = None
-    for i in range(n):
+    for pos, i in enumerate(order):
         rot, t = part.world_pose(float(timeline.values[i]))
         world = list(scene.static) + [transform(s, rot, t) for s in part.moving] + people[i]
         cam = cams[i]
@@ -230,27 +272,34 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
         linear = shade(frame, camera, light_i)
         if fx is None:
             fx = sample_effects(sampler, linear)
-        labels = np.array([s.label for s in surfaces] + [-1], np.int32)[frame.index]
-        rgb[i] = apply_effects(linear, fx, sampler.rng, _image_shift(cams, i, camera))
-        depth[i] = frame.depth_m
-        person[i] = labels == LABEL_PERSON
-        label_pixels[i] = np.bincount(labels[labels >= 0].ravel(), minlength=6)[:6]
+        surface_labels = np.array([s.label for s in surfaces], np.int64)
+        labels = np.append(surface_labels, -1).astype(np.int32)[frame.index]
+        rgb[pos] = apply_effects(linear, fx, sampler.rng, _image_shift(cams, i, camera))
+        depth[pos] = frame.depth_m
+        person[pos] = labels == LABEL_PERSON
+        per_surface = np.bincount(frame.index.ravel() + 1, minlength=len(surfaces) + 1)[1:]
+        np.add.at(label_pixels[pos], surface_labels, per_surface)
         if not plan["negative"]:
-            visible[i] = labels == face
+            visible[pos] = labels == face
             verts = clip_near(_face_world(part, face, float(timeline.values[i])) @ cam[:3, :3].T + cam[:3, 3])
-            amodal[i] = polygon_to_mask(camera.project(verts), h, w) if len(verts) >= 3 else False
-            if visible[i].sum() < max(0.25 * amodal[i].sum(), 0.002 * w * h):
-                _LOG.debug("attempt rejected: frame %d shows %d of %d face pixels", i, visible[i].sum(),
-                           amodal[i].sum())
+            amodal[pos] = polygon_to_mask(camera.project(verts), h, w) if len(verts) >= 3 else False
+            if visible[pos].sum() < max(0.25 * amodal[pos].sum(), 0.002 * w * h):
+                _LOG.debug("attempt rejected: frame %d shows %d of %d face pixels", i, visible[pos].sum(),
+                           amodal[pos].sum())
                 return None
     if fx is None:
         raise SynthError("clip has no frames")
-    T_cam_ref = np.stack([c @ np.linalg.inv(cams[0]) for c in cams])
+    T_cam_ref = np.stack([cams[i] @ np.linalg.inv(cams[0]) for i in order])
     values = timeline.values if not plan["negative"] else np.zeros(n)
     return SimulatedClip(camera=camera, rgb=rgb, depth_m=depth, visible=visible, amodal=amodal, person=person,
                          T_cam_ref=T_cam_ref, T_ref_world=plan["T_ref_world"], part=part,
-                         positive=not plan["negative"], values=values, face_label=face, plan={}, effects=fx,
-                         label_pixels=label_pixels)
+                         positive=not plan["negative"], values=values[order], face_label=face, plan={}, effects=fx,
+                         label_pixels=label_pixels, frame_indices=np.asarray(order, np.int64), all_values=values)
+
+
+def _frames_to_render(config: SynthConfig) -> list[int]:
+    """Every frame, or only the key frames when ``config.render_frames == "keyframes"``."""
+    return list(config.keyframes) if config.render_frames == "keyframes" else list(range(config.num_frames))
 
 
 def _image_shift(cams: NDArray[np.float64], i: int, camera: Camera) -> NDArray[np.float64]:

@@ -37,6 +37,8 @@ class SynthConfig:
         textures_dir: optional folder of extra texture photos (jpg/png), used besides the built-in ones.
         keyframe_step: key frames are ``keyframe_step // 2, + keyframe_step, ...`` (5, 15, ..., 85 for 90).
         depth_frames: which frames' depth maps ``extra.npz`` holds ("keyframes" keeps datasets small).
+        render_frames: render every frame, or only the key frames (10x faster detector training data;
+            no video is written then, and gt.json lists only the key frames).
         write_video: write ``clip.mp4`` (H.264).
         write_frames: write ``frames/%06d.jpg`` (key frames are always written).
         shake: scale of the hand-held camera motion (0 = tripod, 1 = typical phone).
@@ -52,6 +54,7 @@ class SynthConfig:
     textures_dir: str | None = None
     keyframe_step: int = 10
     depth_frames: Literal["keyframes", "all"] = "keyframes"
+    render_frames: Literal["all", "keyframes"] = "all"
     write_video: bool = True
     write_frames: bool = True
     shake: float = 1.0
@@ -75,6 +78,8 @@ class SynthConfig:
             raise ValueError(f"SynthConfig.keyframe_step must be a positive integer. Got {self.keyframe_step!r}")
         if self.depth_frames not in ("keyframes", "all"):
             raise ValueError(f"SynthConfig.depth_frames must be 'keyframes' or 'all'. Got {self.depth_frames!r}")
+        if self.render_frames not in ("all", "keyframes"):
+            raise ValueError(f"SynthConfig.render_frames must be 'all' or 'keyframes'. Got {self.render_frames!r}")
         if not 0.0 <= self.shake <= 5.0:
             raise ValueError(f"SynthConfig.shake must be in [0, 5]. Got {self.shake}")
         if self.max_attempts < 1:

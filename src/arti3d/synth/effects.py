@@ -113,8 +113,35 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
             out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT)
     if fx.defocus_px > 0.25:
         out = cv2.GaussianBlur(out, (0, 0), fx.defocus_px)
-    noise = rng.standard_normal(out.shape, dtype=np.float32)
+    noise = _noise_field(rng, out.shape)
     sigma = np.sqrt(np.float32(fx.noise_dn ** 2) + np.float32(fx.shot_noise ** 2) * np.arange(256, dtype=np.float32))
-    noise *= sigma[out]
-    noise += out
-    return np.clip(noise, 0, 255).astype(np.uint8)
+    noisy = sigma[out]
+    noisy *= noise
+    noisy += out
+    np.clip(noisy, 0, 255, out=noisy)
+    return noisy.astype(np.uint8)
+
+
+_POOL: dict[tuple[int, ...], NDArray[np.float32]] = {}
+
+
+def _noise_field(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.float32]:
+    """Unit Gaussian noise of ``shape``: a random window of a fixed pool, flipped at random (4x faster).
+
+    The pool comes from a fixed seed (not from ``rng``, so the noise never depends on the order in which a
+    process generates clips); the window offset and the flips are drawn from ``rng``.
+    """
+    h, w = shape[0], shape[1]
+    key = tuple(shape)
+    if key not in _POOL:
+        pool_rng = np.random.default_rng(20220)
+        _POOL[key] = pool_rng.standard_normal((h + 64, w + 64) + tuple(shape[2:]), dtype=np.float32)
+    pool = _POOL[key]
+    dy, dx = (int(v) for v in rng.integers(0, 65, size=2))
+    field = pool[dy:dy + h, dx:dx + w]
+    flips = int(rng.integers(0, 4))
+    if flips & 1:
+        field = field[::-1]
+    if flips & 2:
+        field = field[:, ::-1]
+    return field

@@ -122,7 +122,8 @@ def _detection(clip: SimulatedClip, i: int) -> tuple[FrameDetection, dict[str, A
     if clip.part.kind == "rotation":
         uv, seg = _rotation_segment(clip, i)
         rot = line_params_from_points(uv[0], uv[1], centre)
-        det = FrameDetection(frame_index=i, box_xyxy_px=box, score=1.0, kind="rotation", mask=mask_to_rle(mask),
+        det = FrameDetection(frame_index=int(clip.frame_indices[i]), box_xyxy_px=box, score=1.0, kind="rotation",
+                             mask=mask_to_rle(mask),
                              plane_normal=plane.normal, plane_offset_m=plane.offset_m, rotation_axis=rot)
         if seg is not None:
             ints = [int(round(v)) for v in seg]
@@ -133,7 +134,8 @@ def _detection(clip: SimulatedClip, i: int) -> tuple[FrameDetection, dict[str, A
         end = centre + length * d
         end = np.clip(end, 0, [cam.width - 1, cam.height - 1])
         tra = encode_translation_axis(np.concatenate([centre, centre + d]), centre)
-        det = FrameDetection(frame_index=i, box_xyxy_px=box, score=1.0, kind="translation", mask=mask_to_rle(mask),
+        det = FrameDetection(frame_index=int(clip.frame_indices[i]), box_xyxy_px=box, score=1.0, kind="translation",
+                             mask=mask_to_rle(mask),
                              plane_normal=plane.normal, plane_offset_m=plane.offset_m, translation_axis=tra)
         ints = [int(round(centre[0])), int(round(centre[1])), int(round(end[0])), int(round(end[1]))]
         extra["tran_axis"] = ints if (ints[0], ints[1]) != (ints[2], ints[3]) else None
@@ -168,14 +170,15 @@ def _articulation(clip: SimulatedClip, dets: list[FrameDetection], fps: float) -
     rot, t = part.world_pose(0.0)
     verts = (part.faces[clip.face_label] @ rot.T + t) @ ref[:3, :3].T + ref[:3, 3]
     plane = Plane.from_point_normal(verts[0], np.cross(verts[1] - verts[0], verts[2] - verts[0]))
-    steps = np.flatnonzero(np.abs(np.diff(clip.values)) > 1e-9)
+    steps = np.flatnonzero(np.abs(np.diff(clip.all_values)) > 1e-9)
     moving = (int(steps[0]), int(steps[-1] + 1)) if steps.size else None
-    times = np.arange(n) / fps
+    times = clip.frame_indices / fps
     rotation = part.kind == "rotation"
     values = np.degrees(clip.values) if rotation else clip.values
     return Articulation(
-        track_id=0, kind=part.kind, axis=axis, plane=plane, reference_frame=int(np.argmin(np.abs(clip.values))),
-        frames=tuple(range(n)),
+        track_id=0, kind=part.kind, axis=axis, plane=plane,
+        reference_frame=int(clip.frame_indices[int(np.argmin(np.abs(clip.values)))]),
+        frames=tuple(int(f) for f in clip.frame_indices),
         angle_deg=tuple(float(v) for v in values) if rotation else None,
         displacement_m=None if rotation else tuple(float(v) for v in values),
         interpolated=(False,) * n, inliers=(True,) * n, iou=(1.0,) * n,
@@ -188,14 +191,15 @@ def build_result(clip: SimulatedClip, fps: float, config: dict[str, Any]
     """(the clip's ground-truth VideoResult, per-frame official axis fields {rot_axis, tran_axis})."""
     n = len(clip.values)
     cam: Camera = clip.camera
+    frames = tuple(int(f) for f in clip.frame_indices)
     info = VideoInfo(source="clip.mp4", width=cam.width, height=cam.height, fps=float(fps),
-                     frame_indices=tuple(range(n)), timestamps_s=tuple(i / fps for i in range(n)))
+                     frame_indices=frames, timestamps_s=tuple(f / fps for f in frames))
     if not clip.positive:
         empty: tuple[tuple[FrameDetection, ...], ...] = tuple(() for _ in range(n))
         return VideoResult(video=info, camera=cam, detections=empty, config=config), [{} for _ in range(n)]
     pairs = [_detection(clip, i) for i in range(n)]
     dets = [p[0] for p in pairs]
-    track = Track(track_id=0, kind=clip.part.kind, frames=tuple(range(n)), detection_indices=(0,) * n)
+    track = Track(track_id=0, kind=clip.part.kind, frames=frames, detection_indices=(0,) * n)
     art = _articulation(clip, dets, fps)
     result = VideoResult(video=info, camera=cam, detections=tuple((d,) for d in dets), tracks=(track,),
                          articulations=(art,), config=config)
@@ -210,14 +214,16 @@ def official_records(result: VideoResult, axes: list[dict[str, Any]], clip_id: s
     ``plane_offset_m`` and ``segmentation`` (COCO RLE of the visible mask).
     """
     out = []
+    position = {f: p for p, f in enumerate(result.video.frame_indices)}
     for k in keyframes:
+        pos = position[k]
         record: dict[str, Any] = {"file_name": f"keyframes/{clip_id}_{k}.jpg", "image_id": -1,
                                   "height": result.video.height, "width": result.video.width, "annotations": []}
-        for det in result.detections[k]:
+        for det in result.detections[pos]:
             record["annotations"].append({
                 "bbox": [float(v) for v in det.box_xyxy_px], "bbox_mode": 0,
                 "category_id": 0 if det.kind == "rotation" else 1,
-                "rot_axis": axes[k].get("rot_axis"), "tran_axis": axes[k].get("tran_axis"),
+                "rot_axis": axes[pos].get("rot_axis"), "tran_axis": axes[pos].get("tran_axis"),
                 "normal": list(det.plane_normal or ()), "plane_offset_m": det.plane_offset_m,
                 "segmentation": None if det.mask is None else det.mask.to_dict(),
             })

@@ -141,7 +141,7 @@ def panel_texture(bank: TextureBank, sampler: Sampler, material: str, style: str
         base[..., 2] = base[..., 0] * 0.48
         img = np.clip(base * (1 + 0.05 * bank.rng.standard_normal((hpx, wpx, 1))), 0, 255).astype(np.uint8)
     else:
-        src = bank.textures[bank.material(material)].image
+        src = bank.texture(bank.material(material)).image
         img = cv2.resize(np.tile(src, (2, 2, 1)), (wpx, hpx), interpolation=cv2.INTER_AREA)
     img = img.copy()
     m = max(3, int(0.12 * min(wpx, hpx)))
@@ -160,7 +160,7 @@ def panel_texture(bank: TextureBank, sampler: Sampler, material: str, style: str
             img[top:hpx - m, m:wpx - m] = (inner.astype(np.float32) * sampler.uniform("screen_gain", 0.5, 1.0)
                                            ).astype(np.uint8)
         else:
-            glass = bank.textures[bank.material("glass")].image
+            glass = bank.texture(bank.material("glass")).image
             inner = cv2.resize(glass, (x1 - m, hpx - top - m))
             if style == "mirror":
                 inner = np.clip(inner.astype(np.int32) + 120, 0, 255).astype(np.uint8)

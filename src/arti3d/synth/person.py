@@ -146,6 +146,6 @@ def sample_person(sampler: Sampler, bank: TextureBank, walk: tuple[NDArray[np.fl
     tints = {"shirt": np.full(3, 255.0), "pants": np.full(3, 255.0 * sampler.uniform("pants_shade", 0.3, 1.0)),
              "skin": np.full(3, 255.0), "hair": np.array([110, 80, 50]) * hair + 15, "shoes": np.full(3, 90.0)}
     offset = np.array([sampler.choice("person_side", (-1.0, 1.0)) * sampler.uniform("person_lateral_m", 0.2, 0.45),
-                       0.0, sampler.uniform("person_forward_m", 0.3, 0.6)])
+                       0.0, sampler.uniform("person_forward_m", 0.25, 0.5)])
     return Person(height_m=sampler.uniform("person_height_m", 1.5, 1.95), textures=textures, tints=tints,
                   offset=offset, right_handed=sampler.chance("reach_right_hand", 0.5), walk=walk)

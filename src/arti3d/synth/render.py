@@ -170,13 +170,13 @@ def _project(camera: Camera, pts: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera: Camera,
-                    exact_labels: frozenset[int] = frozenset()) -> Frame:
+                    exact_labels: frozenset[int] = frozenset(), textured: bool = True) -> Frame:
     """Z-buffer render of camera-frame surfaces with the pinhole ``camera``.
 
     Surfaces are drawn nearest first, and one whose nearest point lies behind everything already drawn
     in its bounding box is skipped, so hidden carcass parts cost little. Surfaces whose label is in
     ``exact_labels`` are rasterised exactly by pixel centres (``polygon_to_mask``), the others with
-    OpenCV's fill (within half a pixel).
+    OpenCV's fill (within half a pixel). ``textured=False`` skips the texture mapping (albedo stays 0).
     """
     w, h = camera.width, camera.height
     depth = np.full((h, w), np.inf, np.float32)
@@ -226,8 +226,14 @@ def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera:
             continue
         np.copyto(depth_roi, z, where=win)
         np.copyto(index[y0:y1, x0:x1], np.int32(i), where=win)
-        tex = _warp(textures[s.texture], s, camera, roi, d, n)
-        np.copyto(albedo[y0:y1, x0:x1], tex, where=win[..., None])
+        if textured:
+            # Warp only the bounding box of the pixels this surface won.
+            rows = np.flatnonzero(win.any(axis=1))
+            cols = np.flatnonzero(win.any(axis=0))
+            r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+            sub = (x0 + c0, y0 + r0, x0 + c1, y0 + r1)
+            tex = _warp(textures[s.texture], s, camera, sub, d, n)
+            np.copyto(albedo[sub[1]:sub[3], sub[0]:sub[2]], tex, where=win[r0:r1, c0:c1, None])
         if s.gloss > 0:
             glossy.append((i, roi))
     return Frame(albedo=albedo, depth_m=depth, index=index, normals=normals, gloss=gloss, offsets=offsets,

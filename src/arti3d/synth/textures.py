@@ -241,21 +241,42 @@ def user_photo_paths(folder: str | None) -> tuple[str, ...]:
 
 
 class TextureBank:
-    """The textures of one clip, created on demand from the clip's generator and referenced by index."""
+    """The textures of one clip, referenced by index; procedural ones are made only when first needed.
+
+    Each procedural texture draws from its own generator (seeded from the bank's generator when it is
+    requested), so a scene draw that is rejected before rendering costs no texture synthesis.
+    """
 
     def __init__(self, rng: np.random.Generator, user_paths: tuple[str, ...] = ()) -> None:
         self.rng = rng
         self.user_paths = user_paths
-        self.textures: list[Texture] = []
+        self._items: list[Texture | tuple[str, int]] = []
 
     def add(self, texture: Texture) -> int:
         """Append ``texture``; returns its index."""
-        self.textures.append(texture)
-        return len(self.textures) - 1
+        self._items.append(texture)
+        return len(self._items) - 1
 
     def material(self, name: str) -> int:
-        """A new procedural texture of material ``name``."""
-        return self.add(make_material(self.rng, name))
+        """A new procedural texture of material ``name`` (synthesised lazily)."""
+        if name not in MATERIALS:
+            raise ValueError(f"unknown material {name!r}; expected one of {sorted(MATERIALS)}")
+        self._items.append((name, int(self.rng.integers(2**31))))
+        return len(self._items) - 1
+
+    def texture(self, index: int) -> Texture:
+        """Texture ``index``, synthesised now if needed."""
+        item = self._items[index]
+        if isinstance(item, tuple):
+            name, seed = item
+            item = make_material(np.random.default_rng(seed), name)
+            self._items[index] = item
+        return item
+
+    @property
+    def textures(self) -> list[Texture]:
+        """All textures (synthesises the pending ones)."""
+        return [self.texture(i) for i in range(len(self._items))]
 
     def photo_image(self, kind: str) -> tuple[str, NDArray[np.uint8]]:
         """(name, RGB image) of a random photo of ``kind`` ("picture" or "material"), user photos included."""
@@ -268,8 +289,7 @@ class TextureBank:
                     img = np.repeat(img[..., None], 3, axis=2)
                 return name, img
         # No photo readable (packages missing): fall back to a procedural one.
-        tex = make_material(self.rng, "paint")
-        return "paint", tex.image
+        return "paint", make_material(self.rng, "paint").image
 
     def photo(self, kind: str, tile_m: float) -> int:
         """A photo texture ``tile_m`` metres wide (mirrored at its borders)."""

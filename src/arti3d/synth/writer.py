@@ -95,11 +95,15 @@ def _write_video(path: Path, frames: np.ndarray, fps: float, crf: int) -> None:
 
 
 def _write_extra(path: Path, clip: SimulatedClip, depth_frames: Sequence[int]) -> None:
+    """``extra.npz``: per rendered frame (``frame_indices``, as in gt.json) the visible, amodal and person
+    masks and ``T_cam_ref`` (camera of that frame from camera of frame 0, 4x4); depth maps (metres,
+    float32) of the frames ``depth_frames`` (frame indices); the intrinsic matrix ``K``."""
+    position = {f: p for p, f in enumerate(clip.frame_indices.tolist())}
     idx = np.asarray(depth_frames, dtype=np.int64)
     with atomic_write(path, suffix=".npz") as tmp:
-        np.savez_compressed(tmp, depth_m=clip.depth_m[idx], depth_frames=idx, visible=clip.visible,
-                            amodal=clip.amodal, person=clip.person, T_cam_ref=clip.T_cam_ref,
-                            K=clip.camera.K)
+        np.savez_compressed(tmp, depth_m=clip.depth_m[[position[f] for f in depth_frames]], depth_frames=idx,
+                            frame_indices=clip.frame_indices, visible=clip.visible, amodal=clip.amodal,
+                            person=clip.person, T_cam_ref=clip.T_cam_ref, K=clip.camera.K)
 
 
 def _config_record(config: SynthConfig, clip: SimulatedClip, clip_id: str, split: str, seed: int) -> dict[str, Any]:
@@ -127,16 +131,17 @@ def generate_clip(config: SynthConfig, seed: int, outdir: str | os.PathLike[str]
     result, axes = build_result(clip, config.fps, _config_record(config, clip, cid, split, seed))
     quality = clip.effects.jpeg_quality
     keyframes = set(config.keyframes)
-    for i, rgb in enumerate(clip.rgb):
+    for i, rgb in zip(clip.frame_indices.tolist(), clip.rgb, strict=True):
         if config.write_frames or i in keyframes:
             data = _jpeg(rgb, quality)
             if config.write_frames:
                 write_bytes_atomic(folder / "frames" / f"{i:06d}.jpg", data)
             if i in keyframes:
                 write_bytes_atomic(root / "keyframes" / f"{cid}_{i}.jpg", data)
-    if config.write_video:
+    if config.write_video and config.render_frames == "all":
         _write_video(folder / "clip.mp4", clip.rgb, config.fps, clip.effects.crf)
-    depth_frames = sorted(keyframes) if config.depth_frames == "keyframes" else list(range(config.num_frames))
+    rendered = clip.frame_indices.tolist()
+    depth_frames = [f for f in rendered if f in keyframes] if config.depth_frames == "keyframes" else rendered
     _write_extra(folder / "extra.npz", clip, depth_frames)
     result.save(folder / "gt.json")
     records = official_records(result, axes, cid, config.keyframes)
