@@ -80,6 +80,10 @@ def test_display_rotation_is_applied(tmp_path: Path) -> None:
     assert rgb.shape == (64, 32, 3)
     # The white bar on the left of the coded picture is at the top once turned 90 degrees clockwise.
     assert rgb[:6].mean() > 240 and rgb[12:].mean() < 100
+    small = open_video(path, max_side_px=32)
+    assert (small.info.width, small.info.height) == (16, 32)
+    rgb = next(iter(small)).rgb
+    assert rgb.shape == (32, 16, 3) and rgb[:3].mean() > 240 and rgb[6:].mean() < 100
 
 
 def test_huge_video_is_downscaled_while_decoding(tmp_path: Path) -> None:

@@ -178,3 +178,13 @@ def test_split_fractions_are_respected() -> None:
     assert splits.count("train") / 2000 == pytest.approx(0.8, abs=0.04)
     assert splits.count("test") / 2000 == pytest.approx(0.1, abs=0.03)
     assert assign_split("uploader5", config) == splits[5]
+
+
+def test_evaluation_reads_the_imported_sets(tmp_path: Path) -> None:
+    # Contract 4: `arti3d eval --gt cached_set_<split>.json` must understand what the import writes.
+    load_ground_truth = pytest.importorskip("arti3d.eval").load_ground_truth
+    out = _mined_folder(tmp_path)
+    report = import_annotations(out, _annotations(tmp_path), ImportConfig(split_sources={"test": ["uploader2"]}))
+    truth = load_ground_truth(report.files["test"])
+    assert sorted(truth.frames)[:2] == [("c_2_120", 5), ("c_2_120", 15)]
+    assert ("c_2_30", 5) in truth.frames and len(truth.frames) == 10
