@@ -35,7 +35,7 @@ from arti3d.detect import DEFAULT_MODEL, Detector
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS
 from arti3d.geometry.camera import Camera
-from arti3d.geometry.masks import mask_to_rle, rle_to_mask
+from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.video import open_video
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 
@@ -162,8 +162,7 @@ def _scale_detection(det: FrameDetection, sx: float, sy: float, width: int, heig
     box = (min(x1 * sx, width), min(y1 * sy, height), min(x2 * sx, width), min(y2 * sy, height))
     mask = None
     if det.mask is not None:
-        m = rle_to_mask(det.mask).astype(np.uint8)
-        mask = mask_to_rle(cv2.resize(m, (width, height), interpolation=cv2.INTER_NEAREST).astype(bool))
+        mask = mask_to_rle(resize_mask(rle_to_mask(det.mask), width, height))
     rot = det.rotation_axis
     if rot is not None:
         # the line n . x = p (relative to the centre) maps to a line with normal (nx/sx, ny/sy)

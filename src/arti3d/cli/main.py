@@ -50,7 +50,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args._run(args))
     except Arti3dError as exc:
-        sys.stderr.write(f"arti3d {args.command}: error: {exc}\n")
+        message = " ".join(str(exc).split())  # always one line, however the error was worded
+        if len(message) > 600:
+            message = message[:597] + "..."
+        sys.stderr.write(f"arti3d {args.command}: error: {message}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("arti3d: interrupted\n")

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pycocotools import mask as coco_mask
 
-__all__ = ["Rle", "mask_iou", "mask_to_polygons", "mask_to_rle", "polygon_to_mask", "rle_to_mask"]
+__all__ = ["Rle", "mask_iou", "resize_mask", "mask_to_polygons", "mask_to_rle", "polygon_to_mask", "rle_to_mask"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,8 +58,23 @@ def mask_to_rle(mask: ArrayLike) -> Rle:
     m = np.asarray(mask)
     if m.ndim != 2:
         raise ValueError(f"mask must have shape (H, W). Got {m.shape}")
-    enc = coco_mask.encode(np.asfortranarray(m.astype(np.uint8)))
+    # pycocotools wants a column-major uint8 array; a bool array is reinterpreted without a copy and a
+    # transposed C array (``resize_mask``) is already column-major, so large masks encode fast.
+    m8 = m.view(np.uint8) if m.dtype == np.bool_ else m.astype(np.uint8, copy=False)
+    enc = coco_mask.encode(np.asfortranarray(m8))
     return Rle(int(m.shape[0]), int(m.shape[1]), enc["counts"].decode("ascii"))
+
+
+def resize_mask(mask: ArrayLike, width: int, height: int) -> NDArray[np.bool_]:
+    """Nearest-neighbour resize of a bool (H, W) mask to (height, width), returned column-major.
+
+    Column-major output makes :func:`mask_to_rle` of large masks (e.g. 8000x8000) copy-free.
+    """
+    m = np.asarray(mask, dtype=np.uint8)
+    if m.ndim != 2:
+        raise ValueError(f"mask must have shape (H, W). Got {m.shape}")
+    out = cv2.resize(np.ascontiguousarray(m.T), (height, width), interpolation=cv2.INTER_NEAREST)
+    return (out.T != 0) if out.max(initial=0) > 1 else out.T.view(np.bool_)
 
 
 def rle_to_mask(rle: Rle) -> NDArray[np.bool_]:

@@ -1,0 +1,209 @@
+"""``arti3d run`` on bad input: one line on stderr naming the file and the problem, exit 2, no output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from arti3d.cli.main import main
+from arti3d.detect import PRESETS, build_model, save_weights
+from arti3d.geometry.boxes import mask_to_box
+from arti3d.geometry.masks import mask_to_rle
+from arti3d.pipeline import RunConfig, analyze
+from arti3d.results import FrameDetection, VideoResult
+from tests.io.media import write_video
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A randomly initialised lite detector written by the test (no shipped weights needed)."""
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("model") / "random-lite.pt"
+    save_weights(build_model(PRESETS["lite"]), path)
+    return path
+
+
+def _frames(n: int, w: int = 64, h: int = 48) -> list[np.ndarray]:
+    rng = np.random.default_rng(0)
+    return [rng.integers(0, 255, (h, w, 3), dtype=np.uint8) for _ in range(n)]
+
+
+def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = main(["run", "--no-progress", "--no-person-mask", *args])
+    return code, capsys.readouterr().err
+
+
+def _assert_one_line_error(code: int, err: str, *needles: str) -> None:
+    assert code == 2, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    code, err = _run([str(tmp_path / "nope.mp4"), "-o", str(tmp_path / "out"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "nope.mp4", "no such file")
+    assert not (tmp_path / "out").exists()
+
+
+def test_folder_without_images(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "notes.txt").write_text("hello")
+    code, err = _run([str(tmp_path / "empty"), "-o", str(tmp_path / "out"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "empty")
+    assert not (tmp_path / "out").exists()
+
+
+def test_text_file_named_mp4(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    (tmp_path / "fake.mp4").write_text("this is not a video\n" * 20)
+    code, err = _run([str(tmp_path / "fake.mp4"), "-o", str(tmp_path / "out"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "fake.mp4")
+    assert not (tmp_path / "out").exists()
+
+
+def test_truncated_mp4(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    whole = write_video(tmp_path / "whole.mp4", _frames(12), codec="libx264")
+    data = whole.read_bytes()
+    (tmp_path / "cut.mp4").write_bytes(data[: len(data) // 2])
+    code, err = _run([str(tmp_path / "cut.mp4"), "-o", str(tmp_path / "out"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "cut.mp4")
+    assert not (tmp_path / "out").exists()
+
+
+def test_zero_decodable_frames(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    whole = write_video(tmp_path / "whole.mp4", _frames(5), codec="libx264")
+    data = bytearray(whole.read_bytes())
+    begin, end = data.find(b"mdat") + 4, data.find(b"moov") - 4
+    data[begin:end] = bytes(end - begin)
+    (tmp_path / "zeroed.mp4").write_bytes(bytes(data))
+    code, err = _run([str(tmp_path / "zeroed.mp4"), "-o", str(tmp_path / "out"), "--model", str(model_path)],
+                     capsys)
+    _assert_one_line_error(code, err, "zeroed.mp4")
+    assert not (tmp_path / "out").exists()
+
+
+def test_unsupported_pixel_format(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    Image.fromarray(np.zeros((8, 8), np.float32)).save(tmp_path / "depth.tif")
+    code, err = _run([str(tmp_path / "depth.tif"), "-o", str(tmp_path / "out"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "depth.tif", "pixel format")
+
+
+def test_non_empty_outdir_needs_overwrite(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                          model_path: Path) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    code, err = _run([str(clip), "-o", str(out), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "out", "not empty", "--overwrite")
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_unwritable_outdir(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    blocker = tmp_path / "file"
+    blocker.write_text("a file, not a folder")
+    code, err = _run([str(clip), "-o", str(blocker / "out"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "out", "not writable")
+    code, err = _run([str(clip), "-o", str(blocker), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "file", "not a folder")
+
+
+def test_corrupt_model_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    bad = tmp_path / "broken.pt"
+    bad.write_bytes(b"\x00garbage" * 100)
+    code, err = _run([str(clip), "-o", str(tmp_path / "out"), "--model", str(bad)], capsys)
+    _assert_one_line_error(code, err, "broken.pt")
+    assert not (tmp_path / "out").exists()
+
+
+def test_wrong_architecture_model_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    wrong = tmp_path / "resnet.pt"
+    torch.save({"conv1.weight": torch.zeros(8, 3, 3, 3)}, wrong)
+    code, err = _run([str(clip), "-o", str(tmp_path / "out"), "--model", str(wrong)], capsys)
+    _assert_one_line_error(code, err, "resnet.pt", "not an arti3d detector")
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_model_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    code, err = _run([str(clip), "-o", str(tmp_path / "out"), "--model", "no-such-model"], capsys)
+    _assert_one_line_error(code, err, "no-such-model")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA")
+def test_cuda_without_cuda(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    code, err = _run([str(clip), "-o", str(tmp_path / "out"), "--model", str(model_path), "--device", "cuda"],
+                     capsys)
+    _assert_one_line_error(code, err, "--device cuda", "CUDA is not available")
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_flags(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    clip = write_video(tmp_path / "clip.mp4", _frames(3), codec="libx264")
+    code, err = _run([str(clip), "-o", str(tmp_path / "o1"), "--intrinsics", "1,2,3"], capsys)
+    _assert_one_line_error(code, err, "--intrinsics")
+    code, err = _run([str(clip), "-o", str(tmp_path / "o2"), "--formats", "json,pdf"], capsys)
+    _assert_one_line_error(code, err, "formats", "pdf")
+    code, err = _run([str(clip), "-o", str(tmp_path / "o3"), "--stride", "0"], capsys)
+    _assert_one_line_error(code, err, "stride")
+
+
+def test_one_frame_video_gives_detections_only(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                               model_path: Path) -> None:
+    # One frame cannot show motion: the run succeeds with per-frame detections and no articulation.
+    clip = write_video(tmp_path / "one.mp4", _frames(1), codec="libx264")
+    code = main(["run", "--no-progress", "--no-person-mask", str(clip), "-o", str(tmp_path / "out"),
+                 "--model", str(model_path), "--formats", "json"])
+    assert code == 0, capsys.readouterr().err
+    res = VideoResult.load(tmp_path / "out" / "result.json")
+    assert res.video.frame_indices == (0,) and res.articulations == ()
+
+
+class _BoxDetector:
+    """Detects the bright rectangle of the huge test image (at whatever size it is given)."""
+
+    def __init__(self) -> None:
+        self.sizes: list[tuple[int, int]] = []
+
+    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None) -> list[list[FrameDetection]]:
+        out = []
+        for i, rgb in enumerate(frames):
+            self.sizes.append((rgb.shape[1], rgb.shape[0]))
+            mask = rgb[..., 0] > 100
+            box = mask_to_box(mask)
+            assert box is not None
+            out.append([FrameDetection(frame_index=(frame_indices or [0])[i], box_xyxy_px=box, score=0.9,
+                                       kind="rotation", mask=mask_to_rle(mask), rotation_axis=(0.0, -1.0, 10.0))])
+        return out
+
+
+def test_absurd_size_is_downscaled(tmp_path: Path) -> None:
+    # An 8000x8000 still: decoded and detected at the working size (longer side 1280), results reported in
+    # the image's own pixels.
+    big = np.zeros((8000, 8000, 3), np.uint8)
+    big[2000:6000, 3000:5000] = (200, 180, 150)
+    Image.fromarray(big).save(tmp_path / "huge.png", compress_level=1)
+    del big
+    det = _BoxDetector()
+    res = analyze(tmp_path / "huge.png", tmp_path / "out", RunConfig(person_mask=False, formats=("json",)),
+                  detector=det, progress=False)  # type: ignore[arg-type]
+    assert det.sizes == [(1280, 1280)]
+    assert (res.video.width, res.video.height) == (8000, 8000)
+    assert (res.camera.width, res.camera.height) == (8000, 8000)
+    (d,) = res.detections[0]
+    np.testing.assert_allclose(d.box_xyxy_px, (3000, 2000, 5000, 6000))
+    assert d.mask is not None and (d.mask.height, d.mask.width) == (8000, 8000)
+    assert abs(d.mask.area - 2000 * 4000) / (2000 * 4000) < 0.01
+    # the axis 10 px left of the box centre at 1280 px is 62.5 px left of it at 8000 px
+    assert d.rotation_axis is not None
+    np.testing.assert_allclose(d.rotation_axis, (0.0, -1.0, 62.5), atol=1e-9)
+    assert VideoResult.load(tmp_path / "out" / "result.json") == res
