@@ -95,7 +95,7 @@ class MiningSummary:
 
 def assign_video_ids(paths: Sequence[Path]) -> dict[Path, str]:
     """A unique, filesystem-safe id per input: its stem, plus a short hash of its path when stems collide."""
-    stems = {p: re.sub(r"[^A-Za-z0-9_-]+", "-", p.stem if p.is_file() or p.suffix else p.name).strip("-") or "video"
+    stems = {p: re.sub(r"[^A-Za-z0-9_-]+", "-", p.name if p.is_dir() else p.stem).strip("-") or "video"
              for p in paths}
     counts: dict[str, int] = {}
     for stem in stems.values():
