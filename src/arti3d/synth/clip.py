@@ -163,7 +163,12 @@ def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...]) ->
         walk = (np.array([xs[0], 0.0, z]), np.array([xs[1], 0.0, z]))
         timeline = Timeline(values=timeline.values, holding=np.zeros(n, bool), reach=np.zeros(n),
                             pattern="static")
-    person = sample_person(sampler, bank, walk) if present else None
+    hint = None
+    if part.kind == "rotation" and abs(part.axis_dir_l[1]) > 0.5:  # vertical hinge: stay out of the sweep
+        grip_w = part.rot_wl @ part.grip_l + part.t_wl
+        hinge_w = part.world_axis()[0]
+        hint = float(np.sign(grip_w[0] - hinge_w[0])) or None
+    person = sample_person(sampler, bank, walk, side_hint=hint) if present else None
     return {"negative": negative, "category": category, "bank": bank, "scene": scene, "timeline": timeline,
             "camera": camera, "T_ref_world": T_ref_world, "cams": cams, "face": face or LABEL_FRONT,
             "person": person, "light": _light(sampler, scene)}
@@ -189,7 +194,7 @@ def _person_frames(person: Person | None, part: Part, timeline: Timeline, cams: 
     return out, roots
 
 
-def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64], min_m: float = 0.75) -> bool:
+def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64], min_m: float = 1.0) -> bool:
     """True when the person's feet stay ``min_m`` (horizontally) away from the camera in every frame."""
     eyes = np.stack([-c[:3, :3].T @ c[:3, 3] for c in cams])
     gap = np.hypot(roots[:, 0] - eyes[:, 0], roots[:, 2] - eyes[:, 2])

@@ -257,6 +257,8 @@ def build_part(sampler: Sampler, bank: TextureBank, category: str, rot_wl: NDArr
     if handle not in ("none",):
         along = Y if hinge in ("x0", "x1", "x") else X
         length = min(0.5 * (h if hinge in ("x0", "x1", "x") else w), sampler.uniform("handle_length_m", 0.1, 0.35))
+        if handle == "recess":
+            length = min(length, 0.12)
         if category == "refrigerator":
             length = 0.5 * h
         moving += _handle(handle, np.array([grip[0], grip[1], 0.0]), along, length, metal, tint)

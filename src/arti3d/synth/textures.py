@@ -81,11 +81,11 @@ def _random_color(rng: np.random.Generator, sat: tuple[float, float], val: tuple
 
 def _wood(rng: np.random.Generator) -> NDArray[np.uint8]:
     s = _SIZE
-    warp = _periodic_noise(rng, (s, s), 24.0)
-    fine = _periodic_noise(rng, (s, s), 1.5, aniso=(0.15, 1.0))
+    warp = _periodic_noise(rng, (s, s), 30.0, aniso=(0.25, 1.0))
+    fine = _periodic_noise(rng, (s, s), 1.2, aniso=(0.08, 1.0))
     y = np.arange(s, dtype=np.float32)[:, None] * np.ones((1, s), np.float32)
-    rings = np.sin(2 * math.pi * (y / s * rng.integers(6, 14) + 0.35 * warp))
-    field = 0.6 * rings + 0.25 * fine
+    rings = np.sin(2 * math.pi * (y / s * rng.integers(10, 24) + 0.12 * warp)) ** 3
+    field = 0.45 * rings + 0.35 * fine + 0.15 * _periodic_noise(rng, (s, s), 40.0)
     base = _random_color(rng, (0.35, 0.7), (0.35, 0.8), hue=(8.0, 22.0))
     img = _colorize(base, field.astype(np.float32), 0.18)
     return np.ascontiguousarray(np.swapaxes(img, 0, 1)) if rng.random() < 0.5 else img
