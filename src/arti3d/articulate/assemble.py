@@ -39,31 +39,47 @@ from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation, FitStats
 
-__all__ = ["build_articulation", "local_linear_smooth", "moving_span", "project_line_px"]
+__all__ = ["build_articulation", "local_linear_smooth", "moving_span", "project_line_px", "project_lines_px"]
 
 #: |d . n| above this (sin 6 deg) makes a translation direction "out of plane" for the sign rule.
 _OUT_OF_PLANE = math.sin(math.radians(6.0))
 
 
+def project_lines_px(points_m: NDArray[np.float64], direction: NDArray[np.float64], camera: Camera,
+                     half_length_m: float) -> list[tuple[float, float, float, float] | None]:
+    """Images of the 3D lines through each of ``points_m`` (N, 3) along ``direction``, clipped to the image.
+
+    Each line is projected from two points ``half_length_m`` either side of its point (halved until
+    both are in front of the camera); None where that fails, the line passes through the camera
+    centre, or it misses the image.
+    """
+    pts = np.atleast_2d(np.asarray(points_m, dtype=np.float64))
+    length = np.full(pts.shape[0], max(half_length_m, 1e-3))
+    for _ in range(12):
+        z = pts[:, 2:3] + np.array([-1.0, 1.0])[None] * length[:, None] * direction[2]
+        behind = np.any(z <= 1e-3, axis=1)
+        if not behind.any():
+            break
+        length = np.where(behind, 0.5 * length, length)
+    ends = np.stack([pts - length[:, None] * direction, pts + length[:, None] * direction], axis=1)
+    px = camera.project(ends)
+    out: list[tuple[float, float, float, float] | None] = []
+    for k in range(pts.shape[0]):
+        u = px[k, 1] - px[k, 0]
+        norm = float(np.hypot(*u))
+        if np.any(ends[k, :, 2] <= 1e-3) or not np.isfinite(norm) or norm < 1e-9:
+            out.append(None)
+            continue
+        u = u / norm
+        line = axis_line_in_image(float(-u[0]), float(u[1]), 0.0, px[k, 0], camera.width, camera.height)
+        out.append(None if line is None else (float(line[0]), float(line[1]), float(line[2]), float(line[3])))
+    return out
+
+
 def project_line_px(point_m: NDArray[np.float64], direction: NDArray[np.float64], camera: Camera,
                     half_length_m: float) -> tuple[float, float, float, float] | None:
-    """The image of the 3D line through ``point_m`` along ``direction``, clipped to the image, or None."""
-    length = max(half_length_m, 1e-3)
-    for _ in range(12):
-        ends = np.stack([point_m - length * direction, point_m + length * direction])
-        if np.all(ends[:, 2] > 1e-3):
-            break
-        length *= 0.5
-    else:
-        return None
-    px = camera.project(ends)
-    u = px[1] - px[0]
-    norm = float(np.hypot(*u))
-    if not np.isfinite(norm) or norm < 1e-9:
-        return None
-    u /= norm
-    line = axis_line_in_image(float(-u[0]), float(u[1]), 0.0, px[0], camera.width, camera.height)
-    return None if line is None else (float(line[0]), float(line[1]), float(line[2]), float(line[3]))
+    """The image of one 3D line (see :func:`project_lines_px`)."""
+    return project_lines_px(np.asarray(point_m, dtype=np.float64)[None], direction, camera, half_length_m)[0]
 
 
 def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], tolerance: float) -> tuple[int, int] | None:
@@ -168,7 +184,7 @@ def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera,
         lines = tuple(line for _ in values)
     else:
         anchor = centroid
-        lines = tuple(project_line_px(anchor + v * direction, direction, camera, size) for v in values)
+        lines = tuple(project_lines_px(anchor[None] + values[:, None] * direction[None], direction, camera, size))
     per_time = sign * sol.summary.slope
     unit = "s" if obs.time_unit == "s" else "frame"
     if hyp.kind == "rotation":

@@ -39,6 +39,8 @@ class ArticulationConfig:
             [start, stop) in metres (spec 5.3: -1.0 ... 0.9, 20 values).
         translation_refine_steps_m: as ``rotation_refine_steps_deg``, in metres.
         refine_half_width: number of steps on each side of the current best in a refinement level.
+        ranking_frame_stride: hypotheses are ranked by their grid score on every this-many-th observed
+            frame (1: all frames); the chosen one is then fitted on all frames.
         refine_top: at most this many hypotheses (best grid scores first) are refined and tested, stopping
             at the first accepted one.
         inlier_iou: a frame is an inlier when its best reprojection IoU is strictly above this (paper: 0.5).
@@ -61,8 +63,11 @@ class ArticulationConfig:
         front_only: reject candidate states in which the part would show the camera its other side
             (the projected outline's winding flips), which removes the near-mirror solutions around
             +-180 degrees of nearly edge-on references. Off for parts seen from both sides.
-        reference_normal_window: a hypothesis' plane normal is the tricube-weighted mean of the detected
-            normals within this many analysed frames of the reference frame (0: its own normal only).
+        reference_mask_window: a hypothesis' outline is that of the pixel-wise median of the unoccluded
+            masks within this many analysed frames of the reference frame (0: its own mask).
+        reference_normal_window: a hypothesis' plane normal is a tricube-weighted local linear fit (in
+            time) of the detected normals within this many analysed frames of the reference frame,
+            evaluated there (0: the reference detection's own normal).
         consensus_iterations: how many times the reference plane normal is re-estimated from all
             inlier frames' detected normals (each rotated back to the reference state by its fitted
             angle) before refitting; a refit is kept when accepted and its score is at least the
@@ -95,6 +100,7 @@ class ArticulationConfig:
     translation_grid_step_m: float = 0.1
     translation_refine_steps_m: tuple[float, ...] = (0.025, 0.005)
     refine_half_width: int = 3
+    ranking_frame_stride: int = 2
     refine_top: int = 2
     inlier_iou: float = 0.5
     min_inliers: int = 5
@@ -106,9 +112,10 @@ class ArticulationConfig:
     max_jump_m: float = 0.1
     smoothing_window: int = 8
     front_only: bool = False
-    reference_normal_window: int = 5
+    reference_mask_window: int = 2
+    reference_normal_window: int = 15
     consensus_iterations: int = 4
-    consensus_tolerance: float = 0.01
+    consensus_tolerance: float = 0.0
     consensus_stop_deg: float = 0.5
     crop_margin_frac: float = 0.0
     crop_margin_px: int = 1
@@ -120,7 +127,8 @@ class ArticulationConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.tracker, TrackerConfig):
             raise ValueError(f"ArticulationConfig.tracker must be a TrackerConfig. Got {type(self.tracker).__name__}")
-        for name in ("num_hypotheses", "min_inliers", "refine_top", "refine_half_width", "continuity_window"):
+        for name in ("num_hypotheses", "min_inliers", "refine_top", "refine_half_width", "continuity_window",
+                     "ranking_frame_stride"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"ArticulationConfig.{name} must be >= 1. Got {getattr(self, name)}")
         for name in ("rotation_grid_step_deg", "translation_grid_step_m", "moving_tolerance_deg",
@@ -145,7 +153,8 @@ class ArticulationConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"ArticulationConfig.{name} must be >= 0. Got {value}")
-        for name in ("reference_normal_window", "consensus_iterations", "smoothing_window", "crop_margin_px"):
+        for name in ("reference_mask_window", "reference_normal_window", "consensus_iterations", "smoothing_window",
+                     "crop_margin_px"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"ArticulationConfig.{name} must be >= 0. Got {getattr(self, name)}")
 

@@ -41,8 +41,8 @@ class IouEvaluator(Protocol):
 
     num_frames: int
 
-    def shared(self, polygons_px: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(C, V, 2) polygons -> (T, C) IoU with every frame."""
+    def shared(self, polygons_px: NDArray[np.float64], frames: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
+        """(C, V, 2) polygons -> (F, C) IoU with each frame of ``frames`` (default: all T)."""
         ...
 
     def per_frame(self, polygons_px: NDArray[np.float64],
@@ -102,10 +102,13 @@ def _winding(hyp: Hypothesis, front_only: bool) -> float | None:
 
 
 def grid_fit(hyp: Hypothesis, camera: Camera, evaluator: IouEvaluator, grid: NDArray[np.float64],
-             front_only: bool = True) -> FrameFit:
-    """Best grid value per frame (first maximum on ties); ``front_only``: see :func:`project_outlines`."""
+             front_only: bool = True, frames: NDArray[np.int64] | None = None) -> FrameFit:
+    """Best grid value per frame of ``frames`` (default: all; first maximum on ties).
+
+    ``front_only``: see :func:`project_outlines`.
+    """
     polygons = project_outlines(camera, moved_outlines(hyp, grid), _winding(hyp, front_only))
-    iou = evaluator.shared(polygons)
+    iou = evaluator.shared(polygons, frames)
     best = np.argmax(iou, axis=1)
     rows = np.arange(iou.shape[0])
     return FrameFit(values=grid[best].astype(np.float64), iou=iou[rows, best])
@@ -164,20 +167,28 @@ def robust_local_trend(values: NDArray[np.float64], times: NDArray[np.float64], 
 
     The slope is the median of the pairwise slopes and the prediction the median of the lines through
     each neighbour with that slope, so up to about a quarter of wild neighbours do not move it. NaN
-    where fewer than 3 neighbours are usable.
+    where fewer than 3 neighbours are usable. Vectorised over frames (NaN-padded windows).
     """
     n = values.size
-    out = np.full(n, np.nan)
-    for k in range(n):
-        lo, hi = max(0, k - window), min(n, k + window + 1)
-        keep = usable[lo:hi]
-        if int(keep.sum()) < 3:
-            continue
-        v, t = values[lo:hi][keep], times[lo:hi][keep]
-        dt = t[None, :] - t[:, None]
-        upper = np.triu(np.ones(dt.shape, dtype=bool), 1) & (dt != 0)
-        slope = float(np.median((v[None, :] - v[:, None])[upper] / dt[upper])) if upper.any() else 0.0
-        out[k] = float(np.median(v + slope * (times[k] - t)))
+    offsets = np.arange(-window, window + 1)
+    idx = np.arange(n)[:, None] + offsets[None]  # (n, 2w+1)
+    ok = (idx >= 0) & (idx < n)
+    idx_c = np.clip(idx, 0, n - 1)
+    ok &= usable[idx_c]
+    v = np.where(ok, values[idx_c], np.nan)
+    t = np.where(ok, times[idx_c], np.nan)
+    a, b = np.triu_indices(offsets.size, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = t[:, b] - t[:, a]
+        pair = np.where(dt != 0, (v[:, b] - v[:, a]) / dt, np.nan)
+        enough = ok.sum(axis=1) >= 3
+        out = np.full(n, np.nan)
+        if not np.any(enough):
+            return out
+        slope = np.nanmedian(pair[enough], axis=1)
+        slope = np.where(np.isfinite(slope), slope, 0.0)
+        lines = v[enough] + slope[:, None] * (times[enough][:, None] - t[enough])
+        out[enough] = np.nanmedian(lines, axis=1)
     return out
 
 

@@ -70,24 +70,21 @@ def convex_spans(polygons_px: NDArray[np.float64], rows: NDArray[np.float64],
     first = np.clip(np.ceil(np.minimum(y0, y1)), row0, row0 + r_count).astype(np.int64)
     stop = np.clip(np.ceil(np.maximum(y0, y1)), row0, row0 + r_count).astype(np.int64)
     counts = np.where(np.repeat(bad, v), 0, np.maximum(stop - first, 0))
-    edge = np.repeat(np.arange(n * v), counts)
-    ends = np.cumsum(counts)
-    row = first[edge] + (np.arange(edge.size) - (ends - counts)[edge])
-    t = (row - y0[edge]) / (y1 - y0)[edge]
-    xs = x0[edge] + t * (x1 - x0)[edge]
-    down = (y1 > y0)[edge]
-    slot = (edge // v) * r_count + (row - row0)
-    x_down = np.full(n * r_count, np.nan)
-    x_up = np.full(n * r_count, np.nan)
+    total = int(counts.sum())
+    # per visited (edge, row): the row index, and the edge's values repeated (cheaper than gathers)
+    starts = np.cumsum(counts) - counts
+    row = np.arange(total, dtype=np.int64) + np.repeat(first - starts, counts)
+    y0r = np.repeat(y0, counts)
+    t = (row - y0r) / np.repeat(y1 - y0, counts)
+    xs = np.repeat(x0, counts) + t * np.repeat(x1 - x0, counts)
+    down = np.repeat(y1 > y0, counts)
+    slot = np.repeat((np.arange(n * v) // v) * r_count - row0, counts) + row
+    x_down = np.zeros(n * r_count)  # rows without crossings keep 0, 0: an empty span
+    x_up = np.zeros(n * r_count)
     x_down[slot[down]] = xs[down]
     x_up[slot[~down]] = xs[~down]
-    with np.errstate(invalid="ignore"):
-        x_left = np.fmin(x_down, x_up)
-        x_right = np.fmax(x_down, x_up)
-    both = np.isfinite(x_down) & np.isfinite(x_up)
-    left = np.where(both, np.clip(np.ceil(np.where(both, x_left, 0.0)), 0, width), 0).astype(np.int64)
-    right = np.where(both, np.clip(np.ceil(np.where(both, x_right, 0.0)), 0, width), 0).astype(np.int64)
-    right = np.maximum(right, left)
+    left = np.clip(np.ceil(np.minimum(x_down, x_up)), 0, width).astype(np.int64)
+    right = np.clip(np.ceil(np.maximum(x_down, x_up)), 0, width).astype(np.int64)
     return left.reshape(n, r_count), right.reshape(n, r_count)
 
 
@@ -108,52 +105,71 @@ class SpanIouEvaluator:
             raise ValueError(f"masks must be (T, {crop.height}, {crop.width}). Got {masks.shape}")
         self.crop = crop
         self.num_frames = int(masks.shape[0])
-        visible = masks if occluders is None else masks & ~occluders
         self._row_len = crop.width + 1
+        occluded = (np.zeros(self.num_frames, dtype=bool) if occluders is None
+                    else occluders.reshape(self.num_frames, -1).any(axis=1))
+        visible = masks.copy()
+        if occluded.any():
+            visible[occluded] &= ~occluders[occluded]  # type: ignore[index]
         self._cum_mask = self._prefix(visible)
         self._mask_area = visible.reshape(self.num_frames, -1).sum(axis=1).astype(np.float64)
-        self._cum_occ = None if occluders is None or not occluders.any() else self._prefix(occluders)
+        #: frames with occluder pixels, and each frame's row in ``_cum_occ`` (the last row is all zeros)
+        self._occluded = np.flatnonzero(occluded)
+        self._occ_row = np.full(self.num_frames, self._occluded.size, dtype=np.int64)
+        self._occ_row[self._occluded] = np.arange(self._occluded.size)
+        self._cum_occ = None
+        if self._occluded.size:
+            stack = np.zeros((self._occluded.size + 1, crop.height, crop.width), dtype=bool)
+            stack[:-1] = occluders[self._occluded]  # type: ignore[index]
+            self._cum_occ = self._prefix(stack)
 
-    def _prefix(self, stack: NDArray[np.bool_]) -> NDArray[np.int32]:
-        out = np.zeros((stack.shape[0], stack.shape[1], self._row_len), dtype=np.int32)
-        np.cumsum(stack, axis=2, dtype=np.int32, out=out[:, :, 1:])
+    def _prefix(self, stack: NDArray[np.bool_]) -> NDArray[np.int16] | NDArray[np.int32]:
+        """Row-wise prefix sums, flattened to (N, h * (w + 1)); int16 while a row count fits."""
+        dtype = np.int16 if self._row_len < np.iinfo(np.int16).max else np.int32
+        out = np.zeros((stack.shape[0], stack.shape[1], self._row_len), dtype=dtype)
+        np.cumsum(stack, axis=2, dtype=dtype, out=out[:, :, 1:])
         return out.reshape(stack.shape[0], -1)
 
-    def _local(self, rows: NDArray[np.float64], left: NDArray[np.int64],
-               right: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Flat prefix-sum indices (..., h) of the span ends on the crop's rows."""
+    def _spans(self, polygons_px: NDArray[np.float64]
+               ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+        """(polygon areas (N,) in px, flat prefix-sum indices (N, h) of the span ends on the crop's rows)."""
         c = self.crop
+        rows = _row_range(polygons_px, c)
+        left, right = convex_spans(polygons_px, rows, c.image_width)
+        area = (right - left).sum(axis=1).astype(np.float64)
         first = int(c.row0 - rows[0])
         sel = slice(first, first + c.height)
-        base = (np.arange(c.height, dtype=np.int64) * self._row_len)
-        lo = np.clip(left[..., sel] - c.col0, 0, c.width) + base
-        hi = np.clip(right[..., sel] - c.col0, 0, c.width) + base
-        return lo, hi
+        base = np.arange(c.height, dtype=np.int64) * self._row_len
+        lo = np.clip(left[:, sel] - c.col0, 0, c.width) + base
+        hi = np.clip(right[:, sel] - c.col0, 0, c.width) + base
+        return area, lo, hi
 
-    def _iou(self, inter: NDArray[np.float64], area: NDArray[np.float64],
-             occ: NDArray[np.float64] | None, mask_area: NDArray[np.float64]) -> NDArray[np.float64]:
-        poly = area if occ is None else area - occ
-        union = mask_area + poly - inter
+    @staticmethod
+    def _iou(inter: NDArray[np.float64], poly_area: NDArray[np.float64],
+             mask_area: NDArray[np.float64]) -> NDArray[np.float64]:
+        union = mask_area + poly_area - inter
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
-    def shared(self, polygons_px: NDArray[np.float64]) -> NDArray[np.float64]:
-        """IoU (T, C) of every frame's mask with each of C polygons (C, V, 2)."""
-        out = np.empty((self.num_frames, polygons_px.shape[0]))
+    def shared(self, polygons_px: NDArray[np.float64], frames: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
+        """IoU (F, C) of the masks of ``frames`` (default: all T) with each of C polygons (C, V, 2)."""
+        which = np.arange(self.num_frames) if frames is None else np.asarray(frames, dtype=np.int64)
+        cum_mask = self._cum_mask if frames is None else self._cum_mask[which]
+        occ_rows = self._occ_row[which]
+        has_occ = occ_rows < self._occluded.size
+        out = np.empty((which.size, polygons_px.shape[0]))
         for start in range(0, polygons_px.shape[0], _CHUNK_POLYGONS):
             chunk = polygons_px[start:start + _CHUNK_POLYGONS]
-            rows = _row_range(chunk, self.crop)
-            left, right = convex_spans(chunk, rows, self.crop.image_width)
-            area = (right - left).sum(axis=1).astype(np.float64)
-            lo, hi = self._local(rows, left, right)
-            shape = (self.num_frames, *lo.shape)
-            inter = (np.take(self._cum_mask, hi.ravel(), axis=1) - np.take(self._cum_mask, lo.ravel(), axis=1))
-            inter = inter.reshape(shape).sum(axis=2, dtype=np.float64)
-            occ = None
-            if self._cum_occ is not None:
-                occ = (np.take(self._cum_occ, hi.ravel(), axis=1) - np.take(self._cum_occ, lo.ravel(), axis=1))
-                occ = occ.reshape(shape).sum(axis=2, dtype=np.float64)
-            out[:, start:start + chunk.shape[0]] = self._iou(inter, area[None], occ, self._mask_area[:, None])
+            area, lo, hi = self._spans(chunk)
+            lo_f, hi_f = lo.ravel(), hi.ravel()
+            inter = (np.take(cum_mask, hi_f, axis=1) - np.take(cum_mask, lo_f, axis=1))
+            inter = inter.reshape(which.size, *lo.shape).sum(axis=2, dtype=np.float64)
+            poly_area = np.broadcast_to(area[None], inter.shape).copy()
+            if self._cum_occ is not None and has_occ.any():
+                cum_o = self._cum_occ[occ_rows[has_occ]]
+                occ = (np.take(cum_o, hi_f, axis=1) - np.take(cum_o, lo_f, axis=1))
+                poly_area[has_occ] -= occ.reshape(int(has_occ.sum()), *lo.shape).sum(axis=2, dtype=np.float64)
+            out[:, start:start + chunk.shape[0]] = self._iou(inter, poly_area, self._mask_area[which][:, None])
         return out
 
     def per_frame(self, polygons_px: NDArray[np.float64],
@@ -174,13 +190,12 @@ class SpanIouEvaluator:
         cum_o = None if self._cum_occ is None else self._cum_occ.ravel()
         for start in range(0, flat.shape[0], _CHUNK_POLYGONS):
             chunk = flat[start:start + _CHUNK_POLYGONS]
-            rows = _row_range(chunk, self.crop)
-            left, right = convex_spans(chunk, rows, self.crop.image_width)
-            area = (right - left).sum(axis=1).astype(np.float64)
-            lo, hi = self._local(rows, left, right)
+            area, lo, hi = self._spans(chunk)
             frames_here = frame_of[start:start + chunk.shape[0]]
             offs = (frames_here * stride)[:, None]
             inter = (cum[hi + offs] - cum[lo + offs]).sum(axis=1, dtype=np.float64)
-            occ = None if cum_o is None else (cum_o[hi + offs] - cum_o[lo + offs]).sum(axis=1, dtype=np.float64)
-            out[start:start + chunk.shape[0]] = self._iou(inter, area, occ, self._mask_area[frames_here])
+            if cum_o is not None:
+                offs_o = (self._occ_row[frames_here] * stride)[:, None]
+                area = area - (cum_o[hi + offs_o] - cum_o[lo + offs_o]).sum(axis=1, dtype=np.float64)
+            out[start:start + chunk.shape[0]] = self._iou(inter, area, self._mask_area[frames_here])
         return out.reshape(t_count, c_count)

@@ -2,10 +2,12 @@
 
 1. Draw ``num_hypotheses`` reference frames (seeded by ``(seed, track_id)``) without replacement with
    probability proportional to the mask area (a nearly edge-on view makes a poor 3D segment), first
-   among frames whose occluder does not touch the mask (an occluded reference gives a truncated segment).
-2. Lift each to one or two hypotheses (on the plane whose normal is the mean of the detected normals
-   within ``reference_normal_window`` frames, since a part moves little between neighbouring frames),
-   fit the official grid on every frame, and score it (accept.py).
+   among frames without occluder pixels near the mask's box (an occluded reference gives a truncated
+   segment).
+2. Lift each to one or two hypotheses (the outline of the pixel-wise median of the masks within
+   ``reference_mask_window`` frames, on the plane whose normal is a local linear fit in time of the
+   detected normals within ``reference_normal_window`` frames, evaluated at the reference frame),
+   fit the official grid on every ``ranking_frame_stride``-th observed frame, and score it (accept.py).
 3. Refine them in order of grid score, at most ``refine_top`` of them, until one is accepted.
    Each refined fit passes the continuity check (``fit.enforce_continuity``).
 4. Normal consensus: rotate every inlier frame's detected normal back to the reference state by its
@@ -22,7 +24,6 @@ import logging
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -56,15 +57,24 @@ def choose_references(obs: TrackObservations, config: ArticulationConfig) -> lis
               and (d.rotation_axis if d.kind == "rotation" else d.translation_axis) is not None]
     clear = usable
     if obs.occluders is not None:
-        kernel = np.ones((5, 5), np.uint8)
-        clear = [k for k in usable
-                 if not np.any(cv2.dilate(obs.masks[k].astype(np.uint8), kernel).astype(bool) & obs.occluders[k])]
+        clear = [k for k in usable if not _occluder_near_mask(obs.masks[k], obs.occluders[k])]
     rng = np.random.default_rng([config.seed, obs.track.track_id])
     areas = obs.masks.reshape(obs.masks.shape[0], -1).sum(axis=1).astype(np.float64)
     first = _weighted_order(clear, areas, rng)
     taken = set(first)
     rest = _weighted_order([k for k in usable if k not in taken], areas, rng)
     return (first + rest)[:config.num_hypotheses]
+
+
+def _occluder_near_mask(mask: NDArray[np.bool_], occluder: NDArray[np.bool_], margin_px: int = 2) -> bool:
+    """Whether any occluder pixel lies within the mask's bounding box grown by ``margin_px``."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return False
+    r0, r1 = max(rows[0] - margin_px, 0), rows[-1] + margin_px + 1
+    c0, c1 = max(cols[0] - margin_px, 0), cols[-1] + margin_px + 1
+    return bool(occluder[r0:r1, c0:c1].any())
 
 
 def _weighted_order(pool: list[int], weights: NDArray[np.float64], rng: np.random.Generator) -> list[int]:
@@ -100,25 +110,50 @@ def _full_fit(hyp: Hypothesis, camera: Camera, evaluator: IouEvaluator, obs: Tra
 
 
 def _neighbourhood_normal(obs: TrackObservations, k: int, window: int) -> NDArray[np.float64] | None:
-    """Tricube-weighted mean of the detected normals within +-``window`` positions of observed frame ``k``."""
+    """The detected normals within +-``window`` positions of observed frame ``k``, fitted at its time.
+
+    A tricube-weighted local linear fit of the normal vectors against time (each component), evaluated
+    at frame ``k`` and normalised: the part's steady motion does not bias it, so the window can be
+    wide and the detector's per-frame normal noise averages out.
+    """
     if window <= 0:
         return None
     dist = np.abs(obs.positions - obs.positions[k]).astype(np.float64)
-    keep = [j for j in np.flatnonzero(dist <= window) if obs.detections[j].plane_normal is not None]
-    if len(keep) < 2:
+    keep = np.array([j for j in np.flatnonzero(dist <= window) if obs.detections[j].plane_normal is not None])
+    if keep.size < 3:
         return None
     normals = np.array([obs.detections[j].plane_normal for j in keep], dtype=np.float64)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     w = (1.0 - (dist[keep] / (window + 1.0)) ** 3) ** 3
-    total = (w[:, None] * normals).sum(axis=0)
-    norm = float(np.linalg.norm(total))
-    return None if norm < 1e-9 else total / norm
+    t = obs.times[keep] - obs.times[k]
+    mt = float(w @ t) / float(w.sum())
+    mean = (w[:, None] * normals).sum(axis=0) / float(w.sum())
+    stt = float(w @ (t - mt) ** 2)
+    slope = ((w * (t - mt))[:, None] * (normals - mean)).sum(axis=0) / stt if stt > 1e-12 else np.zeros(3)
+    fitted = mean - slope * mt
+    norm = float(np.linalg.norm(fitted))
+    return None if norm < 1e-9 else fitted / norm
+
+
+def _reference_mask(obs: TrackObservations, k: int, window: int) -> NDArray[np.bool_]:
+    """Pixel-wise median of the unoccluded masks within +-``window`` positions of observed frame ``k``.
+
+    The part barely moves over a few frames while the detector's mask errors are independent, so the
+    median is a cleaner reference outline than one frame's mask.
+    """
+    near = [j for j in np.flatnonzero(np.abs(obs.positions - obs.positions[k]) <= window)
+            if j == k or obs.occluders is None or not _occluder_near_mask(obs.masks[j], obs.occluders[j])]
+    if window <= 0 or len(near) < 3:
+        return obs.masks[k]
+    votes = obs.masks[near].sum(axis=0, dtype=np.int32)
+    return votes * 2 > len(near)
 
 
 def _reference_hypotheses(obs: TrackObservations, k: int, camera: Camera,
                           config: ArticulationConfig) -> list[Hypothesis]:
     origin = (obs.crop.col0, obs.crop.row0)
-    hyps = build_hypotheses(obs.detections[k], int(obs.positions[k]), obs.masks[k], origin, camera)
+    mask = _reference_mask(obs, k, config.reference_mask_window)
+    hyps = build_hypotheses(obs.detections[k], int(obs.positions[k]), mask, origin, camera)
     normal = _neighbourhood_normal(obs, k, config.reference_normal_window)
     if normal is None:
         return hyps
@@ -150,10 +185,11 @@ def solve_track(obs: TrackObservations, camera: Camera, config: ArticulationConf
     if not hyps:
         _LOG.debug("track %d: no usable reference detection", obs.track.track_id)
         return None
+    subset = np.arange(0, obs.positions.size, config.ranking_frame_stride)
     ranked = []
     for h in hyps:
-        fit = grid_fit(h, camera, ev, _plan(h, config)[0], config.front_only)
-        ranked.append((summarise_fit(fit.values, fit.iou, obs.times, obs.duration, config).score, h))
+        fit = grid_fit(h, camera, ev, _plan(h, config)[0], config.front_only, subset)
+        ranked.append((summarise_fit(fit.values, fit.iou, obs.times[subset], obs.duration, config).score, h))
     ranked.sort(key=lambda item: -item[0])
     best: Solution | None = None
     for _, h in ranked[:config.refine_top]:  # refined in grid-score order until one is accepted
