@@ -273,18 +273,34 @@ def shade(frame: Frame, camera: Camera, light: Light) -> NDArray[np.float32]:
     lpos = light.position_m
     numer = np.zeros(len(ns) + 1, np.float32)
     numer[:-1] = (ns @ lpos + frame.offsets).astype(np.float32)
-    z = np.where(valid, frame.depth_m, np.float32(10.0))
+    z = frame.depth_m.copy()
+    z[~valid] = 10.0
     gx = ((np.arange(camera.width, dtype=np.float32) - np.float32(camera.cx)) / np.float32(camera.fx))[None, :]
     gy = ((np.arange(camera.height, dtype=np.float32) - np.float32(camera.cy)) / np.float32(camera.fy))[:, None]
-    lx = np.float32(lpos[0]) - gx * z
-    ly = np.float32(lpos[1]) - gy * z
-    lz = np.float32(lpos[2]) - z
-    dist2 = lx * lx + ly * ly + lz * lz
-    lam = np.clip(numer[idx] / np.sqrt(dist2 + np.float32(1e-12)), 0.0, 1.0)
-    atten = 1.0 / (1.0 + dist2 * np.float32(1.0 / light.falloff_m ** 2))
-    diffuse = (np.float32(light.ambient) + np.float32(light.intensity) * lam * atten) * np.float32(1.0 / 255.0)
-    diffuse[~valid] = 0.0
-    out = frame.albedo.astype(np.float32) * diffuse[..., None]
+    # Squared distance to the light, in place: (x z - Lx)^2 + (y z - Ly)^2 + (z - Lz)^2.
+    tmp = gx * z
+    tmp -= np.float32(lpos[0])
+    dist2 = tmp * tmp
+    np.multiply(gy, z, out=tmp)
+    tmp -= np.float32(lpos[1])
+    tmp *= tmp
+    dist2 += tmp
+    np.subtract(z, np.float32(lpos[2]), out=tmp)
+    tmp *= tmp
+    dist2 += tmp
+    atten = dist2 * np.float32(1.0 / light.falloff_m ** 2)
+    atten += 1.0
+    np.reciprocal(atten, out=atten)
+    np.sqrt(dist2, out=tmp)
+    lam = numer[idx]
+    lam /= tmp
+    np.clip(lam, 0.0, 1.0, out=lam)
+    lam *= atten
+    lam *= np.float32(light.intensity / 255.0)
+    lam += np.float32(light.ambient / 255.0)
+    lam[~valid] = 0.0
+    out = frame.albedo.astype(np.float32)
+    out *= lam[..., None]
     for i, (x0, y0, x1, y1) in frame.glossy:
         n = ns[i]
         mirror = lpos - 2.0 * (n @ lpos + frame.offsets[i]) * n

@@ -192,17 +192,15 @@ def builtin_photo_names(kind: str) -> tuple[str, ...]:
 
 @functools.cache
 def _package_image_dir(package: str) -> Path | None:
-    try:
-        if package == "skimage":
-            import skimage.data
+    """Folder of a package's bundled sample images, found without importing the package (imports are slow)."""
+    import importlib.util
 
-            return Path(skimage.data.__file__).parent
-        import sklearn.datasets
-
-        return Path(sklearn.datasets.__file__).parent / "images"
-    except ImportError:
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
         _LOG.warning("%s is not installed: its sample photos are not used as textures", package)
         return None
+    root = Path(next(iter(spec.submodule_search_locations)))
+    return root / "data" if package == "skimage" else root / "datasets" / "images"
 
 
 @functools.cache

@@ -86,7 +86,7 @@ def _write_video(path: Path, frames: np.ndarray, fps: float, crf: int) -> None:
             stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
             stream.width, stream.height = frames.shape[2], frames.shape[1]
             stream.pix_fmt = "yuv420p"
-            stream.options = {"crf": str(crf), "preset": "veryfast", "threads": "1"}
+            stream.options = {"crf": str(crf), "preset": "superfast", "threads": "1"}
             for rgb in frames:
                 for packet in stream.encode(av.VideoFrame.from_ndarray(rgb, format="rgb24")):
                     container.mux(packet)
