@@ -145,3 +145,13 @@ def test_keyframes_only_mode_writes_aligned_records(tmp_path):
                             "gt.json")
     for pos, f in enumerate(res.video.frame_indices):
         assert res.detections[pos][0] == full.detections[f][0]
+
+
+@pytest.mark.parametrize("category", ["door", "refrigerator", "dishwasher", "microwave", "washing_machine", "box"])
+def test_every_category_generates(category):
+    from dataclasses import replace
+
+    config = replace(small_config((category,), 0.0), num_frames=8, keyframe_step=4)
+    clip = simulate_clip(config, 3)
+    assert clip.positive and clip.part.category == category
+    assert clip.visible.any(axis=(1, 2)).all()

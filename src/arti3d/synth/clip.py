@@ -128,9 +128,12 @@ def _light(sampler: Sampler, scene: Scene) -> tuple[NDArray[np.float64], Light]:
                     sampler.uniform("light_z_m", 0.5, z1 - 0.3)])
     warm = sampler.uniform("light_warmth", -0.12, 0.15)
     color = np.array([1.0 + warm, 1.0, 1.0 - warm])
+    sun = np.array([sampler.uniform("sun_x", -1.0, 1.0), -sampler.uniform("sun_down", 0.2, 1.0),
+                    -sampler.uniform("sun_back", 0.2, 1.0)])
     light = Light(position_m=pos, intensity=sampler.uniform("light_intensity", 0.6, 1.6),
-                  ambient=sampler.uniform("ambient", 0.25, 0.6), color=color,
-                  falloff_m=sampler.uniform("light_falloff_m", 1.5, 4.0))
+                  ambient=sampler.uniform("ambient", 0.2, 0.5), color=color,
+                  falloff_m=sampler.uniform("light_falloff_m", 1.5, 4.0), sun_dir=sun / np.linalg.norm(sun),
+                  sun_intensity=sampler.uniform("sun_intensity", 0.0, 0.5) if sampler.chance("window", 0.6) else 0.0)
     return pos, light
 
 
@@ -142,7 +145,9 @@ def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...]) ->
     scene = build_scene(sampler, bank, category)
     part = scene.part
     n = config.num_frames
-    timeline = static_timeline(sampler, n) if negative else sample_timeline(sampler, n, part.max_value)
+    lid = part.kind == "rotation" and category in ("laptop", "box")
+    timeline = static_timeline(sampler, n) if negative else \
+        sample_timeline(sampler, n, part.max_value, min_low=0.3 if lid else 0.0)
     camera = sample_intrinsics(sampler, config.width, config.height)
     mid = float(np.median(timeline.values))
     target = _face_world(part, LABEL_FRONT, mid).mean(axis=0)
@@ -194,6 +199,16 @@ def _person_frames(person: Person | None, part: Part, timeline: Timeline, cams: 
     return out, roots
 
 
+def _shadow_blobs(person: Person | None, roots: NDArray[np.float64] | None, n: int
+                  ) -> list[tuple[tuple[NDArray[np.float64], float, float], ...]]:
+    """Per frame, world-frame soft-shadow blobs of the person: feet on the floor and the body."""
+    if person is None or roots is None:
+        return [() for _ in range(n)]
+    h = person.height_m
+    return [((root + np.array([0.0, 0.0, 0.0]), 0.3 * h / 1.75, 0.45),
+             (root + np.array([0.0, 0.55 * h, 0.0]), 0.45 * h / 1.75, 0.3)) for root in roots]
+
+
 def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64], min_m: float = 1.0) -> bool:
     """True when the person's feet stay ``min_m`` (horizontally) away from the camera in every frame."""
     eyes = np.stack([-c[:3, :3].T @ c[:3, 3] for c in cams])
@@ -231,6 +246,7 @@ def simulate_clip(config: SynthConfig, seed: int) -> SimulatedClip:
         if plan is None:
             continue
         plan["people"], roots = _person_frames(plan["person"], plan["scene"].part, plan["timeline"], plan["cams"])
+        plan["shadows"] = _shadow_blobs(plan["person"], roots, config.num_frames)
         if roots is not None and not _person_clear_of_camera(roots, plan["cams"]):
             _LOG.debug("seed %d attempt %d rejected: the person stands too close to the camera", seed, attempt)
             continue
@@ -272,13 +288,15 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
         cam = cams[i]
         surfaces = [transform(s, cam[:3, :3], cam[:3, 3]) for s in world]
         frame = render_surfaces(surfaces, textures, camera, exact_labels=_EXACT)
-        light_i = Light(position_m=cam[:3, :3] @ light_pos + cam[:3, 3], intensity=light.intensity,
-                        ambient=light.ambient, color=light.color, falloff_m=light.falloff_m)
-        linear = shade(frame, camera, light_i)
-        if fx is None:
-            fx = sample_effects(sampler, linear)
         surface_labels = np.array([s.label for s in surfaces], np.int64)
         labels = np.append(surface_labels, -1).astype(np.int32)[frame.index]
+        blobs = tuple((cam[:3, :3] @ c + cam[:3, 3], r, k) for c, r, k in plan["shadows"][i])
+        light_i = Light(position_m=cam[:3, :3] @ light_pos + cam[:3, 3], intensity=light.intensity,
+                        ambient=light.ambient, color=light.color, falloff_m=light.falloff_m,
+                        sun_dir=cam[:3, :3] @ light.sun_dir, sun_intensity=light.sun_intensity, occluders=blobs)
+        linear = shade(frame, camera, light_i, receivers=labels != LABEL_PERSON)
+        if fx is None:
+            fx = sample_effects(sampler, linear)
         rgb[pos] = apply_effects(linear, fx, sampler.rng, _image_shift(cams, i, camera))
         depth[pos] = frame.depth_m
         person[pos] = labels == LABEL_PERSON

@@ -15,7 +15,7 @@ from arti3d.synth.render import Surface
 from arti3d.synth.shapes import LABEL_DISTRACTOR, LABEL_PART, LABEL_STATIC, Sampler, box, disc, rect
 from arti3d.synth.textures import Texture, TextureBank
 
-__all__ = ["build_housing", "frame_around"]
+__all__ = ["build_housing", "frame_around", "items_on_shelf"]
 
 X = np.array([1.0, 0.0, 0.0])
 Y = np.array([0.0, 1.0, 0.0])
@@ -107,6 +107,11 @@ def build_housing(sampler: Sampler, bank: TextureBank, category: str, size: tupl
         rim = sampler.uniform("body_rim_m", 0.02, 0.08)
     shelves = {"refrigerator": 3, "cabinet": 1, "oven": 2, "dishwasher": 2}.get(category, 0)
     out = _body(0.0, 0.0, w, h, t, depth, rim, 0.012, body_tex, inner_tex, inner_tint, shelves)
+    if category in ("refrigerator", "cabinet"):
+        levels = [0.012 + (h - 0.024) * k / (shelves + 1) for k in range(shelves + 1)]
+        for k, y in enumerate(levels):
+            out += items_on_shelf(sampler, bank, (0.03, w - 0.03), y, (-t - depth + 0.02, -t - 0.03),
+                                  min(0.25, (h - 0.024) / (shelves + 1) - 0.03), f"shelf{k}")
     if category == "microwave":
         panel = bank.material("plastic")
         out += _rect_xy(w + rim, -rim, w + rim + 0.1, h + rim, -t, texture=panel, tint=(120, 120, 120))
@@ -195,4 +200,26 @@ def frame_around(inner: tuple[float, float, float, float], outer: tuple[float, f
     out += _rect_xy(ox0, max(iy1, oy0), ox1, oy1, z, **kw)
     out += _rect_xy(ox0, max(iy0, oy0), min(ix0, ox1), min(iy1, oy1), z, **kw)
     out += _rect_xy(max(ix1, ox0), max(iy0, oy0), ox1, min(iy1, oy1), z, **kw)
+    return out
+
+
+def items_on_shelf(sampler: Sampler, bank: TextureBank, x_range: tuple[float, float], y: float,
+                   z_range: tuple[float, float], max_height_m: float, name: str) -> list[Surface]:
+    """A few packages (boxes printed with photos) standing on the horizontal plane y, in the local frame."""
+    out: list[Surface] = []
+    x = x_range[0]
+    for _ in range(sampler.integer(f"{name}_items", 0, 4)):
+        w = sampler.uniform(f"{name}_item_w_m", 0.05, 0.2)
+        gap = sampler.uniform(f"{name}_item_gap_m", 0.0, 0.15)
+        if x + gap + w > x_range[1] or max_height_m < 0.04:
+            break
+        x += gap
+        hgt = sampler.uniform(f"{name}_item_h_m", 0.04, max_height_m)
+        d = min(sampler.uniform(f"{name}_item_d_m", 0.05, 0.2), z_range[1] - z_range[0])
+        z0 = z_range[0] + sampler.uniform(f"{name}_item_z", 0.0, 1.0) * (z_range[1] - z_range[0] - d)
+        label = bank.photo("picture", w * sampler.uniform(f"{name}_item_zoom", 1.0, 3.0))
+        side = bank.material(sampler.choice(f"{name}_item_side", ("paint", "plastic", "metal")))
+        out += box([x, y, z0], X, Y, (w, hgt, d), texture=label, faces="f", gloss=0.2)
+        out += box([x, y, z0], X, Y, (w, hgt, d), texture=side, faces="lrt", gloss=0.2)
+        x += w
     return out

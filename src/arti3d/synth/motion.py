@@ -53,11 +53,18 @@ def _stroke(sampler: Sampler, n: int, v0: float, v1: float) -> NDArray[np.float6
     return v0 + (v1 - v0) * _min_jerk(s)
 
 
-def sample_timeline(sampler: Sampler, num_frames: int, max_value: float) -> Timeline:
-    """A random opening/closing timeline over ``num_frames`` frames for a part opening up to ``max_value``."""
+def sample_timeline(sampler: Sampler, num_frames: int, max_value: float, min_low: float = 0.0) -> Timeline:
+    """A random opening/closing timeline over ``num_frames`` frames for a part opening up to ``max_value``.
+
+    ``min_low`` (a fraction of ``max_value``) keeps the part at least that open: lids (laptops, boxes)
+    seen from the front turn edge-on near the closed state, so their clips start or end partly open.
+    """
     n = num_frames
     pattern = sampler.choice("pattern", ("open", "close", "open_close"), p=(0.5, 0.3, 0.2))
-    lo = max_value * sampler.uniform("range_low", 0.0, 0.35) if sampler.chance("partial_start", 0.4) else 0.0
+    if min_low > 0:
+        lo = max_value * sampler.uniform("range_low", min_low, min_low + 0.2)
+    else:
+        lo = max_value * sampler.uniform("range_low", 0.0, 0.35) if sampler.chance("partial_start", 0.4) else 0.0
     hi = max_value * sampler.uniform("range_high", 0.55, 1.0)
     strokes = [(lo, hi)] if pattern == "open" else [(hi, lo)] if pattern == "close" else \
         [(lo, hi), (hi, lo + (hi - lo) * sampler.uniform("reclose_to", 0.0, 0.7))]

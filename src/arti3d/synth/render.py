@@ -12,7 +12,7 @@ depth (:func:`shade`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -250,6 +250,10 @@ class Light:
         ambient: ambient level.
         color: (3,) RGB colour of the light (white balance).
         falloff_m: distance at which the point light has dropped to half.
+        sun_dir: (3,) unit direction the window/sun light travels in (camera frame).
+        sun_intensity: strength of that directional light (0 = none).
+        occluders: soft shadows: (centre (3,), radius m, strength) blobs that darken nearby surfaces
+            (a person's torso and feet), applied where ``receivers`` is True.
     """
 
     position_m: NDArray[np.float64]
@@ -257,9 +261,13 @@ class Light:
     ambient: float
     color: NDArray[np.float64]
     falloff_m: float
+    sun_dir: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
+    sun_intensity: float = 0.0
+    occluders: tuple[tuple[NDArray[np.float64], float, float], ...] = ()
 
 
-def shade(frame: Frame, camera: Camera, light: Light) -> NDArray[np.float32]:
+def shade(frame: Frame, camera: Camera, light: Light,
+          receivers: NDArray[np.bool_] | None = None) -> NDArray[np.float32]:
     """Lambert + mirror-highlight shading of a rendered frame: (H, W, 3) float32 linear RGB (about [0, 1]).
 
     For a planar surface with unit normal n towards the camera and offset d, n . (L - X) = n . L + d at
@@ -297,7 +305,30 @@ def shade(frame: Frame, camera: Camera, light: Light) -> NDArray[np.float32]:
     np.clip(lam, 0.0, 1.0, out=lam)
     lam *= atten
     lam *= np.float32(light.intensity / 255.0)
+    if light.sun_intensity > 0:
+        sun = np.zeros(len(ns) + 1, np.float32)
+        sun[:-1] = np.clip(ns @ -light.sun_dir, 0.0, None) * (light.sun_intensity / 255.0)
+        lam += sun[idx]
     lam += np.float32(light.ambient / 255.0)
+    for centre, radius, strength in light.occluders:
+        # Soft shadow blob: 1 - s exp(-|X - c|^2 / r^2) with X = (x z, y z, z) the pixel's 3D point.
+        np.multiply(gx, z, out=tmp)
+        tmp -= np.float32(centre[0])
+        d2 = tmp * tmp
+        np.multiply(gy, z, out=tmp)
+        tmp -= np.float32(centre[1])
+        tmp *= tmp
+        d2 += tmp
+        np.subtract(z, np.float32(centre[2]), out=tmp)
+        tmp *= tmp
+        d2 += tmp
+        d2 *= np.float32(-1.0 / radius ** 2)
+        np.exp(d2, out=d2)
+        d2 *= np.float32(-strength)
+        d2 += 1.0
+        if receivers is not None:
+            d2[~receivers] = 1.0
+        lam *= d2
     lam[~valid] = 0.0
     out = frame.albedo.astype(np.float32)
     out *= lam[..., None]

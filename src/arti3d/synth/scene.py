@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.synth.housing import frame_around
+from arti3d.synth.housing import frame_around, items_on_shelf
 from arti3d.synth.parts import CATEGORY_SPECS, Part, build_part
 from arti3d.synth.render import Surface, transform
 from arti3d.synth.shapes import LABEL_DISTRACTOR, Sampler, box, rect
@@ -106,7 +106,9 @@ def _run(sampler: Sampler, bank: TextureBank, x0: float, x1: float, skip: tuple[
 def _room(sampler: Sampler, bank: TextureBank, bounds: tuple[float, float, float, float],
           hole: tuple[float, float, float, float] | None) -> list[Surface]:
     x0, x1, z1, hgt = bounds
-    wall = bank.material(sampler.choice("wall_material", ("paint", "paint", "tiles", "laminate")))
+    wall_kind = sampler.choice("wall_material", ("paint", "paint", "tiles", "laminate", "photo"))
+    wall = bank.photo("material", sampler.uniform("wall_photo_m", 0.8, 2.0)) if wall_kind == "photo" else \
+        bank.material(wall_kind)
     floor = bank.material(sampler.choice("floor_material", ("planks", "tiles", "laminate", "fabric")))
     ceiling = bank.material("paint")
     out: list[Surface] = []
@@ -178,6 +180,12 @@ def _place(sampler: Sampler, category: str, size: tuple[float, float, float], co
     return np.eye(3), np.array([x, 0.0, t])  # door: in the back wall
 
 
+def _free_spans(run: tuple[float, float], taken: tuple[float, float]) -> list[tuple[float, float]]:
+    """The parts of ``run`` (x0, x1) outside ``taken``."""
+    out = [(run[0], min(run[1], taken[0])), (max(run[0], taken[1]), run[1])]
+    return [(a, b) for a, b in out if b - a > 0.1]
+
+
 def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
     """A random room around one articulated part of ``category``."""
     spec = CATEGORY_SPECS[category]
@@ -228,6 +236,8 @@ def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
                 static += box([a - 0.01, ch - 0.04, 0.0], X, Y, (b - a + 0.02, 0.04, cd + 0.03), texture=top_tex,
                               gloss=0.3, faces="ftlr")
         busy.append((run[0], 0.0, run[1], ch))
+        for k, (a, b) in enumerate(_free_spans(run, (part_lo - 0.15, part_hi + 0.15))):
+            static += items_on_shelf(sampler, bank, (a, b), ch, (0.05, cd - 0.08), 0.35, f"counter{k}")
         if sampler.chance("upper_cabinets", 0.55):
             static += _run(sampler, bank, run[0], run[1], (part_lo, part_hi) if category == "refrigerator" else None,
                            0.7, 0.33, 1.45, front_tex, body_tex, handle_tex, upper=True)
