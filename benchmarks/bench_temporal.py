@@ -11,7 +11,10 @@ frames, 10 degree normal noise, a person over 25 % of the part in half of the fr
   the IoU against every full-frame mask, one candidate and one frame at a time. Both run the same
   algorithm, so their per-frame values and IoUs must be identical; the ratio is naive / fast.
 
-Run: ``.venv/bin/python benchmarks/bench_temporal.py [--repeats N]``.
+With ``--accuracy-seeds N`` it also prints the errors of the door, lid and drawer tracks over N noise
+seeds (the tests check seed 0): axis direction error and RMSE of the per-frame values.
+
+Run: ``.venv/bin/python benchmarks/bench_temporal.py [--repeats N] [--accuracy-seeds N]``.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.articulate.scenes import Noise, Scene, door_scene, drawer_scene, render  # noqa: E402
+from tests.articulate.scenes import Noise, Scene, angle_between_deg, door_scene, drawer_scene, lid_scene, render  # noqa: E402, I001
 
 from arti3d.articulate import articulate_video  # noqa: E402
 from arti3d.articulate.config import ArticulationConfig  # noqa: E402
@@ -117,9 +120,33 @@ def _bench_track(name: str, scene: Scene, camera: Camera, cfg: ArticulationConfi
           f"{naive_ms:>10.0f}{naive_cpu:>8.0f}{naive_ms / fast_ms:>7.0f}{naive_cpu / fast_cpu:>10.0f}  {same}")
 
 
+def _accuracy(camera: Camera, cfg: ArticulationConfig, seeds: int) -> None:
+    print(f"\naccuracy over {seeds} seeds (axis error deg; RMSE deg or cm): min / median / max")
+    for name, scene in (("door", door_scene()), ("lid", lid_scene()), ("drawer", drawer_scene())):
+        for label, noise in (("clean", None), ("noisy", NOISY)):
+            axis, rmse = [], []
+            for seed in range(seeds):
+                dets, occluders = render(scene, camera, noise, seed=seed)
+                arts = articulate_video(dets, camera, cfg, occluders=occluders).articulations
+                if not arts:
+                    axis.append(np.inf)
+                    rmse.append(np.inf)
+                    continue
+                art = arts[0]
+                frames = np.asarray(art.frames)
+                truth = scene.values[frames] - scene.values[frames[0]]
+                scale = 1.0 if scene.kind == "rotation" else 100.0
+                truth = np.degrees(truth) if scene.kind == "rotation" else truth
+                rmse.append(scale * float(np.sqrt(np.mean((np.asarray(art.values) - truth) ** 2))))
+                axis.append(angle_between_deg(np.asarray(art.axis.direction), scene.axis_direction))
+            print(f"  {name:<7}{label:<7} axis {min(axis):5.2f} / {np.median(axis):5.2f} / {max(axis):5.2f}"
+                  f"   rmse {min(rmse):5.2f} / {np.median(rmse):5.2f} / {max(rmse):5.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats of the fast path (best is kept)")
+    parser.add_argument("--accuracy-seeds", type=int, default=0, help="also print errors over this many seeds")
     args = parser.parse_args()
     camera = Camera.default(640, 480)
     cfg = ArticulationConfig()
@@ -129,6 +156,8 @@ def main() -> None:
           f"{'naive ms':>10}{'cpu':>8}{'ratio':>7}{'cpu ratio':>10}  same")
     for name, scene in (("rotation (door)", door_scene()), ("translation (drawer)", drawer_scene())):
         _bench_track(name, scene, camera, cfg, args.repeats)
+    if args.accuracy_seeds:
+        _accuracy(camera, cfg, args.accuracy_seeds)
 
 if __name__ == "__main__":
     main()

@@ -105,6 +105,15 @@ def drawer_scene(frames: int = 90, travel_m: float = 0.35) -> Scene:
     return _towards_camera(Scene("translation", corners, centre, normal, values))
 
 
+def slide_scene(frames: int = 60, travel_m: float = 0.3) -> Scene:
+    """A 0.4 x 0.7 m sliding panel 2.4 m away, turned 30 degrees, sliding 0.3 m along its own plane."""
+    rot = _yaw_pitch(-30.0, 5.0)
+    right, down = rot @ np.array([1.0, 0, 0]), rot @ np.array([0, 1.0, 0])
+    centre = np.array([-0.25, 0.0, 2.4])
+    return Scene("translation", _rect(centre, right, down, 0.2, 0.35), centre, right,
+                 np.linspace(0.0, travel_m, frames))
+
+
 def _towards_camera(scene: Scene) -> Scene:
     """Flip the axis direction (and keep the motion) so that positive values move towards the camera."""
     c = scene.corners_m.mean(axis=0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,7 +14,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult, validate_result_dict
 
-from .scenes import Noise, Scene, angle_between_deg, door_scene, drawer_scene, lid_scene, render
+from .scenes import Noise, Scene, angle_between_deg, door_scene, drawer_scene, lid_scene, render, slide_scene
 
 #: The issue's corruption: 10 % mask area noise, 20 % frames missing, normals off by 10 degrees, and a
 #: person covering 25 % of the part in half of the frames.
@@ -63,6 +64,30 @@ def test_noisy_detections_stay_within_the_issue_bounds(name: str, camera: Camera
         assert rmse <= 3.0  # degrees
     else:
         assert rmse <= 0.03  # metres
+
+
+def test_sliding_panel_moves_inside_its_plane(camera: Camera) -> None:
+    scene = slide_scene()
+    dets, _ = render(scene, camera, Noise(mask_area_frac=0.05, missing_frac=0.1, normal_deg=5.0), seed=1)
+    (art,) = optimize(dets, camera)
+    axis_err, rmse = _errors(scene, art)
+    assert axis_err <= 2.0 and rmse <= 0.01
+    assert abs(float(np.dot(art.axis.direction, art.plane.n))) < 0.05  # the in-plane hypothesis won
+
+
+def test_two_parts_with_a_frame_stride_and_timestamps(camera: Camera) -> None:
+    door, _ = render(door_scene(frames=60), camera)
+    drawer, _ = render(drawer_scene(frames=60), camera)
+    video = [[dataclasses.replace(d, frame_index=2 * f) for d in a + b]
+             for f, (a, b) in enumerate(zip(door, drawer, strict=True))]
+    out = articulate_video(video, camera, timestamps_s=[f / 15.0 for f in range(60)])
+    assert sorted(a.kind for a in out.articulations) == ["rotation", "translation"]
+    for art in out.articulations:
+        assert art.frames == tuple(range(0, 120, 2))
+        expected = (70.0, "deg/s") if art.kind == "rotation" else (0.35, "m/s")
+        assert art.values[-1] == pytest.approx(expected[0], rel=0.02)
+        assert art.fit.slope_unit == expected[1]
+        assert art.fit.slope == pytest.approx(expected[0] / (59 / 15.0), rel=0.03)
 
 
 def test_static_part_is_rejected_and_down_weighted(camera: Camera) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arti3d.articulate.hypotheses import mask_outline_px
 from arti3d.articulate.raster import CropBox, SpanIouEvaluator, convex_spans
@@ -87,3 +89,15 @@ def test_outline_of_a_convex_mask_rasterises_back_to_it(rng: np.random.Generator
         # pixels of the 0.35 px simplification along slanted edges
         assert (again & mask).sum() / mask.sum() > 0.97
         assert (again ^ mask).sum() <= 0.06 * mask.sum() + 4
+
+
+@settings(max_examples=60, deadline=None)
+@given(cx=st.floats(-40, W + 40), cy=st.floats(-40, H + 40), rx=st.floats(0.5, 90), ry=st.floats(0.5, 90),
+       phase=st.floats(0, 6.3), vertices=st.integers(3, 12))
+def test_spans_equal_polygon_to_mask_property(cx: float, cy: float, rx: float, ry: float, phase: float,
+                                              vertices: int) -> None:
+    angles = phase + np.linspace(0, 2 * np.pi, vertices, endpoint=False)
+    poly = np.stack([cx + rx * np.cos(angles), cy + ry * np.sin(angles)], axis=1)
+    rows = np.arange(H, dtype=np.float64)
+    left, right = convex_spans(poly[None], rows, W)
+    np.testing.assert_array_equal(_spans_to_mask(left[0], right[0], rows), polygon_to_mask(poly, H, W))

@@ -62,7 +62,9 @@ class ArticulationConfig:
             maxima of noisy masks scatter by several degrees, most near fronto-parallel views.
         front_only: reject candidate states in which the part would show the camera its other side
             (the projected outline's winding flips), which removes the near-mirror solutions around
-            +-180 degrees of nearly edge-on references. Off for parts seen from both sides.
+            +-180 degrees of nearly edge-on references. Off by default: real parts do turn their other
+            side to the camera (a laptop lid opening past the line of sight); the continuity check
+            handles the mirror solutions instead.
         reference_mask_window: a hypothesis' outline is that of the pixel-wise median of the unoccluded
             masks within this many analysed frames of the reference frame (0: its own mask).
         reference_normal_window: a hypothesis' plane normal is a tricube-weighted local linear fit (in
@@ -84,8 +86,8 @@ class ArticulationConfig:
         rewrite_explained_axes: give explained detections the 2D axis re-projected from the 3D axis
             (the official code overwrites them with the reference frame's line).
         moving_tolerance_deg, moving_tolerance_m: a frame counts as moved away from the track's start
-            (or not yet at its end) when its value differs by more than this; also at least 10 % of the
-            track's range (see ``moving_frames``).
+            (or not yet at its end) when its value differs by more than this from the median of the
+            first (last) three values (``Articulation.moving_frames``).
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
