@@ -161,5 +161,8 @@ def build_model(cfg: DetectorConfig) -> ArtiRCNN:
         batch_size_per_image=cfg.roi_batch_size_per_image, positive_fraction=cfg.roi_positive_fraction,
         score_thresh=cfg.score_thresh, nms_thresh=cfg.nms_iou, detections_per_img=cfg.detections_per_image,
         box_loss_beta=cfg.box_loss_beta)
+    logits = roi_heads.mask_predictor.mask_fcn_logits
+    nn.init.normal_(logits.weight, std=0.001)  # detectron2's mask predictor init (spec 1.5.2)
+    nn.init.zeros_(logits.bias)
     depth_head = DepthHead(c, dim=cfg.depth_dim, out_dim=cfg.depth_out_dim)
     return ArtiRCNN(cfg, build_backbone(cfg), rpn, roi_heads, depth_head)

@@ -131,6 +131,8 @@ class TrainConfig:
     """``cpu``, ``cuda`` or ``cuda:N``."""
     bf16: bool = True
     """bfloat16 autocast for the forward pass (CPU and CUDA)."""
+    num_threads: int | None = None
+    """CPU threads for torch (None: torch's default). 1 is much faster on an oversubscribed machine."""
     checkpoint_every: int = 100
     """Steps between checkpoints (resumable)."""
     log_every: int = 10

@@ -48,6 +48,8 @@ class Annotation:
     """(sin t, cos t) of the translation line's normal."""
     normal: tuple[float, float, float] | None = None
     """Unit plane normal, camera frame."""
+    mask: Rle | None = None
+    """Visible mask (the annotation's COCO-RLE ``segmentation``), if given."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -92,8 +94,10 @@ def _annotation(ann: dict[str, Any], where: str) -> Annotation:
         n = np.asarray(ann["normal"], dtype=np.float64)
         if n.shape == (3,) and np.linalg.norm(n) > 0:
             normal = tuple(float(x) for x in n / np.linalg.norm(n))
+    seg_rle = ann.get("segmentation")
+    mask = Rle.from_dict(seg_rle) if isinstance(seg_rle, dict) and isinstance(seg_rle.get("counts"), str) else None
     return Annotation(box_xyxy_px=box, label=category + 1, rot_axis=rot, tran_axis=tran,  # type: ignore[arg-type]
-                      normal=normal)  # type: ignore[arg-type]
+                      normal=normal, mask=mask)  # type: ignore[arg-type]
 
 
 def _clip_of(image_path: Path, json_dir: Path) -> tuple[Path | None, int | None]:
@@ -164,9 +168,10 @@ def _clip_depth(clip_dir: Path, frame_index: int) -> NDArray[np.float32] | None:
         for key in (f"depth_{frame_index:06d}", f"depth_{frame_index}"):
             if key in npz.files:
                 return np.asarray(npz[key], dtype=np.float32)
-        if "depth" in npz.files:
+        key = "depth_m" if "depth_m" in npz.files else "depth"
+        if key in npz.files:
             frames = npz["depth_frames"] if "depth_frames" in npz.files else None
-            depth = npz["depth"]
+            depth = npz[key]
             if frames is not None:
                 hits = np.flatnonzero(np.asarray(frames) == frame_index)
                 return np.asarray(depth[hits[0]], dtype=np.float32) if hits.size else None
@@ -179,13 +184,19 @@ def load_sample_extras(sample: Sample, height: int, width: int) -> tuple[list[ND
                                                                          NDArray[np.float32] | None]:
     """Per-annotation visible masks (None if unknown) and the depth map (None if unknown) of a sample.
 
-    Masks are matched to annotations by box IoU with the clip's ``gt.json`` detections at that frame.
+    Masks come from the annotation's ``segmentation`` RLE, else from the clip's ``gt.json`` detection at that
+    frame with the best box IoU (>= 0.5).
     """
     masks: list[NDArray[np.bool_] | None] = [None] * len(sample.annotations)
+    for k, ann in enumerate(sample.annotations):
+        if ann.mask is not None and (ann.mask.height, ann.mask.width) == (height, width):
+            masks[k] = ann.mask.decode()
     if sample.clip_dir is None or sample.frame_index is None:
         return masks, None
-    dets = _clip_gt(sample.clip_dir).get(sample.frame_index, [])
+    dets = _clip_gt(sample.clip_dir).get(sample.frame_index, []) if None in masks else []
     for k, ann in enumerate(sample.annotations):
+        if masks[k] is not None:
+            continue
         best, best_iou = None, 0.5
         for det in dets:
             iou = _iou(ann.box_xyxy_px, det["box_xyxy_px"])

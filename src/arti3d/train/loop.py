@@ -130,6 +130,8 @@ def train(cfg: TrainConfig, *, resume: bool = True, progress: bool = True,
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     device = torch.device(cfg.device)
+    if cfg.num_threads is not None:
+        torch.set_num_threads(cfg.num_threads)
     dcfg = detector_config(cfg)
     samples = read_cached_set(cfg.data.train_json, image_root=cfg.data.image_root,
                               keep_negatives=cfg.data.keep_negatives, max_images=cfg.data.max_images)
