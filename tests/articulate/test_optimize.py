@@ -183,3 +183,21 @@ def test_official_grids() -> None:
     assert np.degrees(cfg.rotation_grid_rad)[[0, -1]].tolist() == pytest.approx([-90.0, 174.0])
     assert cfg.rotation_grid_rad.size == 45
     assert cfg.translation_grid_m.size == 20 and cfg.translation_grid_m[[0, -1]].tolist() == pytest.approx([-1.0, 0.9])
+
+
+def test_detections_without_masks_or_planes_are_not_explained(camera: Camera) -> None:
+    dets, _ = render(door_scene(frames=20), camera)
+    no_mask = [[dataclasses.replace(d, mask=None) for d in frame] for frame in dets]
+    out = articulate_video(no_mask, camera)
+    assert len(out.tracks) == 1 and out.articulations == ()
+    no_plane = [[dataclasses.replace(d, plane_normal=None) for d in frame] for frame in dets]
+    assert optimize(no_plane, camera) == []
+    assert optimize([[] for _ in range(5)], camera) == []
+
+
+def test_front_only_search_still_explains_a_door(camera: Camera) -> None:
+    scene = door_scene(frames=40)
+    dets, _ = render(scene, camera)
+    (art,) = optimize(dets, camera, ArticulationConfig(front_only=True))
+    axis_err, rmse = _errors(scene, art)
+    assert axis_err <= 1.0 and rmse <= 1.0
