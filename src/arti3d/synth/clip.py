@@ -28,7 +28,7 @@ from arti3d.synth.parts import Part
 from arti3d.synth.person import Person, sample_person
 from arti3d.synth.render import Light, MipTexture, Surface, clip_near, render_surfaces, shade, transform
 from arti3d.synth.scene import Scene, build_scene
-from arti3d.synth.shapes import LABEL_BACK, LABEL_FRONT, LABEL_PERSON, Sampler
+from arti3d.synth.shapes import LABEL_BACK, LABEL_FRONT, LABEL_PART, LABEL_PERSON, Sampler
 from arti3d.synth.textures import TextureBank, user_photo_paths
 from arti3d.synth.viewpoint import sample_intrinsics, sample_pose
 
@@ -209,7 +209,7 @@ def _shadow_blobs(person: Person | None, roots: NDArray[np.float64] | None, n: i
              (root + np.array([0.0, 0.55 * h, 0.0]), 0.45 * h / 1.75, 0.3)) for root in roots]
 
 
-def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64], min_m: float = 1.0) -> bool:
+def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64], min_m: float = 1.2) -> bool:
     """True when the person's feet stay ``min_m`` (horizontally) away from the camera in every frame."""
     eyes = np.stack([-c[:3, :3].T @ c[:3, 3] for c in cams])
     gap = np.hypot(roots[:, 0] - eyes[:, 0], roots[:, 2] - eyes[:, 2])
@@ -297,7 +297,9 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
         linear = shade(frame, camera, light_i, receivers=labels != LABEL_PERSON)
         if fx is None:
             fx = sample_effects(sampler, linear)
-        rgb[pos] = apply_effects(linear, fx, sampler.rng, _image_shift(cams, i, camera))
+        moving_mask = (labels == LABEL_FRONT) | (labels == LABEL_BACK) | (labels == LABEL_PART)
+        blur = (_part_shift(part, timeline, cams, i, camera), moving_mask) if i > 0 and moving_mask.any() else None
+        rgb[pos] = apply_effects(linear, fx, sampler.rng, _image_shift(cams, i, camera), object_blur=blur)
         depth[pos] = frame.depth_m
         person[pos] = labels == LABEL_PERSON
         per_surface = np.bincount(frame.index.ravel() + 1, minlength=len(surfaces) + 1)[1:]
@@ -323,6 +325,19 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
 def _frames_to_render(config: SynthConfig) -> list[int]:
     """Every frame, or only the key frames when ``config.render_frames == "keyframes"``."""
     return list(config.keyframes) if config.render_frames == "keyframes" else list(range(config.num_frames))
+
+
+def _part_shift(part: Part, timeline: Timeline, cams: NDArray[np.float64], i: int, camera: Camera
+                ) -> NDArray[np.float64]:
+    """Image motion (du, dv) in pixels of the part's grip point between frames i-1 and i."""
+    pts = []
+    for f in (i - 1, i):
+        rot, t = part.world_pose(float(timeline.values[f]))
+        grip = rot @ part.grip_l + t
+        pts.append(cams[f][:3, :3] @ grip + cams[f][:3, 3])
+    uv = camera.project(np.stack(pts))
+    d = uv[1] - uv[0]
+    return d if np.all(np.isfinite(d)) else np.zeros(2)
 
 
 def _image_shift(cams: NDArray[np.float64], i: int, camera: Camera) -> NDArray[np.float64]:

@@ -95,11 +95,14 @@ def _gamma_lut(gamma: float) -> NDArray[np.uint8]:
 
 
 def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Generator,
-                  blur_shift_px: NDArray[np.float64] | None = None) -> NDArray[np.uint8]:
+                  blur_shift_px: NDArray[np.float64] | None = None,
+                  object_blur: tuple[NDArray[np.float64], NDArray[np.bool_]] | None = None) -> NDArray[np.uint8]:
     """Linear RGB (H, W, 3) -> displayed RGB uint8 with the clip's effects and fresh noise.
 
-    Order: exposure and vignetting (linear), gamma (12-bit table), motion blur and defocus (display
-    values, uint8), then read and shot noise.
+    Order: exposure and vignetting (linear), gamma (12-bit table), camera motion blur along
+    ``blur_shift_px``, object motion blur (``object_blur`` = (image shift of the moving part, its mask):
+    the image blurred along the shift, blended in over the dilated mask), defocus (display values, uint8),
+    then read and shot noise. Ground-truth masks stay those of the sharp geometry.
     """
     h, w = linear.shape[:2]
     img = linear * np.float32(fx.exposure * 4095.0)
@@ -111,6 +114,14 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
         kernel = motion_kernel(blur_shift_px * fx.blur_fraction)
         if kernel is not None:
             out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT)
+    if object_blur is not None:
+        kernel = motion_kernel(object_blur[0] * fx.blur_fraction)
+        if kernel is not None:
+            grow = kernel.shape[0] | 1
+            soft = cv2.dilate(object_blur[1].astype(np.uint8), np.ones((grow, grow), np.uint8)).astype(np.float32)
+            soft = cv2.blur(soft, (grow, grow))[..., None]
+            moved = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT).astype(np.float32)
+            out = (out.astype(np.float32) * (1.0 - soft) + moved * soft + 0.5).astype(np.uint8)
     if fx.defocus_px > 0.25:
         out = cv2.GaussianBlur(out, (0, 0), fx.defocus_px)
     noise = _noise_field(rng, out.shape)
