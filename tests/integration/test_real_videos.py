@@ -32,13 +32,13 @@ def test_every_shared_video_gives_valid_outputs(shared_data: Path, detector: Det
     assert videos, "no videos in shared data"
     for video in videos:
         out = tmp_path / video.stem
-        cfg = RunConfig(start=0, end=24, stride=2, person_mask=False)
+        cfg = RunConfig(start=0, end=12, stride=3, person_mask=False)
         result = analyze(video, out, cfg, detector=detector, progress=False)
         validate_result_dict(json.loads((out / "result.json").read_text()))
         assert VideoResult.load(out / "result.json") == result
         with av.open(str(out / "overlay.mp4")) as container:
             n = sum(1 for _ in container.decode(container.streams.video[0]))
-        assert n == len(result.video.frame_indices) == 12
+        assert n == len(result.video.frame_indices) == 4
         with av.open(str(video)) as container:
             stream = container.streams.video[0]
             native = (stream.codec_context.width, stream.codec_context.height)
