@@ -33,6 +33,8 @@ class Effects:
         shot_noise: shot-noise scale (sigma = shot_noise * sqrt(level)).
         gamma: display gamma.
         blur_fraction: exposure time as a fraction of the frame interval (motion blur length).
+        contrast: strength of the S-shaped tone curve (0 = plain gamma).
+        saturation: colour saturation multiplier (1 = unchanged).
         jpeg_quality: JPEG quality of the written frames.
         crf: H.264 constant rate factor of the written video.
     """
@@ -44,6 +46,8 @@ class Effects:
     shot_noise: float
     gamma: float
     blur_fraction: float
+    contrast: float
+    saturation: float
     jpeg_quality: int
     crf: int
 
@@ -63,6 +67,8 @@ def sample_effects(sampler: Sampler, first_linear: NDArray[np.float32]) -> Effec
         shot_noise=sampler.uniform("shot_noise", 0.0, 0.6),
         gamma=sampler.uniform("gamma", 2.0, 2.4),
         blur_fraction=sampler.uniform("blur_fraction", 0.0, 0.6),
+        contrast=sampler.uniform("contrast", 0.0, 0.8),
+        saturation=sampler.uniform("saturation", 0.85, 1.3),
         jpeg_quality=sampler.integer("jpeg_quality", 72, 95),
         crf=sampler.integer("crf", 17, 28),
     )
@@ -90,8 +96,11 @@ def _vignette(height: int, width: int, strength: float) -> NDArray[np.float32]:
 
 
 @functools.cache
-def _gamma_lut(gamma: float) -> NDArray[np.uint8]:
-    return np.round((np.arange(4096, dtype=np.float64) / 4095.0) ** (1.0 / gamma) * 255.0).astype(np.uint8)
+def _gamma_lut(gamma: float, contrast: float = 0.0) -> NDArray[np.uint8]:
+    """12-bit linear -> 8-bit display: gamma, then a blend towards the smoothstep S-curve (contrast)."""
+    y = (np.arange(4096, dtype=np.float64) / 4095.0) ** (1.0 / gamma)
+    y = (1.0 - contrast) * y + contrast * y * y * (3.0 - 2.0 * y)
+    return np.round(y * 255.0).astype(np.uint8)
 
 
 def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Generator,
@@ -106,10 +115,15 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
     """
     h, w = linear.shape[:2]
     img = linear * np.float32(fx.exposure * 4095.0)
+    if fx.saturation != 1.0:
+        lum = img @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+        img -= lum[..., None]
+        img *= np.float32(fx.saturation)
+        img += lum[..., None]
     if fx.vignette > 0:
         img *= _vignette(h, w, round(fx.vignette, 6))
     codes = np.clip(img + np.float32(0.5), 0, 4095).astype(np.uint16)
-    out = _gamma_lut(round(fx.gamma, 6))[codes]
+    out = _gamma_lut(round(fx.gamma, 6), round(fx.contrast, 6))[codes]
     if blur_shift_px is not None:
         kernel = motion_kernel(blur_shift_px * fx.blur_fraction)
         if kernel is not None:

@@ -137,7 +137,7 @@ class Person:
         stride = 0.12 * h * math.sin(phase) if self.walk is not None else 0.0
         for k, hip in enumerate(hips):
             foot = root + (0.06 * h * (1 if k == 0 else -1)) * side + fw * (stride if k == 0 else -stride)
-            knee, _ = _two_bone(hip, foot + UP * 0.04 * h, 0.255 * h, 0.255 * h, fw)
+            knee, _ = _two_bone(hip, foot + UP * 0.04 * h, 0.242 * h, 0.242 * h, fw)
             out.append(_capsule(hip, knee, 0.055 * h, eye, tx["thigh"], tn["pants"]))
             out.append(_capsule(knee, foot + UP * 0.04 * h, 0.045 * h, eye, tx["shin"], tn["pants"]))
             out.append(_capsule(foot + UP * 0.02 * h, foot + UP * 0.02 * h + fw * 0.12 * h, 0.025 * h, eye,

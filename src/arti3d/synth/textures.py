@@ -93,14 +93,15 @@ def _wood(rng: np.random.Generator) -> NDArray[np.uint8]:
 
 def _paint(rng: np.random.Generator) -> NDArray[np.uint8]:
     field = _periodic_noise(rng, (_SIZE, _SIZE), 6.0) * 0.5 + _periodic_noise(rng, (_SIZE, _SIZE), 40.0)
-    pastel = rng.random() < 0.6
-    base = _random_color(rng, (0.03, 0.25) if pastel else (0.2, 0.7), (0.7, 0.97) if pastel else (0.3, 0.9))
+    # Mostly whites, greys and soft tints, as in real kitchens; sometimes a stronger colour.
+    pastel = rng.random() < 0.75
+    base = _random_color(rng, (0.0, 0.15) if pastel else (0.15, 0.5), (0.65, 0.97) if pastel else (0.3, 0.85))
     return _colorize(base, field, 0.03)
 
 
 def _laminate(rng: np.random.Generator) -> NDArray[np.uint8]:
     field = _periodic_noise(rng, (_SIZE, _SIZE), 0.8) * 0.6 + _periodic_noise(rng, (_SIZE, _SIZE), 20.0) * 0.4
-    base = _random_color(rng, (0.0, 0.5), (0.2, 0.98))
+    base = _random_color(rng, (0.0, 0.2) if rng.random() < 0.8 else (0.2, 0.5), (0.2, 0.98))
     return _colorize(base, field, 0.05)
 
 
@@ -116,7 +117,7 @@ def _tiles(rng: np.random.Generator) -> NDArray[np.uint8]:
     s = _SIZE
     n = int(rng.integers(2, 6))
     step = s // n
-    base = _random_color(rng, (0.0, 0.4), (0.5, 0.95))
+    base = _random_color(rng, (0.0, 0.25), (0.5, 0.95))
     grout = _random_color(rng, (0.0, 0.1), (0.35, 0.8))
     img = np.empty((s, s, 3), np.float64)
     for i in range(n):
