@@ -201,3 +201,16 @@ def test_front_only_search_still_explains_a_door(camera: Camera) -> None:
     (art,) = optimize(dets, camera, ArticulationConfig(front_only=True))
     axis_err, rmse = _errors(scene, art)
     assert axis_err <= 1.0 and rmse <= 1.0
+
+
+def test_rest_open_rest_motion_and_its_moving_frames(camera: Camera) -> None:
+    base = door_scene()
+    profile = np.clip((np.linspace(0.0, 1.0, 90) - 0.2) / 0.5, 0.0, 1.0)  # rest, open at constant speed, rest
+    scene = Scene(base.kind, base.corners_m, base.axis_point_m, base.axis_direction, np.radians(70.0 * profile))
+    dets, _ = render(scene, camera)
+    (art,) = optimize(dets, camera)
+    axis_err, rmse = _errors(scene, art)
+    assert axis_err <= 1.0 and rmse <= 1.0  # the kinks are smoothed over +-8 frames
+    moving = np.flatnonzero(np.diff(profile) > 0)
+    assert art.moving_frames is not None
+    assert abs(art.moving_frames[0] - moving[0]) <= 2 and abs(art.moving_frames[1] - (moving[-1] + 1)) <= 2
