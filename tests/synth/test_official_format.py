@@ -155,3 +155,20 @@ def test_every_category_generates(category):
     clip = simulate_clip(config, 3)
     assert clip.positive and clip.part.category == category
     assert clip.visible.any(axis=(1, 2)).all()
+
+
+def test_dataset_is_identical_with_one_or_two_processes(tmp_path):
+    from dataclasses import replace
+
+    from arti3d.synth import generate_dataset
+
+    config = replace(small_config(("drawer", "oven"), 0.5), num_frames=6, keyframe_step=6, write_video=False)
+    one = generate_dataset(config, tmp_path / "one", 3, seed=9, workers=1, progress=False)
+    two = generate_dataset(config, tmp_path / "two", 3, seed=9, workers=2, progress=False)
+    for a, b in zip(one, two, strict=True):
+        assert a.clip_id == b.clip_id and a.split == b.split
+        assert (a.path / "gt.json").read_bytes() == (b.path / "gt.json").read_bytes()
+    for split in ("train", "val", "test"):
+        da = json.loads((tmp_path / "one" / f"cached_set_{split}.json").read_text())["data"]
+        db = json.loads((tmp_path / "two" / f"cached_set_{split}.json").read_text())["data"]
+        assert da == db

@@ -107,8 +107,8 @@ def _room(sampler: Sampler, bank: TextureBank, bounds: tuple[float, float, float
           hole: tuple[float, float, float, float] | None) -> list[Surface]:
     x0, x1, z1, hgt = bounds
     wall_kind = sampler.choice("wall_material", ("paint", "paint", "tiles", "laminate", "photo"))
-    wall = bank.photo("material", sampler.uniform("wall_photo_m", 0.8, 2.0)) if wall_kind == "photo" else \
-        bank.material(wall_kind)
+    wall = bank.photo_named("skimage:brick.png", sampler.uniform("wall_photo_m", 0.8, 2.0)) \
+        if wall_kind == "photo" else bank.material(wall_kind)
     floor = bank.material(sampler.choice("floor_material", ("planks", "tiles", "laminate", "fabric")))
     ceiling = bank.material("paint")
     out: list[Surface] = []

@@ -295,6 +295,15 @@ class TextureBank:
         name, img = self.photo_image(kind)
         return self.add(Texture(image=img, tile_m=tile_m, wrap=False, name=name))
 
+    def photo_named(self, name: str, tile_m: float) -> int:
+        """The photo ``name`` (``package:file`` or a path) ``tile_m`` metres wide; a procedural wall if unreadable."""
+        img = load_photo(name)
+        if img is None:
+            return self.material("paint")
+        if img.ndim == 2:
+            img = np.repeat(img[..., None], 3, axis=2)
+        return self.add(Texture(image=img, tile_m=tile_m, wrap=False, name=name))
+
     def names(self) -> list[dict[str, object]]:
         """What each texture is (for the clip's parameters)."""
         return [{"name": t.name, "tile_m": t.tile_m} for t in self.textures]
