@@ -214,3 +214,31 @@ def test_rest_open_rest_motion_and_its_moving_frames(camera: Camera) -> None:
     moving = np.flatnonzero(np.diff(profile) > 0)
     assert art.moving_frames is not None
     assert abs(art.moving_frames[0] - moving[0]) <= 2 and abs(art.moving_frames[1] - (moving[-1] + 1)) <= 2
+
+
+def test_open_then_close_needs_the_two_stroke_model(camera: Camera) -> None:
+    # The door opens to 60 degrees and closes back to 15 within the clip (as 20% of synthetic clips do):
+    # the paper's single line explains it badly; the two-stroke model accepts it with a degree-level fit.
+    base = door_scene()
+    t = np.linspace(0.0, 1.0, 90)
+    profile_deg = np.where(t < 0.5, 120.0 * t, 60.0 - 90.0 * (t - 0.5))
+    scene = Scene(base.kind, base.corners_m, base.axis_point_m, base.axis_direction, np.radians(profile_deg))
+    dets, _ = render(scene, camera)
+    assert optimize(dets, camera, ArticulationConfig(motion_model="linear")) == []
+    (art,) = optimize(dets, camera, ArticulationConfig(motion_model="two_strokes"))
+    axis_err, rmse = _errors(scene, art)
+    assert axis_err <= 1.0 and rmse <= 1.5
+    assert art.fit.r2 > 0.9
+
+
+def test_two_stroke_fit_hand_computed() -> None:
+    from arti3d.articulate.accept import linear_fit, two_stroke_fit
+
+    times = np.arange(12, dtype=np.float64)
+    values = np.where(times <= 6, times, 12.0 - times)  # up 6, down 5: a tent
+    slope, change, r2 = two_stroke_fit(times, values)  # type: ignore[misc]
+    assert r2 == pytest.approx(1.0)
+    assert slope == pytest.approx(1.0) and change == pytest.approx(6.0)
+    assert linear_fit(times, values)[2] < 0.1
+    assert two_stroke_fit(times[:5], values[:5]) is None
+    assert two_stroke_fit(times, np.zeros(12)) is None

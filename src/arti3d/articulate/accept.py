@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.config import ArticulationConfig
 
-__all__ = ["FitSummary", "linear_fit", "summarise_fit"]
+__all__ = ["FitSummary", "linear_fit", "summarise_fit", "two_stroke_fit"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -70,6 +70,45 @@ def linear_fit(times: NDArray[np.float64], values: NDArray[np.float64]) -> tuple
     return slope, float(y.mean() - slope * t.mean()), r2
 
 
+def two_stroke_fit(times: NDArray[np.float64], values: NDArray[np.float64], min_side: int = 3
+                   ) -> tuple[float, float, float] | None:
+    """Best continuous two-segment line values ~ times with its break at one of the sample times.
+
+    Fits y = a + b t + c max(0, t - t_k) for every break t_k with at least ``min_side`` samples on each
+    side (least squares, vectorised over the breaks) and keeps the break of largest R^2.
+
+    Returns:
+        (slope, change, R^2) of the segment whose change (slope times its duration) is larger in magnitude,
+        or None when there are too few samples.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    y = np.asarray(values, dtype=np.float64)
+    order = np.argsort(t, kind="stable")
+    t, y = t[order], y[order]
+    n = t.size
+    if n < 2 * min_side:
+        return None
+    breaks = t[min_side - 1:n - min_side + 1]
+    if breaks.size == 0:
+        return None
+    syy = float(((y - y.mean()) ** 2).sum())
+    if syy <= 1e-24:
+        return None
+    hinge = np.maximum(0.0, t[None, :] - breaks[:, None])  # (K, n)
+    basis = np.stack([np.ones_like(hinge), np.broadcast_to(t, hinge.shape), hinge], axis=-1)  # (K, n, 3)
+    gram = np.einsum("kni,knj->kij", basis, basis) + 1e-12 * np.eye(3)
+    rhs = np.einsum("kni,n->ki", basis, y)
+    coef = np.linalg.solve(gram, rhs[..., None])[..., 0]  # (K, 3)
+    resid = y[None, :] - np.einsum("kni,ki->kn", basis, coef)
+    r2 = 1.0 - (resid ** 2).sum(axis=1) / syy
+    k = int(np.argmax(r2))
+    b, c, tk = float(coef[k, 1]), float(coef[k, 2]), float(breaks[k])
+    first = (b, b * (tk - t[0]))
+    second = (b + c, (b + c) * (t[-1] - tk))
+    slope, change = first if abs(first[1]) >= abs(second[1]) else second
+    return slope, change, float(np.clip(r2[k], 0.0, 1.0))
+
+
 def summarise_fit(values: NDArray[np.float64], iou: NDArray[np.float64], times: NDArray[np.float64],
                   duration: float, config: ArticulationConfig) -> FitSummary:
     """Apply the acceptance test to per-frame ``values`` and ``iou`` at ``times``; ``duration`` is the span's."""
@@ -81,6 +120,10 @@ def summarise_fit(values: NDArray[np.float64], iou: NDArray[np.float64], times: 
     else:
         slope, r2 = 0.0, 0.0
     normalised = slope * duration
+    if config.motion_model == "two_strokes" and count >= 6:
+        two = two_stroke_fit(times[inliers], values[inliers])
+        if two is not None and two[2] > r2:
+            slope, normalised, r2 = two
     score = float(iou[inliers].sum()) / total
     reason = ""
     if count < config.min_inliers:

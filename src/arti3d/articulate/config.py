@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +54,12 @@ class ArticulationConfig:
             change of angle or displacement from the first to the last frame (paper: k > 0.1, unit
             unspecified). The slope reported in :class:`arti3d.results.FitStats` is in deg/s or m/s
             (deg/frame or m/frame when no timestamps are given).
+        motion_model: the model of value ~ time behind ``min_r2`` and ``min_abs_slope``. ``"linear"`` is the
+            paper's single line. ``"two_strokes"`` (default) also tries a continuous two-segment line with
+            the break at any inlier frame (at least 3 inliers per side), so a part that opens and then
+            closes again (or the reverse) within the clip is explained; its R^2 is the better of the two
+            models and its slope test uses the larger change of the two segments. A static track still
+            fails the slope test.
         continuity_window: a frame's value is compared with the robust (Theil-Sen) local trend of its
             inlier neighbours within this many observed frames on each side.
         max_jump_deg, max_jump_m: a frame further than this from that trend is searched again around
@@ -109,6 +116,7 @@ class ArticulationConfig:
     min_inlier_fraction: float = 0.3
     min_r2: float = 0.4
     min_abs_slope: float = 0.1
+    motion_model: Literal["linear", "two_strokes"] = "two_strokes"
     continuity_window: int = 8
     max_jump_deg: float = 15.0
     max_jump_m: float = 0.1
@@ -127,6 +135,9 @@ class ArticulationConfig:
     moving_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
+        if self.motion_model not in ("linear", "two_strokes"):
+            raise ValueError(f"ArticulationConfig.motion_model must be 'linear' or 'two_strokes'. "
+                             f"Got {self.motion_model!r}")
         if not isinstance(self.tracker, TrackerConfig):
             raise ValueError(f"ArticulationConfig.tracker must be a TrackerConfig. Got {type(self.tracker).__name__}")
         for name in ("num_hypotheses", "min_inliers", "refine_top", "refine_half_width", "continuity_window",
