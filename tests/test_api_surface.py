@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import arti3d
 
-EXPECTED = {"Arti3dError", "Articulation", "Camera", "FrameDetection", "Track", "VideoResult", "__version__"}
+EXPECTED = {"Arti3dError", "Articulation", "Camera", "Detector", "FrameDetection", "RunConfig", "Track", "VideoResult",
+            "__version__", "analyze"}
 
 
 def test_public_api() -> None:
