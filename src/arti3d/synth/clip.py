@@ -137,10 +137,15 @@ def _light(sampler: Sampler, scene: Scene) -> tuple[NDArray[np.float64], Light]:
     return pos, light
 
 
-def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...]) -> dict[str, Any] | None:
-    """One attempt at a clip's plan; None when it fails the analytic checks."""
-    negative = sampler.chance("negative", config.negative_fraction)
-    category = sampler.choice("category", config.categories)
+def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...], negative: bool,
+          category: str, allow_person: bool = True) -> dict[str, Any] | None:
+    """One attempt at a clip's plan; None when it fails the analytic checks.
+
+    ``allow_person=False`` (late attempts) leaves the person out, so a clip whose camera must stand close
+    to a small object still finds a valid draw.
+    """
+    sampler.record["negative"] = negative
+    sampler.record["category"] = category
     bank = TextureBank(sampler.rng, user_paths)
     scene = build_scene(sampler, bank, category)
     part = scene.part
@@ -158,10 +163,12 @@ def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...]) ->
     face = _choose_face(part, timeline.values, cams, camera)
     if face is None and not negative:
         return None
-    present = sampler.chance("person_present", 1.0 if negative else 0.85)
+    present = sampler.chance("person_present", 1.0 if negative else 0.85) and allow_person
     walk = None
     if negative and (not timeline.reach.any() or sampler.chance("walks_by", 0.5)):
-        z = sampler.uniform("walk_z_m", 0.5, 1.3) + part.t_wl[2]
+        eye = -T_ref_world[:3, :3].T @ T_ref_world[:3, 3]
+        room = max(0.35, float(eye[2] - part.t_wl[2]) - 1.3)
+        z = sampler.uniform("walk_z_m", 0.3, room) + part.t_wl[2]
         xs = sorted((sampler.uniform("walk_x0_m", -2.0, -0.5), sampler.uniform("walk_x1_m", 0.5, 2.0)))
         if sampler.chance("walk_leftwards", 0.5):
             xs = xs[::-1]
@@ -240,9 +247,14 @@ def _visible_enough(config: SynthConfig, plan: dict[str, Any], scale: int = 4) -
 def simulate_clip(config: SynthConfig, seed: int) -> SimulatedClip:
     """Draw and render the clip of ``seed``; raises :class:`SynthError` if no draw passes the checks."""
     user_paths = user_photo_paths(config.textures_dir)
+    # The kind of clip is drawn once, so that rejected attempts do not bias the category mix.
+    kind = Sampler(np.random.default_rng(np.random.SeedSequence([seed, 2**31 - 1])))
+    negative = kind.chance("negative", config.negative_fraction)
+    category = kind.choice("category", config.categories)
     for attempt in range(config.max_attempts):
         sampler = Sampler(np.random.default_rng(np.random.SeedSequence([seed, attempt])))
-        plan = _draw(config, sampler, user_paths)
+        plan = _draw(config, sampler, user_paths, negative, category,
+                     allow_person=attempt < config.max_attempts // 2)
         if plan is None:
             continue
         plan["people"], roots = _person_frames(plan["person"], plan["scene"].part, plan["timeline"], plan["cams"])

@@ -51,7 +51,8 @@ def sample_pose(sampler: Sampler, camera: Camera, target: NDArray[np.float64], s
     vfov = 2.0 * math.atan(camera.height / 2.0 / camera.fy)
     frac = sampler.uniform("fill_fraction", 0.3, 0.9)
     dist = size_m / (frac * 2.0 * math.tan(vfov / 2.0))
-    dist = float(np.clip(dist, 1.0, 4.5))
+    # Small parts (laptops, microwaves) are filmed from further away so a person fits in between.
+    dist = float(np.clip(dist, 1.0 if size_m > 0.5 else 1.5, 4.5))
     az = math.radians(sampler.uniform("azimuth_deg", -45.0, 45.0))
     el = math.radians(sampler.uniform("elevation_deg", -5.0, 35.0))
     pos = target + dist * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
