@@ -230,7 +230,7 @@ def _visible_enough(config: SynthConfig, plan: dict[str, Any], scale: int = 4) -
     part: Part = plan["scene"].part
     timeline: Timeline = plan["timeline"]
     face: int = plan["face"]
-    for i in _frames_to_render(config):
+    for i in range(config.num_frames):  # every frame, also in key-frame mode: the same seed, the same clip
         cam = plan["cams"][i]
         rot, t = part.world_pose(float(timeline.values[i]))
         world = [transform(s, rot, t) for s in part.moving] + plan["people"][i]
