@@ -193,7 +193,7 @@ def load_sample_extras(sample: Sample, height: int, width: int) -> tuple[list[ND
             masks[k] = ann.mask.decode()
     if sample.clip_dir is None or sample.frame_index is None:
         return masks, None
-    dets = _clip_gt(sample.clip_dir).get(sample.frame_index, []) if None in masks else []
+    dets = _clip_gt(sample.clip_dir).get(sample.frame_index, []) if any(m is None for m in masks) else []
     for k, ann in enumerate(sample.annotations):
         if masks[k] is not None:
             continue
