@@ -2,6 +2,7 @@
 
 from arti3d.train.config import JOINT, STAGED, AugmentConfig, DataConfig, StageConfig, TrainConfig, load_train_config
 from arti3d.train.loop import TrainResult, detector_config, train
+from arti3d.train.predict import predict_keyframes
 
 __all__ = [
     "JOINT",
@@ -13,5 +14,6 @@ __all__ = [
     "TrainResult",
     "detector_config",
     "load_train_config",
+    "predict_keyframes",
     "train",
 ]
