@@ -177,6 +177,7 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
     bar = tqdm(range(first_step, stage.steps), desc=f"{stage.name}", disable=not progress, dynamic_ncols=True,
                initial=first_step, total=stage.steps)
     ckpt_path = Path(cfg.out_dir) / CHECKPOINT
+    started = time.perf_counter()
     for step in bar:
         global_step = offset + step
         torch.manual_seed(cfg.seed * 1_000_003 + global_step)
@@ -202,7 +203,8 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
         if on_step is not None:
             on_step(global_step, values)
         if (step + 1) % cfg.log_every == 0:
-            _LOG.info("%s step %d/%d lr %.2e %s", stage.name, step + 1, stage.steps, opt.param_groups[0]["lr"],
+            _LOG.info("%s step %d/%d lr %.2e %.0f s %s", stage.name, step + 1, stage.steps,
+                      opt.param_groups[0]["lr"], time.perf_counter() - started,
                       " ".join(f"{k}={v:.4f}" for k, v in values.items()))
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == stage.steps:
             nxt = (stage_idx, step + 1) if step + 1 < stage.steps else (stage_idx + 1, 0)
