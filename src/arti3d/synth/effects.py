@@ -116,10 +116,11 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
     h, w = linear.shape[:2]
     img = linear * np.float32(fx.exposure * 4095.0)
     if fx.saturation != 1.0:
-        lum = img @ np.array([0.2126, 0.7152, 0.0722], np.float32)
-        img -= lum[..., None]
-        img *= np.float32(fx.saturation)
-        img += lum[..., None]
+        # out = lum + s (in - lum), as one 3x3 colour matrix.
+        weights = np.array([0.2126, 0.7152, 0.0722], np.float32)
+        mat = np.float32(fx.saturation) * np.eye(3, dtype=np.float32) + \
+            np.float32(1.0 - fx.saturation) * np.ones((3, 1), np.float32) * weights[None, :]
+        img = cv2.transform(img, mat)
     if fx.vignette > 0:
         img *= _vignette(h, w, round(fx.vignette, 6))
     codes = np.clip(img + np.float32(0.5), 0, 4095).astype(np.uint16)
@@ -130,12 +131,19 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
             out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT)
     if object_blur is not None:
         kernel = motion_kernel(object_blur[0] * fx.blur_fraction)
-        if kernel is not None:
+        rows = np.flatnonzero(object_blur[1].any(axis=1))
+        cols = np.flatnonzero(object_blur[1].any(axis=0))
+        if kernel is not None and rows.size:
             grow = kernel.shape[0] | 1
-            soft = cv2.dilate(object_blur[1].astype(np.uint8), np.ones((grow, grow), np.uint8)).astype(np.float32)
+            y0, y1 = max(0, rows[0] - 2 * grow), min(h, rows[-1] + 2 * grow + 1)
+            x0, x1 = max(0, cols[0] - 2 * grow), min(w, cols[-1] + 2 * grow + 1)
+            mask = object_blur[1][y0:y1, x0:x1].astype(np.uint8)
+            soft = cv2.dilate(mask, np.ones((grow, grow), np.uint8)).astype(np.float32)
             soft = cv2.blur(soft, (grow, grow))[..., None]
-            moved = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT).astype(np.float32)
-            out = (out.astype(np.float32) * (1.0 - soft) + moved * soft + 0.5).astype(np.uint8)
+            roi = out[y0:y1, x0:x1]
+            moved = cv2.filter2D(roi, -1, kernel, borderType=cv2.BORDER_REFLECT).astype(np.float32)
+            out = out.copy()
+            out[y0:y1, x0:x1] = (roi.astype(np.float32) * (1.0 - soft) + moved * soft + 0.5).astype(np.uint8)
     if fx.defocus_px > 0.25:
         out = cv2.GaussianBlur(out, (0, 0), fx.defocus_px)
     noise = _noise_field(rng, out.shape)

@@ -107,6 +107,8 @@ def build_housing(sampler: Sampler, bank: TextureBank, category: str, size: tupl
         rim = sampler.uniform("body_rim_m", 0.02, 0.08)
     shelves = {"refrigerator": 3, "cabinet": 1, "oven": 2, "dishwasher": 2}.get(category, 0)
     out = _body(0.0, 0.0, w, h, t, depth, rim, 0.012, body_tex, inner_tex, inner_tint, shelves)
+    if category == "refrigerator" and h < 1.45:
+        out += _freezer(sampler, bank, w, h, t, depth, rim, body_tex)
     if category in ("refrigerator", "cabinet"):
         levels = [0.012 + (h - 0.024) * k / (shelves + 1) for k in range(shelves + 1)]
         for k, y in enumerate(levels):
@@ -222,4 +224,21 @@ def items_on_shelf(sampler: Sampler, bank: TextureBank, x_range: tuple[float, fl
         out += box([x, y, z0], X, Y, (w, hgt, d), texture=label, faces="f", gloss=0.2)
         out += box([x, y, z0], X, Y, (w, hgt, d), texture=side, faces="lrt", gloss=0.2)
         x += w
+    return out
+
+
+def _freezer(sampler: Sampler, bank: TextureBank, w: float, h: float, t: float, depth: float, rim: float,
+             body_tex: int) -> list[Surface]:
+    """A closed freezer door (a distractor) and the fridge body above a short fridge door."""
+    top = sampler.uniform("fridge_total_height_m", 1.6, 1.85) - 0.1
+    y0 = h + rim
+    if top - y0 < 0.2:
+        return []
+    out = box([-rim, y0, -t - depth], X, Y, (w + 2 * rim, top + rim - y0, depth), texture=body_tex, faces="lrt")
+    out += _rect_xy(-rim, y0, w + rim, top + rim, -t - 0.001, texture=body_tex)
+    out += box([0.0, y0 + 0.01, -t], X, Y, (w, top - y0 - 0.01, t), texture=body_tex, label=LABEL_DISTRACTOR,
+               faces="flrtd", gloss=0.4)
+    handle = bank.material("metal")
+    out += box([w - 0.06, y0 + 0.06, 0.03], X, Y, (0.022, min(0.3, top - y0 - 0.12), 0.022), texture=handle,
+               label=LABEL_DISTRACTOR, gloss=0.8, faces="flr")
     return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import zipfile
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -94,16 +95,27 @@ def _write_video(path: Path, frames: np.ndarray, fps: float, crf: int) -> None:
                 container.mux(packet)
 
 
+def _savez_fast(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Like ``np.savez_compressed`` (``np.load`` reads it) but with deflate level 1: 3-5x faster to write."""
+    with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, mode="w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.ascontiguousarray(array), allow_pickle=False)
+
+
 def _write_extra(path: Path, clip: SimulatedClip, depth_frames: Sequence[int]) -> None:
     """``extra.npz``: per rendered frame (``frame_indices``, as in gt.json) the visible, amodal and person
     masks and ``T_cam_ref`` (camera of that frame from camera of frame 0, 4x4); depth maps (metres,
     float32) of the frames ``depth_frames`` (frame indices); the intrinsic matrix ``K``."""
     position = {f: p for p, f in enumerate(clip.frame_indices.tolist())}
     idx = np.asarray(depth_frames, dtype=np.int64)
+    arrays = {"depth_m": clip.depth_m[[position[f] for f in depth_frames]], "depth_frames": idx,
+              "frame_indices": clip.frame_indices, "visible": clip.visible, "amodal": clip.amodal,
+              "person": clip.person, "T_cam_ref": clip.T_cam_ref, "K": clip.camera.K}
     with atomic_write(path, suffix=".npz") as tmp:
-        np.savez_compressed(tmp, depth_m=clip.depth_m[[position[f] for f in depth_frames]], depth_frames=idx,
-                            frame_indices=clip.frame_indices, visible=clip.visible, amodal=clip.amodal,
-                            person=clip.person, T_cam_ref=clip.T_cam_ref, K=clip.camera.K)
+        _savez_fast(tmp, arrays)
 
 
 def _config_record(config: SynthConfig, clip: SimulatedClip, clip_id: str, split: str, seed: int) -> dict[str, Any]:
