@@ -172,3 +172,26 @@ def test_dataset_is_identical_with_one_or_two_processes(tmp_path):
         da = json.loads((tmp_path / "one" / f"cached_set_{split}.json").read_text())["data"]
         db = json.loads((tmp_path / "two" / f"cached_set_{split}.json").read_text())["data"]
         assert da == db
+
+
+def test_user_texture_folder_is_used(tmp_path):
+    from dataclasses import replace
+
+    import cv2
+
+    folder = tmp_path / "tex"
+    folder.mkdir()
+    pattern = (np.indices((64, 64)).sum(axis=0) % 16 < 8).astype(np.uint8) * 255
+    cv2.imwrite(str(folder / "stripes.png"), np.dstack([pattern, 255 - pattern, pattern]))
+    config = replace(small_config(("cabinet",), 0.0), textures_dir=str(folder), num_frames=4, keyframe_step=4)
+    used = [simulate_clip(config, seed).plan["textures"] for seed in range(4)]
+    assert any(t["name"] == str(folder / "stripes.png") for names in used for t in names)
+
+
+def test_bad_texture_folder_is_an_input_error(tmp_path):
+    from dataclasses import replace
+
+    from arti3d.errors import InputError
+
+    with pytest.raises(InputError, match="not a folder"):
+        simulate_clip(replace(small_config(("cabinet",), 0.0), textures_dir=str(tmp_path / "missing")), 1)

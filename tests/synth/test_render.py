@@ -69,13 +69,13 @@ def test_materials_are_rgb_and_seeded(name):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(0, 10_000), st.integers(10, 120))
+@given(st.integers(0, 10_000), st.integers(2, 120))
 def test_timeline_starts_closed_or_partial_and_moves_with_varying_speed(seed, frames):
     tl = sample_timeline(Sampler(np.random.default_rng(seed)), frames, math.radians(90.0))
     v = tl.values
     assert v.shape == (frames,) and np.all(v >= -1e-12) and np.all(v <= math.radians(90.0) + 1e-12)
     speed = np.abs(np.diff(v))
-    assert speed.max() > 0
+    assert speed.max() > 0 or frames < 4
     moving = speed[speed > 1e-9]
     if moving.size > 3:
         assert moving.std() > 0.05 * moving.mean()  # never a constant velocity

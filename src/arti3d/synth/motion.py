@@ -77,6 +77,8 @@ def sample_timeline(sampler: Sampler, num_frames: int, max_value: float, min_low
     holding = np.zeros(n, dtype=bool)
     f = start
     for (a, b), length in zip(strokes, lengths, strict=True):
+        if f >= n:  # very short clips: the second stroke does not fit
+            break
         seg = _stroke(sampler, length, a, b)
         end = min(n, f + length)
         values[f:end] = seg[:end - f]

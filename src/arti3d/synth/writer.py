@@ -25,7 +25,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_json_atomic
-from arti3d.synth.clip import SimulatedClip, simulate_clip
+from arti3d.synth.clip import SimulatedClip, SynthError, simulate_clip
 from arti3d.synth.config import GENERATOR_VERSION, SynthConfig
 from arti3d.synth.groundtruth import build_result, official_records
 from arti3d.synth.shapes import LABEL_FRONT
@@ -160,10 +160,14 @@ def generate_clip(config: SynthConfig, seed: int, outdir: str | os.PathLike[str]
     return ClipSummary(path=folder, clip_id=cid, split=split, positive=clip.positive, records=tuple(records))
 
 
-def _worker(args: tuple[SynthConfig, int, str, str, str]) -> ClipSummary:
+def _worker(args: tuple[SynthConfig, int, str, str, str]) -> ClipSummary | None:
     config, seed, outdir, cid, split = args
     cv2.setNumThreads(1)
-    return generate_clip(config, seed, outdir, clip_id=cid, split=split)
+    try:
+        return generate_clip(config, seed, outdir, clip_id=cid, split=split)
+    except SynthError as exc:
+        _LOG.warning("clip %s skipped: %s", cid, exc)
+        return None
 
 
 def write_cached_sets(outdir: str | os.PathLike[str], summaries: Sequence[ClipSummary]) -> list[Path]:
@@ -187,12 +191,16 @@ def write_cached_sets(outdir: str | os.PathLike[str], summaries: Sequence[ClipSu
 
 def generate_dataset(config: SynthConfig, outdir: str | os.PathLike[str], num_clips: int, seed: int, *,
                      workers: int = 1, progress: bool = True) -> list[ClipSummary]:
-    """Generate ``num_clips`` clips (in ``workers`` processes) and the official ``cached_set`` files."""
+    """Generate ``num_clips`` clips (in ``workers`` processes) and the official ``cached_set`` files.
+
+    A clip for which no scene draw passes the visibility checks is skipped with a warning (it never
+    happened in a 60-seed sweep); the returned summaries list the clips that were written.
+    """
     if num_clips < 0:
         raise ValueError(f"num_clips must be >= 0. Got {num_clips}")
     splits = assign_splits(seed, num_clips)
     jobs = [(config, clip_seed(seed, i), str(outdir), clip_id_for(seed, i), splits[i]) for i in range(num_clips)]
-    results: dict[int, ClipSummary] = {}
+    results: dict[int, ClipSummary | None] = {}
     bar = tqdm(total=num_clips, desc="synth clips", unit="clip", disable=not progress)
     if workers <= 1:
         for i, job in enumerate(jobs):
@@ -205,6 +213,9 @@ def generate_dataset(config: SynthConfig, outdir: str | os.PathLike[str], num_cl
                 results[futures[fut]] = fut.result()
                 bar.update(1)
     bar.close()
-    summaries = [results[i] for i in range(num_clips)]
+    summaries = [r for r in (results[i] for i in range(num_clips)) if r is not None]
+    if len(summaries) < num_clips:
+        _LOG.warning("%d of %d clips could not be generated (see the warnings above)", num_clips - len(summaries),
+                     num_clips)
     write_cached_sets(outdir, summaries)
     return summaries
