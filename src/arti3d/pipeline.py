@@ -32,6 +32,7 @@ from tqdm.auto import tqdm
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.detect import DEFAULT_MODEL, Detector
+from arti3d.detect.detector import rescale_line
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS
 from arti3d.geometry.camera import Camera
@@ -163,19 +164,13 @@ def _scale_detection(det: FrameDetection, sx: float, sy: float, width: int, heig
     mask = None
     if det.mask is not None:
         mask = mask_to_rle(resize_mask(rle_to_mask(det.mask), width, height))
+    # the working frame's pixels are the video's divided by (sx, sy): x_work = x_video / sx
     rot = det.rotation_axis
     if rot is not None:
-        # the line n . x = p (relative to the centre) maps to a line with normal (nx/sx, ny/sy)
-        s, c, p = rot
-        nx, ny = c / sx, s / sy
-        norm = float(np.hypot(nx, ny))
-        rot = (ny / norm, nx / norm, p / norm)
+        rot = rescale_line(rot[0], rot[1], rot[2], 1.0 / sx, 1.0 / sy)
     tra = det.translation_axis
     if tra is not None:
-        s, c = tra
-        nx, ny = c / sx, s / sy
-        norm = float(np.hypot(nx, ny))
-        tra = (ny / norm, nx / norm)
+        tra = rescale_line(tra[0], tra[1], 0.0, 1.0 / sx, 1.0 / sy)[:2]
     return replace(det, box_xyxy_px=box, mask=mask, rotation_axis=rot, translation_axis=tra)
 
 
