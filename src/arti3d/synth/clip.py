@@ -293,6 +293,7 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
     person = np.zeros((k, h, w), bool)
     face: int = plan["face"]
     label_pixels = np.zeros((k, 6), np.int64)
+    ao_radius = sampler.uniform("corner_shadow_m", 0.1, 0.35)
     fx: Effects | None = None
     for pos, i in enumerate(order):
         rot, t = part.world_pose(float(timeline.values[i]))
@@ -305,7 +306,8 @@ def _render(config: SynthConfig, sampler: Sampler, plan: dict[str, Any]) -> Simu
         blobs = tuple((cam[:3, :3] @ c + cam[:3, 3], r, k) for c, r, k in plan["shadows"][i])
         light_i = Light(position_m=cam[:3, :3] @ light_pos + cam[:3, 3], intensity=light.intensity,
                         ambient=light.ambient, color=light.color, falloff_m=light.falloff_m,
-                        sun_dir=cam[:3, :3] @ light.sun_dir, sun_intensity=light.sun_intensity, occluders=blobs)
+                        sun_dir=cam[:3, :3] @ light.sun_dir, sun_intensity=light.sun_intensity, occluders=blobs,
+                        room_ao=(cam[:3, :3].T, -cam[:3, :3].T @ cam[:3, 3], scene.bounds[:2], ao_radius, 0.45))
         linear = shade(frame, camera, light_i, receivers=labels != LABEL_PERSON)
         if fx is None:
             fx = sample_effects(sampler, linear)

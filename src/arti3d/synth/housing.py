@@ -131,7 +131,7 @@ def _doorway(sampler: Sampler, bank: TextureBank, w: float, h: float, t: float) 
     depth = sampler.uniform("corridor_depth_m", 1.2, 3.0)
     wall = 0.1
     casing = sampler.uniform("casing_m", 0.04, 0.09)
-    trim = bank.material("paint")
+    trim = bank.material(sampler.choice("casing_material", ("plastic", "plastic", "wood")))
     room = bank.material(sampler.choice("next_room_material", ("paint", "tiles", "planks")))
     floor = bank.material(sampler.choice("next_room_floor", ("planks", "tiles", "laminate")))
     zf = -t

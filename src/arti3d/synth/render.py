@@ -254,6 +254,8 @@ class Light:
         sun_intensity: strength of that directional light (0 = none).
         occluders: soft shadows: (centre (3,), radius m, strength) blobs that darken nearby surfaces
             (a person's torso and feet), applied where ``receivers`` is True.
+        room_ao: corner darkening of the room, (R_wc, t_wc, (x0, x1) side walls, radius m, strength):
+            1 - s exp(-(height + distance to the nearest wall) / r), from each pixel's world point.
     """
 
     position_m: NDArray[np.float64]
@@ -264,6 +266,7 @@ class Light:
     sun_dir: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
     sun_intensity: float = 0.0
     occluders: tuple[tuple[NDArray[np.float64], float, float], ...] = ()
+    room_ao: tuple[NDArray[np.float64], NDArray[np.float64], tuple[float, float], float, float] | None = None
 
 
 def shade(frame: Frame, camera: Camera, light: Light,
@@ -329,6 +332,23 @@ def shade(frame: Frame, camera: Camera, light: Light,
         if receivers is not None:
             d2[~receivers] = 1.0
         lam *= d2
+    if light.room_ao is not None:
+        rot, trans, (wx0, wx1), radius, strength = light.room_ao
+        # World point of each pixel: X_w = R_wc (z (x, y, 1)) + t_wc, one row of R_wc per coordinate.
+        world = []
+        for row in range(3):
+            coord = np.float32(rot[row, 0]) * gx + np.float32(rot[row, 1]) * gy + np.float32(rot[row, 2])
+            coord = coord * z
+            coord += np.float32(trans[row])
+            world.append(coord)
+        wall = np.minimum(np.minimum(world[0] - np.float32(wx0), np.float32(wx1) - world[0]), world[2])
+        np.maximum(wall, 0.0, out=wall)
+        wall += np.maximum(world[1], 0.0)
+        wall *= np.float32(-1.0 / radius)
+        np.exp(wall, out=wall)
+        wall *= np.float32(-strength)
+        wall += 1.0
+        lam *= wall
     lam[~valid] = 0.0
     out = frame.albedo.astype(np.float32)
     out *= lam[..., None]
