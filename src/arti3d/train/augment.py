@@ -44,6 +44,38 @@ def _network_size(width: int, height: int, cfg: DetectorConfig, scale: float) ->
     return max(8, round(width * s)), max(8, round(height * s))
 
 
+def _labels(sample: Sample, masks: list[NDArray[np.bool_] | None], size: tuple[int, int], scale: tuple[float, float],
+            flip: bool) -> dict[str, NDArray[np.float32] | NDArray[np.uint8]]:
+    """Per-annotation label arrays at the network size ``(w, h)``, mirrored when ``flip``."""
+    (w, h), (sx, sy) = size, scale
+    n = len(sample.annotations)
+    out: dict[str, NDArray[np.float32] | NDArray[np.uint8]] = {
+        "boxes": np.zeros((n, 4), np.float32), "rot_axis": np.zeros((n, 4), np.float32),
+        "tran_axis": np.zeros((n, 4), np.float32), "normals": np.zeros((n, 3), np.float32),
+        "normal_valid": np.zeros(n, np.float32), "masks": np.zeros((n, h, w), np.uint8),
+        "mask_valid": np.zeros(n, np.float32)}
+    for k, ann in enumerate(sample.annotations):
+        x1, y1, x2, y2 = ann.box_xyxy_px
+        out["boxes"][k] = (w - x2 * sx, y1 * sy, w - x1 * sx, y2 * sy) if flip else (x1 * sx, y1 * sy, x2 * sx, y2 * sy)
+        if ann.rot_axis is not None:
+            s, c, p = rescale_line(*ann.rot_axis, 1.0 / sx, 1.0 / sy)
+            out["rot_axis"][k] = (s, -c if flip else c, p / 100.0, 1.0)
+        if ann.tran_axis is not None:
+            s, c, _ = rescale_line(ann.tran_axis[0], ann.tran_axis[1], 0.0, 1.0 / sx, 1.0 / sy)
+            out["tran_axis"][k] = (s, -c if flip else c, 0.0, 1.0)
+        if ann.normal is not None:
+            nx, ny, nz = ann.normal
+            out["normals"][k] = (-nx if flip else nx, ny, nz)
+            out["normal_valid"][k] = 1.0
+        if masks[k] is not None:
+            m = cv2.resize(masks[k].astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+            out["masks"][k] = m[:, ::-1] if flip else m
+            out["mask_valid"][k] = 1.0
+    out["boxes"][:, [0, 2]] = np.clip(out["boxes"][:, [0, 2]], 0, w)
+    out["boxes"][:, [1, 3]] = np.clip(out["boxes"][:, [1, 3]], 0, h)
+    return out
+
+
 def make_example(sample: Sample, cfg: DetectorConfig, aug: AugmentConfig | None,
                  rng: np.random.Generator) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """(image (3, h, w) float RGB in [0, 1], target dict) for ``ArtiRCNN`` training; ``aug`` None = no augmentation."""
@@ -52,57 +84,24 @@ def make_example(sample: Sample, cfg: DetectorConfig, aug: AugmentConfig | None,
     masks, depth = load_sample_extras(sample, h0, w0)
     scale = 1.0 if aug is None else float(rng.uniform(aug.scale_min, aug.scale_max))
     w, h = _network_size(w0, h0, cfg, scale)
-    sx, sy = w / w0, h / h0
     flip = aug is not None and rng.random() < aug.hflip_prob
     image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if w < w0 else cv2.INTER_LINEAR)
     if aug is not None:
         image = jitter_colour(image, aug.color, rng)
-    n = len(sample.annotations)
-    boxes = np.zeros((n, 4), np.float32)
-    rot = np.zeros((n, 4), np.float32)
-    tran = np.zeros((n, 4), np.float32)
-    normals = np.zeros((n, 3), np.float32)
-    normal_valid = np.zeros(n, np.float32)
-    mask_arr = np.zeros((n, h, w), np.uint8)
-    mask_valid = np.zeros(n, np.float32)
-    for k, ann in enumerate(sample.annotations):
-        x1, y1, x2, y2 = ann.box_xyxy_px
-        boxes[k] = (x1 * sx, y1 * sy, x2 * sx, y2 * sy)
-        if ann.rot_axis is not None:
-            s, c, p = rescale_line(*ann.rot_axis, 1.0 / sx, 1.0 / sy)
-            rot[k] = (s, -c if flip else c, p / 100.0, 1.0)
-        if ann.tran_axis is not None:
-            s, c, _ = rescale_line(ann.tran_axis[0], ann.tran_axis[1], 0.0, 1.0 / sx, 1.0 / sy)
-            tran[k] = (s, -c if flip else c, 0.0, 1.0)
-        if ann.normal is not None:
-            nx, ny, nz = ann.normal
-            normals[k] = (-nx if flip else nx, ny, nz)
-            normal_valid[k] = 1.0
-        if masks[k] is not None:
-            mask_arr[k] = cv2.resize(masks[k].astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
-            mask_valid[k] = 1.0
     if flip:
         image = image[:, ::-1]
-        boxes[:, [0, 2]] = w - boxes[:, [2, 0]]
-        mask_arr = mask_arr[:, :, ::-1]
-    boxes[:, [0, 2]] = np.clip(boxes[:, [0, 2]], 0, w)
-    boxes[:, [1, 3]] = np.clip(boxes[:, [1, 3]], 0, h)
-    if cfg.plane_frame == "official" and n:
-        normals = camera_to_official(normals).astype(np.float32)
-    target = {
-        "boxes": torch.from_numpy(boxes), "labels": torch.tensor([a.label for a in sample.annotations],
-                                                                 dtype=torch.int64),
-        "masks": torch.from_numpy(np.ascontiguousarray(mask_arr)), "mask_valid": torch.from_numpy(mask_valid),
-        "normals": torch.from_numpy(normals), "normal_valid": torch.from_numpy(normal_valid),
-        "rot_axis": torch.from_numpy(rot), "tran_axis": torch.from_numpy(tran),
-    }
+    labels = _labels(sample, masks, (w, h), (w / w0, h / h0), flip)
+    if cfg.plane_frame == "official" and len(sample.annotations):
+        labels["normals"] = camera_to_official(labels["normals"]).astype(np.float32)
+    target = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in labels.items()}
+    target["labels"] = torch.tensor([a.label for a in sample.annotations], dtype=torch.int64)
     if depth is not None:
         d = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
         target["depth"] = torch.from_numpy(np.ascontiguousarray(d[:, ::-1] if flip else d))
+    boxes = labels["boxes"]
     keep = (boxes[:, 2] - boxes[:, 0] >= 1.0) & (boxes[:, 3] - boxes[:, 1] >= 1.0)
     if not keep.all():
         idx = torch.from_numpy(np.flatnonzero(keep))
         target = {k: (v if k == "depth" else v[idx]) for k, v in target.items()}
     tensor = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div(255.0)
     return tensor, target
-
