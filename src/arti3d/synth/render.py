@@ -169,6 +169,28 @@ def _project(camera: Camera, pts: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([camera.fx * pts[:, 0] / z + camera.cx, camera.fy * pts[:, 1] / z + camera.cy], axis=1)
 
 
+def _coverage(local_uv: NDArray[np.float64], height: int, width: int, exact: bool) -> NDArray[np.bool_]:
+    """Pixels of a (height, width) box whose centres the polygon covers."""
+    if exact:
+        return polygon_to_mask(local_uv, height, width)
+    # OpenCV's scanline fill (1/16 px vertices) is 3x faster and within half a pixel of exact.
+    cover8 = np.zeros((height, width), np.uint8)
+    cv2.fillPoly(cover8, [np.round(local_uv * 16.0).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+    return cover8.view(bool)
+
+
+def _paint(albedo: NDArray[np.uint8], win: NDArray[np.bool_], roi: tuple[int, int, int, int], tex: MipTexture,
+           surface: Surface, camera: Camera, d: float, n: NDArray[np.float64]) -> None:
+    """Texture the pixels ``win`` of ``roi``, warping only the bounding box of those pixels."""
+    x0, y0 = roi[0], roi[1]
+    rows = np.flatnonzero(win.any(axis=1))
+    cols = np.flatnonzero(win.any(axis=0))
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    sub = (x0 + c0, y0 + r0, x0 + c1, y0 + r1)
+    warped = _warp(tex, surface, camera, sub, d, n)
+    np.copyto(albedo[sub[1]:sub[3], sub[0]:sub[2]], warped, where=win[r0:r1, c0:c1, None])
+
+
 def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera: Camera,
                     exact_labels: frozenset[int] = frozenset(), textured: bool = True) -> Frame:
     """Z-buffer render of camera-frame surfaces with the pinhole ``camera``.
@@ -211,14 +233,7 @@ def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera:
         depth_roi = depth[y0:y1, x0:x1]
         if zmin[i] >= float(depth_roi.max()):
             continue
-        local = uv - np.array([x0, y0])
-        if s.label in exact_labels:
-            cover = polygon_to_mask(local, y1 - y0, x1 - x0)
-        else:
-            # OpenCV's scanline fill (1/16 px vertices) is 3x faster and within half a pixel of exact.
-            cover8 = np.zeros((y1 - y0, x1 - x0), np.uint8)
-            cv2.fillPoly(cover8, [np.round(local * 16.0).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
-            cover = cover8.view(bool)
+        cover = _coverage(uv - np.array([x0, y0]), y1 - y0, x1 - x0, s.label in exact_labels)
         denom = np.float32(n[0]) * xs[None, x0:x1] + np.float32(n[1]) * ys[y0:y1, None] + np.float32(n[2])
         z = np.float32(d) / np.maximum(denom, np.float32(1e-9))
         win = cover & (z < depth_roi)
@@ -227,13 +242,7 @@ def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera:
         np.copyto(depth_roi, z, where=win)
         np.copyto(index[y0:y1, x0:x1], np.int32(i), where=win)
         if textured:
-            # Warp only the bounding box of the pixels this surface won.
-            rows = np.flatnonzero(win.any(axis=1))
-            cols = np.flatnonzero(win.any(axis=0))
-            r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-            sub = (x0 + c0, y0 + r0, x0 + c1, y0 + r1)
-            tex = _warp(textures[s.texture], s, camera, sub, d, n)
-            np.copyto(albedo[sub[1]:sub[3], sub[0]:sub[2]], tex, where=win[r0:r1, c0:c1, None])
+            _paint(albedo, win, roi, textures[s.texture], s, camera, d, n)
         if s.gloss > 0:
             glossy.append((i, roi))
     return Frame(albedo=albedo, depth_m=depth, index=index, normals=normals, gloss=gloss, offsets=offsets,
@@ -269,6 +278,61 @@ class Light:
     room_ao: tuple[NDArray[np.float64], NDArray[np.float64], tuple[float, float], float, float] | None = None
 
 
+def _dist2(gx: NDArray[np.float32], gy: NDArray[np.float32], z: NDArray[np.float32],
+           point: NDArray[np.float64]) -> NDArray[np.float32]:
+    """Squared distance from each pixel's 3D point z (x, y, 1) to ``point``, computed in place."""
+    tmp = gx * z
+    tmp -= np.float32(point[0])
+    out = tmp * tmp
+    np.multiply(gy, z, out=tmp)
+    tmp -= np.float32(point[1])
+    tmp *= tmp
+    out += tmp
+    np.subtract(z, np.float32(point[2]), out=tmp)
+    tmp *= tmp
+    out += tmp
+    return out
+
+
+def _room_corner_factor(gx: NDArray[np.float32], gy: NDArray[np.float32], z: NDArray[np.float32],
+                        room_ao: tuple[NDArray[np.float64], NDArray[np.float64], tuple[float, float], float, float]
+                        ) -> NDArray[np.float32]:
+    """1 - s exp(-(height + distance to the nearest wall) / r) from each pixel's world point."""
+    rot, trans, (wx0, wx1), radius, strength = room_ao
+    world = []
+    for row in range(3):  # X_w = R_wc (z (x, y, 1)) + t_wc, one row of R_wc per coordinate
+        coord = np.float32(rot[row, 0]) * gx + np.float32(rot[row, 1]) * gy + np.float32(rot[row, 2])
+        coord = coord * z
+        coord += np.float32(trans[row])
+        world.append(coord)
+    wall = np.minimum(np.minimum(world[0] - np.float32(wx0), np.float32(wx1) - world[0]), world[2])
+    np.maximum(wall, 0.0, out=wall)
+    wall += np.maximum(world[1], 0.0)
+    wall *= np.float32(-1.0 / radius)
+    np.exp(wall, out=wall)
+    wall *= np.float32(-strength)
+    wall += 1.0
+    return wall
+
+
+def _add_highlights(out: NDArray[np.float32], frame: Frame, light: Light, gx: NDArray[np.float32],
+                    gy: NDArray[np.float32], atten: NDArray[np.float32]) -> None:
+    """Add each glossy surface's mirror highlight (r . L')^24 inside its box, on its own pixels."""
+    lpos = light.position_m
+    for i, (x0, y0, x1, y1) in frame.glossy:
+        n = frame.normals[i]
+        mirror = lpos - 2.0 * (n @ lpos + frame.offsets[i]) * n
+        mirror /= np.linalg.norm(mirror)
+        rx, ry = gx[:, x0:x1], gy[y0:y1]
+        c = np.clip((np.float32(mirror[0]) * rx + np.float32(mirror[1]) * ry + np.float32(mirror[2])) /
+                    np.sqrt(rx * rx + ry * ry + 1.0), 0.0, 1.0)
+        c3 = c * c * c
+        c12 = (c3 * c3) ** 2
+        spec = c12 * c12 * np.float32(frame.gloss[i] * light.intensity) * atten[y0:y1, x0:x1]
+        spec *= frame.index[y0:y1, x0:x1] == i
+        out[y0:y1, x0:x1] += spec[..., None]
+
+
 def shade(frame: Frame, camera: Camera, light: Light,
           receivers: NDArray[np.bool_] | None = None) -> NDArray[np.float32]:
     """Lambert + mirror-highlight shading of a rendered frame: (H, W, 3) float32 linear RGB (about [0, 1]).
@@ -276,35 +340,23 @@ def shade(frame: Frame, camera: Camera, light: Light,
     For a planar surface with unit normal n towards the camera and offset d, n . (L - X) = n . L + d at
     every point X of it, so the Lambert numerator is one number per surface; only the distance to the
     light varies per pixel. The highlight of a glossy surface is (r . L')^24 along the pixel ray r, with
-    L' the light mirrored in the surface's plane.
+    L' the light mirrored in the surface's plane. Soft shadow blobs darken pixels where ``receivers``.
     """
     valid = frame.index >= 0
     idx = frame.index  # -1 selects the extra last row of the per-surface tables
     ns = frame.normals
-    lpos = light.position_m
     numer = np.zeros(len(ns) + 1, np.float32)
-    numer[:-1] = (ns @ lpos + frame.offsets).astype(np.float32)
+    numer[:-1] = (ns @ light.position_m + frame.offsets).astype(np.float32)
     z = frame.depth_m.copy()
     z[~valid] = 10.0
     gx = ((np.arange(camera.width, dtype=np.float32) - np.float32(camera.cx)) / np.float32(camera.fx))[None, :]
     gy = ((np.arange(camera.height, dtype=np.float32) - np.float32(camera.cy)) / np.float32(camera.fy))[:, None]
-    # Squared distance to the light, in place: (x z - Lx)^2 + (y z - Ly)^2 + (z - Lz)^2.
-    tmp = gx * z
-    tmp -= np.float32(lpos[0])
-    dist2 = tmp * tmp
-    np.multiply(gy, z, out=tmp)
-    tmp -= np.float32(lpos[1])
-    tmp *= tmp
-    dist2 += tmp
-    np.subtract(z, np.float32(lpos[2]), out=tmp)
-    tmp *= tmp
-    dist2 += tmp
+    dist2 = _dist2(gx, gy, z, light.position_m)
     atten = dist2 * np.float32(1.0 / light.falloff_m ** 2)
     atten += 1.0
     np.reciprocal(atten, out=atten)
-    np.sqrt(dist2, out=tmp)
     lam = numer[idx]
-    lam /= tmp
+    lam /= np.sqrt(dist2)
     np.clip(lam, 0.0, 1.0, out=lam)
     lam *= atten
     lam *= np.float32(light.intensity / 255.0)
@@ -314,55 +366,20 @@ def shade(frame: Frame, camera: Camera, light: Light,
         lam += sun[idx]
     lam += np.float32(light.ambient / 255.0)
     for centre, radius, strength in light.occluders:
-        # Soft shadow blob: 1 - s exp(-|X - c|^2 / r^2) with X = (x z, y z, z) the pixel's 3D point.
-        np.multiply(gx, z, out=tmp)
-        tmp -= np.float32(centre[0])
-        d2 = tmp * tmp
-        np.multiply(gy, z, out=tmp)
-        tmp -= np.float32(centre[1])
-        tmp *= tmp
-        d2 += tmp
-        np.subtract(z, np.float32(centre[2]), out=tmp)
-        tmp *= tmp
-        d2 += tmp
-        d2 *= np.float32(-1.0 / radius ** 2)
-        np.exp(d2, out=d2)
-        d2 *= np.float32(-strength)
-        d2 += 1.0
+        # Soft shadow blob: 1 - s exp(-|X - c|^2 / r^2) with X the pixel's 3D point.
+        blob = _dist2(gx, gy, z, centre)
+        blob *= np.float32(-1.0 / radius ** 2)
+        np.exp(blob, out=blob)
+        blob *= np.float32(-strength)
+        blob += 1.0
         if receivers is not None:
-            d2[~receivers] = 1.0
-        lam *= d2
+            blob[~receivers] = 1.0
+        lam *= blob
     if light.room_ao is not None:
-        rot, trans, (wx0, wx1), radius, strength = light.room_ao
-        # World point of each pixel: X_w = R_wc (z (x, y, 1)) + t_wc, one row of R_wc per coordinate.
-        world = []
-        for row in range(3):
-            coord = np.float32(rot[row, 0]) * gx + np.float32(rot[row, 1]) * gy + np.float32(rot[row, 2])
-            coord = coord * z
-            coord += np.float32(trans[row])
-            world.append(coord)
-        wall = np.minimum(np.minimum(world[0] - np.float32(wx0), np.float32(wx1) - world[0]), world[2])
-        np.maximum(wall, 0.0, out=wall)
-        wall += np.maximum(world[1], 0.0)
-        wall *= np.float32(-1.0 / radius)
-        np.exp(wall, out=wall)
-        wall *= np.float32(-strength)
-        wall += 1.0
-        lam *= wall
+        lam *= _room_corner_factor(gx, gy, z, light.room_ao)
     lam[~valid] = 0.0
     out = frame.albedo.astype(np.float32)
     out *= lam[..., None]
-    for i, (x0, y0, x1, y1) in frame.glossy:
-        n = ns[i]
-        mirror = lpos - 2.0 * (n @ lpos + frame.offsets[i]) * n
-        mirror /= np.linalg.norm(mirror)
-        rx, ry = gx[:, x0:x1], gy[y0:y1]
-        c = np.clip((np.float32(mirror[0]) * rx + np.float32(mirror[1]) * ry + np.float32(mirror[2])) /
-                    np.sqrt(rx * rx + ry * ry + 1.0), 0.0, 1.0)
-        c3 = c * c * c
-        c12 = (c3 * c3) ** 2
-        spec = c12 * c12 * np.float32(frame.gloss[i] * light.intensity) * atten[y0:y1, x0:x1]
-        spec *= idx[y0:y1, x0:x1] == i
-        out[y0:y1, x0:x1] += spec[..., None]
+    _add_highlights(out, frame, light, gx, gy, atten)
     out *= light.color.astype(np.float32)
     return out

@@ -186,6 +186,35 @@ def _free_spans(run: tuple[float, float], taken: tuple[float, float]) -> list[tu
     return [(a, b) for a, b in out if b - a > 0.1]
 
 
+def _kitchen(sampler: Sampler, bank: TextureBank, category: str, run: tuple[float, float],
+             skip: tuple[float, float] | None, counter: tuple[float, float], part_span: tuple[float, float],
+             busy: list[tuple[float, float, float, float]], body_tex: int) -> list[Surface]:
+    """Lower cabinets with plinth and countertop along ``run``, packages, upper cabinets, backsplash."""
+    ch, cd = counter
+    part_lo, part_hi = part_span
+    front_tex = bank.material(sampler.choice("cabinet_material", ("wood", "laminate", "paint")))
+    handle_tex = bank.material("metal")
+    top_tex = bank.material(sampler.choice("countertop_material", ("laminate", "tiles", "wood")))
+    out = _run(sampler, bank, run[0], run[1], skip, ch - 0.14, cd, 0.1, front_tex, body_tex, handle_tex, upper=False)
+    out.append(rect([run[0], 0.0, cd - 0.05], X, Y, run[1] - run[0], 0.1, texture=body_tex, tint=(70, 70, 70)))
+    tops = [run] if category != "refrigerator" else [(run[0], part_lo), (part_hi, run[1])]
+    for a, b in tops:
+        if b - a > 0.05:
+            out += box([a - 0.01, ch - 0.04, 0.0], X, Y, (b - a + 0.02, 0.04, cd + 0.03), texture=top_tex,
+                       gloss=0.3, faces="ftlr")
+    busy.append((run[0], 0.0, run[1], ch))
+    for k, (a, b) in enumerate(_free_spans(run, (part_lo - 0.15, part_hi + 0.15))):
+        out += items_on_shelf(sampler, bank, (a, b), ch, (0.05, cd - 0.08), 0.35, f"counter{k}")
+    if sampler.chance("upper_cabinets", 0.55):
+        out += _run(sampler, bank, run[0], run[1], part_span if category == "refrigerator" else None,
+                    0.7, 0.33, 1.45, front_tex, body_tex, handle_tex, upper=True)
+        busy.append((run[0], 1.4, run[1], 2.2))
+    if sampler.chance("backsplash", 0.6):
+        out.append(rect([run[0], ch, 0.003], X, Y, run[1] - run[0], 0.5, texture=bank.material("tiles")))
+        busy.append((run[0], ch, run[1], ch + 0.5))
+    return out
+
+
 def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
     """A random room around one articulated part of ``category``."""
     spec = CATEGORY_SPECS[category]
@@ -204,14 +233,9 @@ def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
     x1 = sampler.uniform("room_right_m", 1.5, 3.5)
     bounds = (x0, x1, sampler.uniform("room_depth_m", 3.5, 6.0), sampler.uniform("room_height_m", 2.4, 2.9))
     ex0, ey0, ex1, ey1 = part.extent
-    hole = (t_wl[0] + ex0, 0.0, t_wl[0] + ex1, t_wl[1] + ey1) if category == "door" else None
-    if category == "door":
-        hole = (t_wl[0], 0.0, t_wl[0] + w, h)
+    hole = (t_wl[0], 0.0, t_wl[0] + w, h) if category == "door" else None
     static = _room(sampler, bank, bounds, hole)
-    front_tex = bank.material(sampler.choice("cabinet_material", ("wood", "laminate", "paint")))
     body_tex = bank.material("laminate")
-    handle_tex = bank.material("metal")
-    top_tex = bank.material(sampler.choice("countertop_material", ("laminate", "tiles", "wood")))
     part_lo, part_hi = t_wl[0] + ex0 - 0.01, t_wl[0] + ex1 + 0.01
     if category in ("door", "sliding_door"):
         has_run = sampler.chance("has_counter_run", 0.6)
@@ -225,27 +249,7 @@ def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
         skip = (part_lo, part_hi) if category in _IN_RUN or category == "refrigerator" else None
     busy: list[tuple[float, float, float, float]] = [(part_lo, 0.0, part_hi, t_wl[1] + ey1 + 0.05)]
     if has_run and run[1] - run[0] > 0.3:
-        static += _run(sampler, bank, run[0], run[1], skip, ch - 0.14, cd, 0.1, front_tex, body_tex, handle_tex,
-                       upper=False)
-        static.append(rect([run[0], 0.0, cd - 0.05], X, Y, run[1] - run[0], 0.1, texture=body_tex,
-                           tint=(70, 70, 70)))
-        lo = run[0] if skip is None or category != "refrigerator" else run[0]
-        tops = [(lo, run[1])] if category != "refrigerator" else [(run[0], part_lo), (part_hi, run[1])]
-        for a, b in tops:
-            if b - a > 0.05:
-                static += box([a - 0.01, ch - 0.04, 0.0], X, Y, (b - a + 0.02, 0.04, cd + 0.03), texture=top_tex,
-                              gloss=0.3, faces="ftlr")
-        busy.append((run[0], 0.0, run[1], ch))
-        for k, (a, b) in enumerate(_free_spans(run, (part_lo - 0.15, part_hi + 0.15))):
-            static += items_on_shelf(sampler, bank, (a, b), ch, (0.05, cd - 0.08), 0.35, f"counter{k}")
-        if sampler.chance("upper_cabinets", 0.55):
-            static += _run(sampler, bank, run[0], run[1], (part_lo, part_hi) if category == "refrigerator" else None,
-                           0.7, 0.33, 1.45, front_tex, body_tex, handle_tex, upper=True)
-            busy.append((run[0], 1.4, run[1], 2.2))
-        if sampler.chance("backsplash", 0.6):
-            tiles = bank.material("tiles")
-            static.append(rect([run[0], ch, 0.003], X, Y, run[1] - run[0], 0.5, texture=tiles))
-            busy.append((run[0], ch, run[1], ch + 0.5))
+        static += _kitchen(sampler, bank, category, run, skip, (ch, cd), (part_lo, part_hi), busy, body_tex)
     if category in _IN_RUN:
         outer = (ex0 - 0.0, ey0, ex1, ey1)
         slot = (ex0, 0.1 - t_wl[1], ex1, ch - 0.04 - t_wl[1])
