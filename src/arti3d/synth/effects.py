@@ -130,7 +130,10 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
         if kernel is not None:
             out = cv2.filter2D(out, -1, kernel, borderType=cv2.BORDER_REFLECT)
     if object_blur is not None:
-        kernel = motion_kernel(object_blur[0] * fx.blur_fraction)
+        # A linear kernel is only a fair stand-in for short streaks: cap it at 8 px.
+        shift = object_blur[0] * fx.blur_fraction
+        length = float(np.hypot(*shift))
+        kernel = motion_kernel(shift * min(1.0, 8.0 / length) if length > 0 else shift)
         rows = np.flatnonzero(object_blur[1].any(axis=1))
         cols = np.flatnonzero(object_blur[1].any(axis=0))
         if kernel is not None and rows.size:

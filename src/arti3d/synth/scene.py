@@ -188,12 +188,14 @@ def _free_spans(run: tuple[float, float], taken: tuple[float, float]) -> list[tu
 
 def _kitchen(sampler: Sampler, bank: TextureBank, category: str, run: tuple[float, float],
              skip: tuple[float, float] | None, counter: tuple[float, float], part_span: tuple[float, float],
-             busy: list[tuple[float, float, float, float]], body_tex: int) -> list[Surface]:
-    """Lower cabinets with plinth and countertop along ``run``, packages, upper cabinets, backsplash."""
+             busy: list[tuple[float, float, float, float]], textures: tuple[int, int, int]) -> list[Surface]:
+    """Lower cabinets with plinth and countertop along ``run``, packages, upper cabinets, backsplash.
+
+    ``textures`` = (cabinet fronts, carcass, handles).
+    """
     ch, cd = counter
     part_lo, part_hi = part_span
-    front_tex = bank.material(sampler.choice("cabinet_material", ("wood", "laminate", "paint")))
-    handle_tex = bank.material("metal")
+    front_tex, body_tex, handle_tex = textures
     top_tex = bank.material(sampler.choice("countertop_material", ("laminate", "tiles", "wood")))
     out = _run(sampler, bank, run[0], run[1], skip, ch - 0.14, cd, 0.1, front_tex, body_tex, handle_tex, upper=False)
     out.append(rect([run[0], 0.0, cd - 0.05], X, Y, run[1] - run[0], 0.1, texture=body_tex, tint=(70, 70, 70)))
@@ -236,6 +238,8 @@ def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
     hole = (t_wl[0], 0.0, t_wl[0] + w, h) if category == "door" else None
     static = _room(sampler, bank, bounds, hole)
     body_tex = bank.material("laminate")
+    front_tex = bank.material(sampler.choice("cabinet_material", ("wood", "laminate", "paint")))
+    handle_tex = bank.material("metal")
     part_lo, part_hi = t_wl[0] + ex0 - 0.01, t_wl[0] + ex1 + 0.01
     if category in ("door", "sliding_door"):
         has_run = sampler.chance("has_counter_run", 0.6)
@@ -249,8 +253,19 @@ def build_scene(sampler: Sampler, bank: TextureBank, category: str) -> Scene:
         skip = (part_lo, part_hi) if category in _IN_RUN or category == "refrigerator" else None
     busy: list[tuple[float, float, float, float]] = [(part_lo, 0.0, part_hi, t_wl[1] + ey1 + 0.05)]
     if has_run and run[1] - run[0] > 0.3:
-        static += _kitchen(sampler, bank, category, run, skip, (ch, cd), (part_lo, part_hi), busy, body_tex)
-    if category in _IN_RUN:
+        static += _kitchen(sampler, bank, category, run, skip, (ch, cd), (part_lo, part_hi), busy,
+                           (front_tex, body_tex, handle_tex))
+    if category in ("drawer", "cabinet"):
+        # The rest of the slot holds closed sibling fronts (more drawers, a door), not a blank panel.
+        x_lo, x_hi = t_wl[0] + ex0, t_wl[0] + ex1
+        for lo, hi in ((0.1, t_wl[1] + ey0), (t_wl[1] + ey1, ch - 0.04)):
+            if hi - lo >= 0.1:
+                static.append(rect([x_lo, lo, cd], X, Y, x_hi - x_lo, hi - lo, texture=body_tex, tint=(150,) * 3))
+                static += _front(sampler, bank, x_lo, lo, x_hi - x_lo, hi - lo, cd, front_tex, handle_tex,
+                                 horizontal=hi - lo < 0.35)
+            elif hi - lo > 1e-4:
+                static.append(rect([x_lo, lo, cd], X, Y, x_hi - x_lo, hi - lo, texture=body_tex, tint=(210,) * 3))
+    elif category in _IN_RUN:
         outer = (ex0 - 0.0, ey0, ex1, ey1)
         slot = (ex0, 0.1 - t_wl[1], ex1, ch - 0.04 - t_wl[1])
         local = frame_around(outer, slot, -t, body_tex, tint=(210, 210, 210))
