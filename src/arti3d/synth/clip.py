@@ -224,7 +224,11 @@ def _person_clear_of_camera(roots: NDArray[np.float64], cams: NDArray[np.float64
 
 
 def _visible_enough(config: SynthConfig, plan: dict[str, Any], scale: int = 4) -> bool:
-    """Cheap pre-check at 1/``scale`` resolution, untextured: the labelled face is >= 30 % visible."""
+    """Cheap pre-check at 1/``scale`` resolution, untextured, of every frame.
+
+    The labelled face is >= 30 % visible (positive clips), and the person covers <= 40 % of the image
+    (a body filling the frame is a camera placed inside the action, not a usable clip).
+    """
     camera: Camera = plan["camera"]
     small = camera.scaled(max(8, camera.width // scale), max(8, camera.height // scale))
     part: Part = plan["scene"].part
@@ -239,7 +243,9 @@ def _visible_enough(config: SynthConfig, plan: dict[str, Any], scale: int = 4) -
         labels = np.array([s.label for s in surfaces] + [-1], np.int32)[frame.index]
         verts = clip_near(_face_world(part, face, float(timeline.values[i])) @ cam[:3, :3].T + cam[:3, 3])
         full = polygon_to_mask(small.project(verts), small.height, small.width).sum() if len(verts) >= 3 else 0
-        if (labels == face).sum() < 0.3 * full:
+        if not plan["negative"] and (labels == face).sum() < 0.3 * full:
+            return False
+        if (labels == LABEL_PERSON).sum() > 0.4 * labels.size:
             return False
     return True
 
@@ -262,8 +268,8 @@ def simulate_clip(config: SynthConfig, seed: int) -> SimulatedClip:
         if roots is not None and not _person_clear_of_camera(roots, plan["cams"]):
             _LOG.debug("seed %d attempt %d rejected: the person stands too close to the camera", seed, attempt)
             continue
-        if not plan["negative"] and not _visible_enough(config, plan):
-            _LOG.debug("seed %d attempt %d rejected: the part is hidden in some frame", seed, attempt)
+        if (not plan["negative"] or roots is not None) and not _visible_enough(config, plan):
+            _LOG.debug("seed %d attempt %d rejected: part hidden or person too large in some frame", seed, attempt)
             continue
         clip = _render(config, sampler, plan)
         if clip is None:
