@@ -180,7 +180,9 @@ def _draw(config: SynthConfig, sampler: Sampler, user_paths: tuple[str, ...], ne
         grip_w = part.rot_wl @ part.grip_l + part.t_wl
         hinge_w = part.world_axis()[0]
         hint = float(np.sign(grip_w[0] - hinge_w[0])) or None
-    person = sample_person(sampler, bank, walk, side_hint=hint) if present else None
+    folds_down = part.kind == "rotation" and abs(part.axis_dir_l[0]) > 0.5 and category not in ("laptop", "box")
+    clear = part.width_m / 2 if folds_down or category == "drawer" else 0.0
+    person = sample_person(sampler, bank, walk, side_hint=hint, clear_m=clear) if present else None
     return {"negative": negative, "category": category, "bank": bank, "scene": scene, "timeline": timeline,
             "camera": camera, "T_ref_world": T_ref_world, "cams": cams, "face": face or LABEL_FRONT,
             "person": person, "light": _light(sampler, scene)}

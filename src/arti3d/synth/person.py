@@ -176,11 +176,12 @@ def _rounded(bank: TextureBank, source: int, width_m: float) -> int:
 
 
 def sample_person(sampler: Sampler, bank: TextureBank, walk: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
-                  side_hint: float | None = None) -> Person:
+                  side_hint: float | None = None, clear_m: float = 0.0) -> Person:
     """A random person (height 1.5-1.95 m, random clothes and skin tone).
 
     ``side_hint`` (+1 / -1 along world x) is the side the person stands on relative to the handle (for doors
-    with a vertical hinge: the free-edge side, out of the door's sweep); random when None.
+    with a vertical hinge: the free-edge side, out of the door's sweep); random when None. ``clear_m`` is
+    added to the sideways offset (half the width of a door that folds down, so the person stands beside it).
     """
     height = sampler.uniform("person_height_m", 1.5, 1.95)
     shirt, pants, skin = bank.material("fabric"), bank.material("fabric"), bank.material("skin")
@@ -195,7 +196,7 @@ def sample_person(sampler: Sampler, bank: TextureBank, walk: tuple[NDArray[np.fl
     tints = {"shirt": np.full(3, 255.0), "pants": np.full(3, 255.0 * sampler.uniform("pants_shade", 0.3, 1.0)),
              "skin": np.full(3, 255.0), "hair": np.array([110, 80, 50]) * hair + 15, "shoes": np.full(3, 90.0)}
     side = side_hint if side_hint is not None else sampler.choice("person_side", (-1.0, 1.0))
-    offset = np.array([side * sampler.uniform("person_lateral_m", 0.15, 0.35), 0.0,
+    offset = np.array([side * (clear_m + sampler.uniform("person_lateral_m", 0.15, 0.35)), 0.0,
                        sampler.uniform("person_forward_m", 0.2, 0.4)])
     return Person(height_m=height, textures=textures, tints=tints, offset=offset,
                   right_handed=sampler.chance("reach_right_hand", 0.5), walk=walk)
