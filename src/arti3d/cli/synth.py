@@ -31,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-video", action="store_true", help="do not write clip.mp4")
     parser.add_argument("--no-frames", action="store_true", help="write only the key frames, not frames/*.jpg")
     parser.add_argument("--keyframes-only", action="store_true",
-                        help="render only the key frames (5, 15, ..., 85): ~10x faster detector training data, "
+                        help="render only the key frames (5, 15, ..., 85): ~5x faster detector training data, "
                              "no video")
     parser.add_argument("--depth", choices=("keyframes", "all"), default="keyframes",
                         help="which frames' depth maps extra.npz holds (default keyframes)")

@@ -98,6 +98,7 @@ def _face_world(part: Part, label: int, value: float) -> NDArray[np.float64]:
 
 def _choose_face(part: Part, values: NDArray[np.float64], cams: NDArray[np.float64], camera: Camera) -> int | None:
     """The panel face that faces the camera (cosine > 0.12) and stays in the image in every frame, or None."""
+    small = camera.scaled(max(8, camera.width // 4), max(8, camera.height // 4))
     for label in (LABEL_FRONT, LABEL_BACK):
         ok = True
         for value, cam in zip(values, cams, strict=True):
@@ -113,8 +114,8 @@ def _choose_face(part: Part, values: NDArray[np.float64], cams: NDArray[np.float
             if float(outward @ -centre) <= 0.0 or cosine < 0.12 or verts[:, 2].min() < 0.1:
                 ok = False
                 break
-            mask = polygon_to_mask(camera.project(verts), camera.height, camera.width)
-            if mask.sum() < 0.004 * camera.width * camera.height:
+            mask = polygon_to_mask(small.project(verts), small.height, small.width)  # in-image area, 1/4 res
+            if mask.sum() < 0.004 * small.width * small.height:
                 ok = False
                 break
         if ok:

@@ -37,7 +37,7 @@ class SynthConfig:
         textures_dir: optional folder of extra texture photos (jpg/png), used besides the built-in ones.
         keyframe_step: key frames are ``keyframe_step // 2, + keyframe_step, ...`` (5, 15, ..., 85 for 90).
         depth_frames: which frames' depth maps ``extra.npz`` holds ("keyframes" keeps datasets small).
-        render_frames: render every frame, or only the key frames (10x faster detector training data;
+        render_frames: render every frame, or only the key frames (5x faster detector training data;
             no video is written then, and gt.json lists only the key frames).
         write_video: write ``clip.mp4`` (H.264).
         write_frames: write ``frames/%06d.jpg`` (key frames are always written).
