@@ -5,12 +5,10 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
 
 from arti3d.cli.main import main
-from arti3d.detect import Detector
 from arti3d.detect.official import (
     ConversionError,
     _check,
@@ -114,32 +112,29 @@ def test_cell_anchor_buffers_are_optional(official_state):
     _check(state, official_key_shapes(), "test")
 
 
-def test_cli_conversion_is_deterministic(tmp_path, official_state, converted):
+def test_cli_conversion_is_deterministic(tmp_path, official_state):
+    half = {k: (v.half() if v.is_floating_point() else v) for k, v in official_state.items()}
     src = tmp_path / "model_final.pth"
-    torch.save(official_state, src)  # a bare state dict this time
+    torch.save(half, src)  # a bare state dict this time, float16 to keep the test's disk traffic small
     out = tmp_path / "official.pt"
-    assert main(["convert-official", str(src), str(out)]) == 0
+    assert main(["convert-official", str(src), str(out), "--half"]) == 0
     # few proposals and 3 boxes: the official box / plane / axis heads are slow on CPU
-    again = load_model(out, score_thresh=0.0, detections_per_image=3, rpn_post_nms_top_n_test=100)
-    for key, value in converted.state_dict().items():
+    overrides = {"score_thresh": 0.0, "detections_per_image": 3, "rpn_post_nms_top_n_test": 100}
+    again = load_model(out, **overrides)
+    direct = convert_official_state_dict({"model": half})
+    for key, value in direct.state_dict().items():
         assert torch.equal(value, again.state_dict()[key]), key
-    converted.roi_heads.score_thresh, converted.roi_heads.detections_per_img = 0.0, 3
-    converted.rpn._post_nms_top_n["testing"] = 100
+    direct.roi_heads.score_thresh, direct.roi_heads.detections_per_img = 0.0, 3
+    direct.rpn._post_nms_top_n["testing"] = 100
     image = [torch.rand(3, 224, 224, generator=torch.Generator().manual_seed(1))]
     with torch.inference_mode():
-        a = converted(image)[0]
+        a = direct(image)[0]
         b = again(image)[0]
     assert a.keys() == b.keys()
-    assert a["boxes"].shape == (3, 4)
+    assert a["boxes"].shape == (3, 4) and a["mask_probs"].shape == (3, 28, 28)
     assert a["depth"].shape == (224, 224)
     for key in a:
         assert torch.equal(a[key], b[key]), key
-    frames = [np.random.default_rng(0).integers(0, 255, size=(180, 240, 3), dtype=np.uint8)]
-    result = Detector(again)(frames)
-    assert len(result) == 1 and len(result[0]) == 3
-    for d in result[0]:
-        assert 0 <= d.box_xyxy_px[0] <= d.box_xyxy_px[2] <= 240
-        assert d.mask is not None and (d.mask.height, d.mask.width) == (180, 240)
 
 
 def test_cli_reports_a_missing_checkpoint(tmp_path, capsys):

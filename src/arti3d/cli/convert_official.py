@@ -15,10 +15,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
     parser.add_argument("checkpoint", help="detectron2 checkpoint ({'model': state_dict} or a bare state dict)")
     parser.add_argument("out", help="output weights file (.pt), loadable with Detector.load / --model")
+    parser.add_argument("--half", action="store_true", help="store the weights as float16 (415 MB instead of 830 MB)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Convert and report."""
-    path = convert_official_file(args.checkpoint, args.out)
+    path = convert_official_file(args.checkpoint, args.out, half=args.half)
     sys.stdout.write(f"wrote {path}\n")
     return 0

@@ -73,9 +73,10 @@ class FixedStrideAnchorGenerator(AnchorGenerator):
         self.cell_anchors = [self.unrounded_cell_anchors(s, aspect_ratios) for s in sizes_px]
 
     @staticmethod
-    def unrounded_cell_anchors(size_px: float, aspect_ratios: tuple[float, ...]) -> Tensor:
+    def unrounded_cell_anchors(size_px: float, aspect_ratios: tuple[float, ...],
+                               device: torch.device | str = "cpu") -> Tensor:
         """(A, 4) zero-centred anchors of one size, float32."""
-        ratios = torch.as_tensor(aspect_ratios, dtype=torch.float64)
+        ratios = torch.as_tensor(aspect_ratios, dtype=torch.float64, device=device)
         w = torch.sqrt(size_px * size_px / ratios)
         h = ratios * w
         return (torch.stack([-w, -h, w, h], dim=1) / 2).to(torch.float32)

@@ -26,7 +26,7 @@ from arti3d.detect.heads import AxisHead, DepthHead, FixedStrideAnchorGenerator,
 from arti3d.detect.losses import depth_loss
 from arti3d.detect.roi_heads import ALL_TASKS, ArtiRoIHeads
 
-__all__ = ["ArtiRCNN", "build_model"]
+__all__ = ["ArtiRCNN", "build_model", "model_from_state_dict"]
 
 _FEATURES = ("0", "1", "2", "3", "pool")
 
@@ -50,10 +50,18 @@ class ArtiRCNN(nn.Module):
         self.rpn = rpn
         self.roi_heads = roi_heads
         self.depth_head = depth_head
+        self.reset_constants()
+
+    def reset_constants(self, device: torch.device | str = "cpu") -> None:
+        """(Re)create the tensors that are not in the state dict: normalisation constants, cell anchors."""
+        cfg = self.cfg
         order = [2, 1, 0] if cfg.input_format == "bgr" else [0, 1, 2]
-        self.register_buffer("channel_order", torch.tensor(order), persistent=False)
-        self.register_buffer("pixel_mean", torch.tensor(cfg.pixel_mean).view(3, 1, 1), persistent=False)
-        self.register_buffer("pixel_std", torch.tensor(cfg.pixel_std).view(3, 1, 1), persistent=False)
+        self.register_buffer("channel_order", torch.tensor(order, device=device), persistent=False)
+        self.register_buffer("pixel_mean", torch.tensor(cfg.pixel_mean, device=device).view(3, 1, 1), persistent=False)
+        self.register_buffer("pixel_std", torch.tensor(cfg.pixel_std, device=device).view(3, 1, 1), persistent=False)
+        gen = self.rpn.anchor_generator
+        gen.cell_anchors = [FixedStrideAnchorGenerator.unrounded_cell_anchors(size, cfg.anchor_aspect_ratios, device)
+                            for size in cfg.anchor_sizes_px]
 
     def preprocess(self, images: list[Tensor]) -> ImageList:
         """Normalise and pad RGB [0, 1] images into one batch."""
@@ -166,3 +174,19 @@ def build_model(cfg: DetectorConfig) -> ArtiRCNN:
     nn.init.zeros_(logits.bias)
     depth_head = DepthHead(c, dim=cfg.depth_dim, out_dim=cfg.depth_out_dim)
     return ArtiRCNN(cfg, build_backbone(cfg), rpn, roi_heads, depth_head)
+
+
+def model_from_state_dict(cfg: DetectorConfig, state: dict[str, Tensor]) -> ArtiRCNN:
+    """The model of ``cfg`` holding ``state`` (strict), built without initialising weights first (fast).
+
+    The modules are created on the meta device, the state dict's tensors are assigned to them, and the
+    constants outside the state dict are recreated; RuntimeError if keys or shapes do not match.
+    """
+    with torch.device("meta"):
+        model = build_model(cfg)
+    model.load_state_dict(state, strict=True, assign=True)
+    model.reset_constants()
+    leftover = [n for n, t in [*model.named_parameters(), *model.named_buffers()] if t.is_meta]
+    if leftover:
+        raise RuntimeError(f"tensors not provided by the state dict: {leftover}")
+    return model

@@ -29,7 +29,7 @@ from typing import Any
 import torch
 
 from arti3d.detect.config import PRESETS
-from arti3d.detect.model import ArtiRCNN, build_model
+from arti3d.detect.model import ArtiRCNN, build_model, model_from_state_dict
 from arti3d.detect.weights import save_weights
 from arti3d.errors import Arti3dError, InputError
 
@@ -150,7 +150,9 @@ def convert_official_state_dict(checkpoint: Mapping[str, Any], where: str = "che
         raise ConversionError(f"{where}: expected a state dict or {{'model': state_dict}}")
     state = {k: torch.as_tensor(v) for k, v in state.items()}
     _check(state, official_key_shapes(), where)
-    model = build_model(PRESETS["official"])
+    cfg = PRESETS["official"]
+    with torch.device("meta"):
+        shapes_model = build_model(cfg)
     ours: dict[str, torch.Tensor] = {}
     for d2_key, value in state.items():
         key = official_key(d2_key)
@@ -163,14 +165,13 @@ def convert_official_state_dict(checkpoint: Mapping[str, Any], where: str = "che
     ours["roi_heads.box_predictor.bbox_pred.weight"] = torch.cat([bw.new_zeros((4, bw.shape[1])), bw])
     bb = ours["roi_heads.box_predictor.bbox_pred.bias"]
     ours["roi_heads.box_predictor.bbox_pred.bias"] = torch.cat([bb.new_zeros(4), bb])
-    target = model.state_dict()
-    ours = {k: v.to(target[k].dtype) for k, v in ours.items()}
-    model.load_state_dict(ours, strict=True)
-    return model.eval()
+    target = shapes_model.state_dict()
+    ours = {k: v.to(target[k].dtype).contiguous() for k, v in ours.items()}
+    return model_from_state_dict(cfg, ours).eval()
 
 
-def convert_official_file(src: str | Path, dst: str | Path) -> Path:
-    """Convert the authors' ``model_final.pth`` at ``src`` into our weights file ``dst``."""
+def convert_official_file(src: str | Path, dst: str | Path, *, half: bool = False) -> Path:
+    """Convert the authors' ``model_final.pth`` at ``src`` into our weights file ``dst`` (``half``: float16)."""
     p = Path(src)
     if not p.is_file():
         raise InputError(f"{p}: checkpoint not found")
@@ -180,4 +181,5 @@ def convert_official_file(src: str | Path, dst: str | Path) -> Path:
         raise InputError(f"{p}: cannot read it as a torch checkpoint with plain tensors ({type(exc).__name__}: "
                          f"{str(exc).splitlines()[0] if str(exc) else ''})") from exc
     model = convert_official_state_dict(checkpoint, str(p))
-    return save_weights(model, dst, meta={"source": str(p), "converted_from": "Articulation3D detectron2 v0.4"})
+    return save_weights(model, dst, half=half,
+                        meta={"source": str(p), "converted_from": "Articulation3D detectron2 v0.4"})

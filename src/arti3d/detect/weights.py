@@ -15,7 +15,7 @@ from typing import Any
 import torch
 
 from arti3d.detect.config import DetectorConfig
-from arti3d.detect.model import ArtiRCNN, build_model
+from arti3d.detect.model import ArtiRCNN, model_from_state_dict
 from arti3d.errors import InputError
 from arti3d.io.atomic import atomic_write
 
@@ -62,10 +62,9 @@ def load_model(path: str | Path, device: str | torch.device = "cpu", **overrides
             cfg = dataclasses.replace(cfg, **overrides)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{path}: bad detector config: {exc}") from exc
-    model = build_model(cfg)
     state = {k: v.float() if v.is_floating_point() else v for k, v in payload["model"].items()}
     try:
-        model.load_state_dict(state, strict=True)
+        model = model_from_state_dict(cfg, state)
     except RuntimeError as exc:
         raise InputError(f"{path}: weights do not fit the {cfg.name!r} architecture: {exc}") from exc
     return model.to(device).eval()
