@@ -64,8 +64,6 @@ class DataConfig:
 
     train_json: str
     """A ``cached_set_<split>.json`` (official spec 7.2 or our synthetic one; paths relative to the JSON)."""
-    val_json: str | None = None
-    """Optional held-out ``cached_set`` used for a validation loss at the end of each stage."""
     image_root: str | None = None
     """Folder replacing the directory of absolute ``file_name`` entries that do not exist (official JSON)."""
     keep_negatives: bool = True
@@ -190,7 +188,7 @@ def load_train_config(path: str | Path) -> TrainConfig:
             raise InputError(f"{p}: stages must be a list of tables or one of {sorted(named)}")
         data["stages"] = [{f.name: getattr(s, f.name) for f in fields(StageConfig)} for s in named[data["stages"]]]
     base = p.resolve().parent
-    for section, key in (("data", "train_json"), ("data", "val_json"), ("data", "image_root"), (None, "out_dir"),
+    for section, key in (("data", "train_json"), ("data", "image_root"), (None, "out_dir"),
                          (None, "init_weights")):
         holder = data.get(section, {}) if section else data
         if isinstance(holder, dict) and isinstance(holder.get(key), str) and not Path(holder[key]).is_absolute():
