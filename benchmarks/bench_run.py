@@ -24,6 +24,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=90)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--no-person-mask", action="store_true")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads while detecting")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -34,11 +35,13 @@ def main() -> None:
         load_s = time.perf_counter() - t
         times = StageTimes()
         t = time.perf_counter()
-        result = analyze(clip, root / "out", RunConfig(model=args.model, person_mask=not args.no_person_mask),
+        result = analyze(clip, root / "out", RunConfig(model=args.model, person_mask=not args.no_person_mask,
+                                                           threads=args.threads),
                          detector=detector, progress=False, times=times)
         total_s = time.perf_counter() - t
     n = len(result.video.frame_indices)
-    print(f"arti3d run on a {n}-frame 640x480 synthetic clip (seed {args.seed}), model {args.model}")
+    print(f"arti3d run on a {n}-frame 640x480 synthetic clip (seed {args.seed}), model {args.model}, "
+          f"threads {args.threads or 'torch default'}")
     print(f"{'stage':<12} {'total s':>9} {'s/frame':>9}")
     print(f"{'load model':<12} {load_s:>9.2f} {'':>9}")
     for name, secs in times.as_dict().items():

@@ -16,11 +16,12 @@ Output folder: all files are first written into a temporary sibling folder which
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import shutil
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -64,6 +65,9 @@ class RunConfig:
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
         batch_size: frames per detector call.
+        threads: torch intra-op threads while detecting (None: torch's default). On the 2-core development
+            machine 1 thread ran the lite model ~3x faster than 2 (0.21 vs 0.60 s/frame, see
+            benchmarks/RESULTS.md); the previous setting is restored afterwards.
         articulation: the temporal optimisation's settings.
     """
 
@@ -79,6 +83,7 @@ class RunConfig:
     formats: tuple[str, ...] = ALL_FORMATS
     max_side_px: int = 1280
     batch_size: int = 4
+    threads: int | None = None
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
 
     def __post_init__(self) -> None:
@@ -99,6 +104,8 @@ class RunConfig:
             raise ValueError(f"RunConfig.max_side_px must be >= 64. Got {self.max_side_px}")
         if self.batch_size < 1:
             raise ValueError(f"RunConfig.batch_size must be >= 1. Got {self.batch_size}")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError(f"RunConfig.threads must be >= 1. Got {self.threads}")
 
     def camera_for(self, width: int, height: int) -> Camera:
         """The camera of a ``width`` x ``height`` video under these settings."""
@@ -224,6 +231,21 @@ def _person_segmenter(enabled: bool) -> Any:
         return None
 
 
+@contextlib.contextmanager
+def _torch_threads(threads: int | None) -> Iterator[None]:
+    if threads is None:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _check_device(device: str) -> None:
     if device == "cuda":
         import torch
@@ -264,7 +286,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     det = detector if detector is not None else Detector.load(cfg.model, device=cfg.device)
     segmenter = _person_segmenter(cfg.person_mask)
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
-    detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress)
+    with _torch_threads(cfg.threads):
+        detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress)
     if not indices:
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
     t0 = time.perf_counter()

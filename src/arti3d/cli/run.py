@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-person-mask", action="store_true", help="do not segment people as occluders")
     parser.add_argument("--formats", default=",".join(ALL_FORMATS),
                         help=f"comma-separated outputs among {','.join(ALL_FORMATS)} (default all)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads for the detector (default: torch's; 1 is fastest on 2 cores)")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
@@ -59,7 +61,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
                          hfov_deg=args.fov, intrinsics=_intrinsics(args.intrinsics),
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
-                         formats=formats)
+                         formats=formats, threads=args.threads)
     except ValueError as exc:
         raise InputError(str(exc)) from exc
 
