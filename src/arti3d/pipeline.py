@@ -33,9 +33,9 @@ from tqdm.auto import tqdm
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.detect import DEFAULT_MODEL, Detector
-from arti3d.detect.detector import rescale_line
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS
+from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.video import open_video

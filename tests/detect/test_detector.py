@@ -13,9 +13,10 @@ from hypothesis import strategies as st
 
 from arti3d.detect import DEFAULT_MODEL, PRESETS, Detector, build_model, resolve_weights, save_weights
 from arti3d.detect.config import DetectorConfig
-from arti3d.detect.detector import paste_mask, rescale_line
+from arti3d.detect.detector import paste_mask
 from arti3d.detect.roi_heads import ALL_TASKS
 from arti3d.errors import InputError
+from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
 
 SMALL = dataclasses.replace(PRESETS["lite"], input_max_size_px=(224, 224), score_thresh=0.0, detections_per_image=5)

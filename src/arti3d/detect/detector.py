@@ -34,6 +34,7 @@ from arti3d.detect.config import LABEL_TO_KIND, DetectorConfig
 from arti3d.detect.model import ArtiRCNN
 from arti3d.detect.weights import load_model
 from arti3d.errors import InputError
+from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle
 from arti3d.geometry.plane import plane_offset_from_depth
@@ -79,21 +80,6 @@ def paste_mask(prob: torch.Tensor, box_xyxy_px: Sequence[float], height: int, wi
     sampled = F.grid_sample(prob.float()[None, None].cpu(), grid, align_corners=False)[0, 0]
     out[v0:v1, u0:u1] = (sampled >= threshold).numpy()
     return out
-
-
-def rescale_line(sin_t: float, cos_t: float, offset_px: float, sx: float, sy: float) -> tuple[float, float, float]:
-    """A line x cos t + y sin t = p (relative to a box centre) in pixels A -> the same line in pixels B.
-
-    ``x_A = sx * x_B`` and ``y_A = sy * y_B``; returns (sin t', cos t', p') with p' >= 0 in pixels B.
-    """
-    a, b = cos_t * sx, sin_t * sy
-    k = math.hypot(a, b)
-    if k == 0.0:
-        return (0.0, 0.0, 0.0)
-    cos_f, sin_f, p_f = a / k, b / k, offset_px / k
-    if p_f < 0:
-        cos_f, sin_f, p_f = -cos_f, -sin_f, -p_f
-    return (sin_f, cos_f, p_f)
 
 
 class Detector:

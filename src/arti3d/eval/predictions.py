@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 from arti3d.errors import SchemaError
 from arti3d.eval.errors import EvalInputError
 from arti3d.eval.ground_truth import GroundTruth, GtFrame, clip_name_of_result
+from arti3d.geometry.axis2d import rescale_line
 from arti3d.results import FrameDetection, VideoResult
 
 __all__ = ["Coverage", "EvalFrame", "PredictionSet", "find_result_files", "load_predictions", "pair_frames",
@@ -131,19 +131,12 @@ def _check_against_gt(clip: str, result: VideoResult, path: Path, gt: GroundTrut
 
 def _rescaled_axis(params: tuple[float, ...], center: tuple[float, float], sx: float,
                    sy: float) -> tuple[float, float, float]:
-    """(sin t, cos t, offset_px) of an axis line after scaling the image by (sx, sy)."""
+    """(sin t, cos t, offset_px) of an axis line after scaling the image by (sx, sy); (0, 0) axes are kept."""
     s, c = params[0], params[1]
     p = params[2] if len(params) == 3 else 0.0
-    foot = (sx * (center[0] + p * c), sy * (center[1] + p * s))
-    dx, dy = -sx * s, sy * c  # the line direction (-sin t, cos t), scaled
-    norm = math.hypot(dx, dy)
-    if norm == 0.0:
+    if s == 0.0 and c == 0.0:
         return (s, c, p)
-    cos_t, sin_t = dy / norm, -dx / norm
-    offset = (foot[0] - sx * center[0]) * cos_t + (foot[1] - sy * center[1]) * sin_t
-    if offset < 0:
-        cos_t, sin_t, offset = -cos_t, -sin_t, -offset
-    return (sin_t, cos_t, offset)
+    return rescale_line(s, c, p, 1.0 / sx, 1.0 / sy)
 
 
 def rescale_detection(det: FrameDetection, sx: float, sy: float) -> FrameDetection:

@@ -28,6 +28,7 @@ __all__ = [
     "encode_axis",
     "encode_translation_axis",
     "line_params_from_points",
+    "rescale_line",
     "translation_direction_px",
 ]
 
@@ -81,6 +82,22 @@ def line_params_from_points(p0: ArrayLike, p1: ArrayLike, center_px: ArrayLike) 
     """(sin t, cos t, p_px) of the line through two points, relative to ``center_px`` (p in pixels)."""
     sin_t, cos_t, q = encode_axis(np.concatenate([np.ravel(p0), np.ravel(p1)]), center_px)
     return (sin_t, cos_t, q * OFFSET_SCALE_PX)
+
+
+def rescale_line(sin_t: float, cos_t: float, offset_px: float, sx: float, sy: float) -> tuple[float, float, float]:
+    """A line x cos t + y sin t = p (relative to a box centre) in pixels A -> the same line in pixels B.
+
+    ``x_A = sx * x_B`` and ``y_A = sy * y_B`` (the box centre maps with the image); returns
+    (sin t', cos t', p') with p' >= 0 in pixels B, or (0, 0, 0) when (sin t, cos t) = (0, 0).
+    """
+    a, b = cos_t * sx, sin_t * sy
+    k = math.hypot(a, b)
+    if k == 0.0:
+        return (0.0, 0.0, 0.0)
+    cos_f, sin_f, p_f = a / k, b / k, offset_px / k
+    if p_f < 0:
+        cos_f, sin_f, p_f = -cos_f, -sin_f, -p_f
+    return (sin_f, cos_f, p_f)
 
 
 def translation_direction_px(sin_t: float, cos_t: float) -> tuple[float, float]:

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from arti3d.conventions import camera_to_official
 from arti3d.detect.config import DetectorConfig
-from arti3d.detect.detector import rescale_line
+from arti3d.geometry.axis2d import rescale_line
 from arti3d.train.config import AugmentConfig
 from arti3d.train.data import Sample, load_image_rgb, load_sample_extras
 
