@@ -15,7 +15,7 @@ import numpy as np
 
 from arti3d.conventions import camera_to_gltf, camera_to_official, gltf_to_camera, official_to_camera
 from arti3d.geometry.axis2d import axis_line_in_image, decode_axis_official, encode_axis
-from arti3d.geometry.axis3d import lift_axis_to_plane
+from arti3d.geometry.axis3d import Axis3D, lift_axis_to_plane
 from arti3d.geometry.boxes import box_center, mask_to_box
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, polygon_to_mask, rle_to_mask
@@ -40,11 +40,6 @@ class CheckRow:
         return self.max_error <= self.tolerance
 
 
-def _angle_between_deg(a: np.ndarray, b: np.ndarray) -> float:
-    c = abs(float(np.dot(a, b)) / (np.linalg.norm(a) * np.linalg.norm(b)))
-    return math.degrees(math.acos(min(1.0, c)))
-
-
 def run_selfcheck(width: int = 640, height: int = 480, num_frames: int = 30) -> list[CheckRow]:
     """Run the door round trip and return one :class:`CheckRow` per conversion."""
     cam = Camera.default(width, height)
@@ -58,6 +53,7 @@ def run_selfcheck(width: int = 640, height: int = 480, num_frames: int = 30) -> 
     errs: dict[str, float] = {k: 0.0 for k in ("lift", "offset", "axis_line", "axis_dir", "rle", "official",
                                                 "rotation", "scaled", "box")}
     grid = cam.pixel_grid()
+    hinge = Axis3D.from_point_direction(hinge_point, hinge_dir)
     hinge_ends = np.stack([hinge_point + hinge_dir * 1.0, hinge_point - hinge_dir * 1.0])
     for i in range(num_frames):
         plane = Plane.from_point_normal(moved[i, 0], normals[i])
@@ -87,7 +83,7 @@ def run_selfcheck(width: int = 640, height: int = 480, num_frames: int = 30) -> 
         nvec = np.array([-(p1 - p0)[1], (p1 - p0)[0]]) / np.linalg.norm(p1 - p0)
         errs["axis_line"] = max(errs["axis_line"], float(np.max(np.abs((seg.reshape(2, 2) - p0) @ nvec))))
         axis3d = lift_axis_to_plane(line, plane, cam)
-        errs["axis_dir"] = max(errs["axis_dir"], _angle_between_deg(axis3d.d, hinge_dir))
+        errs["axis_dir"] = max(errs["axis_dir"], axis3d.angle_to_deg(hinge))
         errs["official"] = max(errs["official"], float(np.max(np.abs(camera_to_official(official_to_camera(
             moved[i])) - moved[i]))), float(np.max(np.abs(gltf_to_camera(camera_to_gltf(moved[i])) - moved[i]))))
         rot = rotation_matrices(hinge_dir, [angles[i]])[0]

@@ -116,6 +116,9 @@ def test_axis_helpers() -> None:
     np.testing.assert_allclose(ax.distance_to([[1.0, 5.0, 9.0]]), [3.0])
     assert Axis3D.from_dict(ax.to_dict()) == ax
     assert ax.reversed().direction == (0.0, 0.0, -1.0)
+    assert ax.angle_to_deg(ax.reversed()) == 0.0  # sign-invariant
+    tilted = Axis3D.from_point_direction([0.0, 0.0, 0.0], [1.0, 0.0, 1.0])
+    assert ax.angle_to_deg(tilted) == pytest.approx(45.0)
     with pytest.raises(ValueError, match="distinct"):
         Axis3D.from_points([0, 0, 0], [0, 0, 0])
     with pytest.raises(ValueError, match="unit"):

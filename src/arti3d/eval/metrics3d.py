@@ -27,7 +27,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from arti3d.geometry.axis3d import Axis3D
 from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.plane import lift_pixels_to_plane
 from arti3d.results import MOTION_TYPES, Articulation, MotionType, VideoResult
@@ -87,10 +86,6 @@ def _overlap(gt_boxes: dict[int, Box], pred_boxes: dict[int, Box]) -> float:
     return float(np.sum(ious)) / max(len(gt_boxes), 1)
 
 
-def _direction_deg(a: Axis3D, b: Axis3D) -> float:
-    return math.degrees(math.acos(min(1.0, abs(float(np.dot(a.d, b.d))))))
-
-
 def _near_part_points(gt: VideoResult, art: Articulation) -> np.ndarray:
     """(11, 3) points of the ground-truth axis next to the part (see the module docstring)."""
     axis = art.axis
@@ -137,7 +132,7 @@ def _errors(clip: str, gt: VideoResult, art: Articulation, pred: Articulation | 
                                   pred_kind=None, **none)  # type: ignore[arg-type]
     values = dict(none, moving_iou=_moving_iou(art.moving_frames, pred.moving_frames))
     if pred.kind == art.kind:
-        values["axis_direction_deg"] = _direction_deg(art.axis, pred.axis)
+        values["axis_direction_deg"] = art.axis.angle_to_deg(pred.axis)
         sign = -1.0 if float(np.dot(art.axis.d, pred.axis.d)) < 0 else 1.0
         rmse = _series_rmse(art, pred, sign)
         if art.kind == "rotation":

@@ -6,6 +6,7 @@ a translation axis uses only ``direction``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +78,11 @@ class Axis3D:
         """Distance in metres from points (*, 3) to the line."""
         q = np.asarray(points, dtype=np.float64) - self.p
         return np.linalg.norm(q - (q @ self.d)[..., None] * self.d, axis=-1)
+
+    def angle_to_deg(self, other: Axis3D) -> float:
+        """Angle in degrees between the two lines' directions, sign-invariant (in [0, 90])."""
+        c = abs(float(np.dot(self.d, other.d)))
+        return math.degrees(math.acos(min(1.0, c)))
 
     def canonical(self) -> Axis3D:
         """Same line anchored at its point closest to the camera centre (the origin)."""
