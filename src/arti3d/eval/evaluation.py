@@ -5,7 +5,8 @@ Frame: image pixels for the 2D protocol, camera frame in metres for the 3D metri
 recognition, ``official`` scores one unit per ground-truth record (a keyframe stored as two records
 counts twice, spec 7.2) and writes -1 when only one class is present, ``strict`` one unit per frame and
 None. The 3D metrics (:mod:`arti3d.eval.metrics3d`) are computed whenever the ground truth carries 3D
-articulations (synthetic gt.json), for both protocols.
+articulations (synthetic gt.json), for both protocols. :class:`ClipMatches` counts, per clip, the
+annotated parts that a true positive covered (bbox, bbox+axis, and in the strict protocol any type).
 """
 
 from __future__ import annotations
@@ -18,13 +19,13 @@ import numpy as np
 
 from arti3d.eval.ea_score import Protocol
 from arti3d.eval.ground_truth import GroundTruth, NormalFrame, load_ground_truth
-from arti3d.eval.matching import LEVELS, ApResult, MatchConfig, articulation_ap
+from arti3d.eval.matching import LEVELS, PART, ApResult, MatchConfig, articulation_ap
 from arti3d.eval.metrics3d import Metrics3D, metrics_3d
 from arti3d.eval.predictions import Coverage, EvalFrame, PredictionSet, load_predictions, pair_frames
 from arti3d.eval.recognition import RecognitionResult, recognition
 from arti3d.results import MOTION_TYPES, MotionType
 
-__all__ = ["PROTOCOLS", "EvalConfig", "EvalReport", "evaluate", "evaluate_paths"]
+__all__ = ["PROTOCOLS", "ClipMatches", "EvalConfig", "EvalReport", "evaluate", "evaluate_paths"]
 
 PROTOCOLS: tuple[Protocol, ...] = ("strict", "official")
 #: The authors' result keys (spec 6.4) for each of our (type, level) pairs.
@@ -48,6 +49,28 @@ class EvalConfig:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class ClipMatches:
+    """How many annotated parts of one clip's evaluated frames were matched.
+
+    Attributes:
+        parts: annotated parts (one per positive frame in realvideo_dev.json).
+        bbox: parts covered by a same-type detection with box IoU > ``iou_min`` (a bbox-level true positive).
+        axis: parts covered at bbox+axis.
+        any_type: parts covered by a detection of any type (the class-agnostic part match; None in the
+            official protocol).
+    """
+
+    parts: int
+    bbox: int
+    axis: int
+    any_type: int | None
+
+    def to_dict(self) -> dict[str, int | None]:
+        """JSON-ready dict."""
+        return {"parts": self.parts, "bbox": self.bbox, "bbox+axis": self.axis, "any_type": self.any_type}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class EvalReport:
     """Everything one evaluation measured (``metrics.json``)."""
 
@@ -59,6 +82,7 @@ class EvalReport:
     recognition: RecognitionResult
     ap: ApResult
     metrics3d: Metrics3D | None
+    per_clip: dict[str, ClipMatches] = field(default_factory=dict)
 
     def official_keys(self) -> dict[str, float]:
         """AP under the authors' key names ('<level> - arti_rot'), types without ground truth left out."""
@@ -79,6 +103,9 @@ class EvalReport:
             "ap": self.ap.ap, "npos": self.ap.npos, "detections_counted": self.ap.detections,
             "box_tp_ea_mean": self.ap.box_tp_ea_mean, "box_tp_normal_deg_median": self.ap.box_tp_normal_deg_median,
             "official_keys": self.official_keys(),
+            "part_ap": {"ap": self.ap.part_ap, "npos": self.ap.part_npos, "detections_counted": self.ap.part_detections,
+                        "score_min": self.config.match.part_score_min},
+            "per_clip": {clip: m.to_dict() for clip, m in self.per_clip.items()},
             "metrics3d": None if self.metrics3d is None else self.metrics3d.to_dict(),
         }
 
@@ -102,8 +129,25 @@ def _npos(gt: GroundTruth, frames: list[EvalFrame], protocol: Protocol) -> dict[
     counts: dict[MotionType, int] = dict.fromkeys(MOTION_TYPES, 0)
     for frame in source:
         for part in frame.parts:
-            counts[part.kind] += 1
+            if part.kind != "part":  # untyped parts count only for the class-agnostic part AP
+                counts[part.kind] += 1
     return counts
+
+
+def _per_clip(frames: list[EvalFrame], ap: ApResult, protocol: Protocol) -> dict[str, ClipMatches]:
+    counts: dict[str, list[int]] = {}
+    levels = ("bbox", "bbox+axis", PART)
+    for frame in frames:
+        if not frame.gt.parts:
+            continue
+        row = counts.setdefault(frame.gt.clip, [0, 0, 0, 0])
+        row[0] += len(frame.gt.parts)
+        for g in range(len(frame.gt.parts)):
+            key = (frame.gt.clip, frame.gt.frame_index, g)
+            for i, level in enumerate(levels, start=1):
+                row[i] += key in ap.covered.get(level, ())
+    return {clip: ClipMatches(parts=r[0], bbox=r[1], axis=r[2], any_type=r[3] if protocol == "strict" else None)
+            for clip, r in counts.items()}
 
 
 def evaluate(predictions: PredictionSet, gt: GroundTruth, config: EvalConfig | None = None,
@@ -121,7 +165,8 @@ def evaluate(predictions: PredictionSet, gt: GroundTruth, config: EvalConfig | N
         m3d = metrics_3d([(clip, gt.videos[clip], pred) for clip, pred in predictions.results.items()
                           if clip in gt.videos])
     return EvalReport(config=cfg, gt_source=gt.source, gt_format=gt.format, pred_source=pred_source,
-                      coverage=coverage, recognition=_recognition(frames, cfg.protocol), ap=ap, metrics3d=m3d)
+                      coverage=coverage, recognition=_recognition(frames, cfg.protocol), ap=ap, metrics3d=m3d,
+                      per_clip=_per_clip(frames, ap, cfg.protocol))
 
 
 def evaluate_paths(pred: str | Path, gt: str | Path, config: EvalConfig | None = None,

@@ -1,4 +1,6 @@
-"""Ground truth for evaluation: the official ``cached_set_<split>.json`` or synthetic ``gt.json`` results.
+"""Ground truth for evaluation: the official ``cached_set_<split>.json``, synthetic ``gt.json`` results, and
+the real-data sets (``realvideo_dev.json`` and DoorDetect, :mod:`arti3d.eval.realvideo`,
+:mod:`arti3d.eval.doordetect`).
 
 Frame: pixels of each ground-truth frame (u right, v down, boxes xyxy); normals in the OpenCV camera
 frame (``arti3d.conventions``). Every reader returns a :class:`GroundTruth`, a map from
@@ -14,6 +16,11 @@ already in the camera frame.
 
 Synthetic ground truth (contract 3): ``DIR/clips/<clip_id>/gt.json`` are :class:`VideoResult` files with
 one detection per visible part and the exact 3D articulation; every frame of the clip is listed.
+
+:func:`load_ground_truth` tells the formats apart by content: a folder with ``clips/*/gt.json``
+(synthetic), a DoorDetect folder (``labels/`` and ``images/``) or one of its split files (``dev.txt``),
+a JSON object with ``schema_version`` (one gt.json), with ``version``, ``coords`` and ``videos``
+(realvideo dev annotations), or else an official ``cached_set`` JSON.
 """
 
 from __future__ import annotations
@@ -37,9 +44,11 @@ __all__ = [
     "GtFrame",
     "GtPart",
     "NormalFrame",
+    "PartKind",
     "clip_name_of_result",
     "ground_truth_from_results",
     "gt_part_from_detection",
+    "gt_part_from_segment",
     "load_ground_truth",
     "read_cached_set",
     "read_synthetic_gt",
@@ -49,6 +58,10 @@ Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 Box = tuple[float, float, float, float]
 NormalFrame = Literal["auto", "official", "camera"]
+#: Type of a ground-truth part: a motion type, or "part" when the source gives none (DoorDetect boxes);
+#: an untyped part is only ever matched by the class-agnostic part AP (:mod:`arti3d.eval.matching`).
+PartKind = Literal["rotation", "translation", "part"]
+GtFormat = Literal["cached_set", "synthetic", "realvideo", "doordetect"]
 
 #: Official category ids of ``cached_set_<split>.json`` (spec 7.2).
 CATEGORY_KINDS: dict[int, MotionType] = {0: "rotation", 1: "translation"}
@@ -61,7 +74,7 @@ class GtPart:
     """One annotated articulating part in one frame.
 
     Attributes:
-        kind: "rotation" or "translation".
+        kind: "rotation", "translation", or "part" (type unknown; see :data:`PartKind`).
         box_xyxy_px: (x1, y1, x2, y2) in the frame's pixels.
         rotation_axis: (sin t, cos t, offset_px) relative to the box centre, or None when not annotated.
         translation_axis: (sin t, cos t) of the translation line's normal, never (0, 0), or None.
@@ -69,15 +82,19 @@ class GtPart:
         official_translation_axis: (sin t, cos t) as the authors' encoder gives it; (0, 0) when the
             annotated segment passes through the box centre (spec 2.4 quirk: decodes to a vertical line).
         normal: plane normal in the camera frame (official files: converted, not renormalised), or None.
+        direction_only: the annotated translation axis gives a direction only, not a line position (it
+            starts at the box centre and is cut at the image border, realvideo_dev.json): the strict
+            protocol judges it by direction (``MatchConfig.direction_max_deg``) instead of EA-score.
     """
 
-    kind: MotionType
+    kind: PartKind
     box_xyxy_px: Box
     rotation_axis: Vec3 | None = None
     translation_axis: Vec2 | None = None
     official_rotation_axis: Vec3 | None = None
     official_translation_axis: Vec2 | None = None
     normal: Vec3 | None = None
+    direction_only: bool = False
 
     @property
     def center_px(self) -> tuple[float, float]:
@@ -97,6 +114,9 @@ class GtFrame:
         parts: every annotated part of the frame (empty for a negative frame).
         records: the parts grouped as the source stored them (indices into ``parts``); a negative
             frame has one empty record.
+        ignore_unmatched: the frame shows motion of another, unannotated part (realvideo
+            ``unannotated_motion``): the strict protocol ignores (neither TP nor FP) every detection
+            whose box IoU with all annotated parts of the frame is at most ``MatchConfig.iou_min``.
     """
 
     clip: str
@@ -105,6 +125,7 @@ class GtFrame:
     height: int
     parts: tuple[GtPart, ...]
     records: tuple[tuple[int, ...], ...]
+    ignore_unmatched: bool = False
 
     @property
     def positive(self) -> bool:
@@ -118,13 +139,15 @@ class GroundTruth:
 
     Attributes:
         source: the file or folder it was read from.
-        format: "cached_set" (official JSON; keyframes only) or "synthetic" (gt.json; every frame).
+        format: "cached_set" (official JSON; keyframes only), "synthetic" (gt.json; every frame),
+            "realvideo" (hand-annotated frames of real videos) or "doordetect" (photos, untyped part boxes;
+            each photo is a clip with one frame, index 0).
         frames: (clip, frame index) -> frame, in reading order.
         videos: clip -> the full ground-truth result (synthetic only; carries the 3D articulations).
     """
 
     source: str
-    format: Literal["cached_set", "synthetic"]
+    format: GtFormat
     frames: dict[tuple[str, int], GtFrame]
     videos: dict[str, VideoResult] = field(default_factory=dict)
 
@@ -188,6 +211,32 @@ def _official_box(ann: dict[str, Any], where: str) -> Box:
     return (x1, y1, a, b)
 
 
+def _encoded_axes(box: Box, rot_seg: tuple[float, ...] | None,
+                  tra_seg: tuple[float, ...] | None) -> dict[str, Any]:
+    """The GtPart axis fields of annotated segments (x1, y1, x2, y2), encoded as the official reader does."""
+    center = box_center(box)[0]
+    out: dict[str, Any] = {}
+    if rot_seg is not None:
+        off_rot = encode_axis(rot_seg, center)
+        out["official_rotation_axis"] = off_rot
+        out["rotation_axis"] = (off_rot[0], off_rot[1], off_rot[2] * OFFSET_SCALE_PX)
+    if tra_seg is not None:
+        s, c, _ = encode_axis(tra_seg, center)
+        out["official_translation_axis"] = (s, c)
+        out["translation_axis"] = encode_translation_axis(tra_seg, center)
+    return out
+
+
+def gt_part_from_segment(kind: MotionType, box_xyxy_px: Box, axis_segment_px: tuple[float, ...] | None, *,
+                         direction_only: bool = False) -> GtPart:
+    """A ground-truth part from a box and an annotated axis segment (x1, y1, x2, y2) of its own ``kind``,
+    both in the frame's pixels, with the axis encoded exactly as in an official annotation (``rot_axis`` or
+    ``tran_axis``). A segment whose ends coincide is not an axis (no axis annotated)."""
+    seg = None if axis_segment_px is None else _segment(list(axis_segment_px), "axis")
+    axes = _encoded_axes(box_xyxy_px, seg if kind == "rotation" else None, seg if kind == "translation" else None)
+    return GtPart(kind=kind, box_xyxy_px=box_xyxy_px, direction_only=direction_only, **axes)
+
+
 def _official_part(ann: Any, where: str, camera_normals: bool) -> GtPart:
     if not isinstance(ann, dict):
         raise EvalInputError(f"{where}: expected an annotation object. Got {type(ann).__name__}")
@@ -196,23 +245,13 @@ def _official_part(ann: Any, where: str, camera_normals: bool) -> GtPart:
         raise EvalInputError(f"{where}.category_id: expected 0 (rotation) or 1 (translation). "
                              f"Got {ann.get('category_id')!r}")
     box = _official_box(ann, where)
-    center = box_center(box)[0]
-    rot_seg = _segment(ann.get("rot_axis"), f"{where}.rot_axis")
-    tra_seg = _segment(ann.get("tran_axis"), f"{where}.tran_axis")
-    rot = off_rot = tra = off_tra = None
-    if rot_seg is not None:
-        off_rot = encode_axis(rot_seg, center)
-        rot = (off_rot[0], off_rot[1], off_rot[2] * OFFSET_SCALE_PX)
-    if tra_seg is not None:
-        s, c, _ = encode_axis(tra_seg, center)
-        off_tra = (s, c)
-        tra = encode_translation_axis(tra_seg, center)
+    axes = _encoded_axes(box, _segment(ann.get("rot_axis"), f"{where}.rot_axis"),
+                         _segment(ann.get("tran_axis"), f"{where}.tran_axis"))
     normal = None
     if ann.get("normal") is not None:
         g = _numbers(ann["normal"], 3, f"{where}.normal")
         normal = g if camera_normals else (g[0], -g[1], g[2])
-    return GtPart(kind=kind, box_xyxy_px=box, rotation_axis=rot, translation_axis=tra,
-                  official_rotation_axis=off_rot, official_translation_axis=off_tra, normal=normal)
+    return GtPart(kind=kind, box_xyxy_px=box, normal=normal, **axes)
 
 
 def _clip_and_offset(file_name: Any, where: str) -> tuple[str, int]:
@@ -345,11 +384,18 @@ def read_synthetic_gt(paths: list[Path], source: str, clip_names: list[str] | No
 
 def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
     """Read ground truth from an official ``cached_set_<split>.json``, a synthetic dataset folder
-    (``DIR/clips/*/gt.json``), or a single ``gt.json`` (contract 4).
+    (``DIR/clips/*/gt.json``), a single ``gt.json`` (contract 4), a realvideo dev-annotation JSON
+    (top-level ``version``, ``coords`` and ``videos``; :mod:`arti3d.eval.realvideo`), or a DoorDetect
+    folder (its ``dev`` split) or split file such as ``doordetect/dev.txt`` (:mod:`arti3d.eval.doordetect`).
 
     A cached_set JSON beside a ``clips/`` folder (our synthetic datasets) is evaluated on its keyframes,
     and the 3D ground truth of its clips is read from ``clips/<clip>/gt.json`` for the 3D metrics."""
+    # The real-data readers build on this module's records, so they are imported here, not at the top.
+    from arti3d.eval import doordetect, realvideo
+
     p = Path(path)
+    if doordetect.is_doordetect(p):
+        return doordetect.read_doordetect(p)
     if p.is_dir():
         files = sorted(p.glob("clips/*/gt.json"))
         if not files:
@@ -365,6 +411,8 @@ def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> G
         raise EvalInputError(f"{p}: not valid JSON ({exc})") from exc
     if isinstance(head, dict) and "schema_version" in head:
         return read_synthetic_gt([p], str(p))
+    if realvideo.is_realvideo_doc(head):
+        return realvideo.parse_realvideo(head, p)
     truth = _parse_cached_set(head, p, normal_frame)
     beside = {f.parent.name: f for f in sorted(p.parent.glob("clips/*/gt.json"))}
     clips = {c for c, _ in truth.frames}

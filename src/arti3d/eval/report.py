@@ -21,6 +21,8 @@ from arti3d.results import MOTION_TYPES
 __all__ = ["format_tables", "render_pr_curve", "write_report"]
 
 PAPER_LEVELS = ("bbox", "bbox+axis", "bbox+axis+normal")
+#: The per-clip table is printed for at most this many clips (it is always in metrics.json).
+PER_CLIP_MAX = 20
 #: BGR colours of the levels' curves.
 LEVEL_COLOURS = {"bbox": (200, 130, 0), "bbox+axis": (75, 25, 230), "bbox+normal": (60, 180, 75),
                  "bbox+axis+normal": (0, 0, 0)}
@@ -75,9 +77,27 @@ def _table_3d(summary: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _part_and_clips(report: EvalReport) -> list[str]:
+    lines = []
+    ap = report.ap
+    if ap.part_ap is not None:
+        lines.append(f"class-agnostic part AP (bbox, every detection with score >= "
+                     f"{report.config.match.part_score_min:g} counted as a part): {_pct(ap.part_ap).strip()} "
+                     f"({ap.part_npos} parts, {ap.part_detections} detections)")
+    if 0 < len(report.per_clip) <= PER_CLIP_MAX:
+        width = max(len(c) for c in report.per_clip)
+        lines += ["", f"{'clip':<{width}}  matched parts: {'bbox':>7} {'+axis':>7} {'any type':>8}"]
+        for clip, m in report.per_clip.items():
+            any_type = "-" if m.any_type is None else f"{m.any_type}/{m.parts}"
+            lines.append(f"{clip:<{width}}  {'':<14} {f'{m.bbox}/{m.parts}':>7} {f'{m.axis}/{m.parts}':>7} "
+                         f"{any_type:>8}")
+    return [""] + lines if lines else []
+
+
 def format_tables(report: EvalReport) -> str:
-    """The paper-style table (AUROC, AP x 100) and, with 3D ground truth, the 3D table."""
-    lines = _paper_table(report)
+    """The paper-style table (AUROC, AP x 100), the class-agnostic part AP (strict), matched parts per clip
+    (up to ``PER_CLIP_MAX`` clips) and, with 3D ground truth, the 3D table."""
+    lines = _paper_table(report) + _part_and_clips(report)
     if report.metrics3d is not None:
         lines += _table_3d(report.metrics3d.summary)
     return "\n".join(lines) + "\n"
