@@ -1,0 +1,159 @@
+"""Real-data benchmark: the detector on the 8 annotated shared videos and the DoorDetect dev photos.
+
+    .venv/bin/python benchmarks/bench_real.py [--model NAME|PATH ...] [--threads 1] [--device cpu] [--out DIR]
+
+For each ``--model`` (default: the shipped ``arti3d.detect.DEFAULT_MODEL``; repeat the flag to compare):
+
+1. runs the per-frame detector on the annotated frames of ``../shared/data/realvideo_dev.json`` (72 positive,
+   24 negative; only those frames are decoded, in the videos' own pixels after display rotation) and on the
+   209 photos of ``../shared/data/doordetect/dev.txt``;
+2. writes the detections as result.json files (``OUT/<model>/realvideo/<clip>/result.json``, source = the
+   video; ``OUT/<model>/doordetect/<id>/result.json``, source = the photo; masks left out, nothing scores
+   them), so ``arti3d eval --pred OUT/<model>/realvideo --gt ../shared/data/realvideo_dev.json`` (and
+   ``--pred OUT/<model>/doordetect --gt ../shared/data/doordetect``) print the same numbers;
+3. scores them with ``arti3d.eval.evaluate_paths`` (strict protocol, default ``MatchConfig``): per frame,
+   box IoU > 0.5 with the same type; +axis for rotation = EA-score > 0.5 on border-to-border lines at
+   640x480; for translation (annotated as a direction only) = predicted line within 20 deg of it; VOC AP
+   per type; recognition AUROC over positive vs negative frames (frame score = best detection score);
+   DoorDetect: class-agnostic part-box AP50 (every detection with score >= 0.05 counted as a part).
+
+Prints a markdown table per model and the matched annotated parts per video ("6/9": same-type box
+matches; in brackets, matches by a detection of either type). Skips (exit 0) when ../shared/data is absent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from arti3d.detect import DEFAULT_MODEL, Detector
+from arti3d.eval import EvalConfig, EvalReport, evaluate_paths
+from arti3d.eval.doordetect import read_doordetect_images
+from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips
+from arti3d.geometry.camera import Camera
+from arti3d.io.images import read_image
+from arti3d.io.video import open_video
+from arti3d.results import FrameDetection, VideoInfo, VideoResult
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+REALVIDEO_JSON = SHARED / "realvideo_dev.json"
+DOORDETECT = SHARED / "doordetect"  # the folder stands for its dev split (dev.txt)
+
+
+def _result(source: Path, width: int, height: int, fps: float, indices: list[int], times_s: list[float],
+            dets: list[list[FrameDetection]], model: str) -> VideoResult:
+    return VideoResult(
+        video=VideoInfo(source=str(source), width=width, height=height, fps=fps, frame_indices=tuple(indices),
+                        timestamps_s=tuple(times_s)),
+        camera=Camera.default(width, height),
+        detections=tuple(tuple(dataclasses.replace(d, mask=None) for d in frame) for frame in dets),
+        config={"detector": model, "benchmark": "bench_real.py"})
+
+
+def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: str) -> int:
+    """Detect on the clip's annotated frames only; write out_dir/<clip>/result.json; return frames done."""
+    wanted = set(clip.frame_indices)
+    reader = open_video(clip.video_path, end=max(wanted) + 1)
+    if (reader.info.width, reader.info.height) != (clip.width, clip.height):
+        raise SystemExit(f"{clip.video_path}: decodes at {reader.info.width}x{reader.info.height}, "
+                         f"annotated at {clip.width}x{clip.height}")
+    frames = [f for f in reader if f.index in wanted]
+    if len(frames) != len(wanted):
+        raise SystemExit(f"{clip.video_path}: decoded {len(frames)} of the {len(wanted)} annotated frames")
+    dets = detector([f.rgb for f in frames], frame_indices=[f.index for f in frames])
+    _result(clip.video_path, clip.width, clip.height, reader.info.fps, [f.index for f in frames],
+            [f.time_s for f in frames], dets, model).save(out_dir / clip.name / "result.json")
+    return len(frames)
+
+
+def predict_photos(detector: Detector, out_dir: Path, model: str) -> int:
+    """Detect on every DoorDetect dev photo; one result.json per photo; return photos done."""
+    images = read_doordetect_images(DOORDETECT)
+    for im in images:
+        rgb = read_image(im.image_path)
+        dets = detector([rgb], frame_indices=[0])
+        _result(im.image_path, rgb.shape[1], rgb.shape[0], 0.0, [0], [0.0], dets, model).save(
+            out_dir / im.name / "result.json")
+    return len(images)
+
+
+@dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+class ModelScores:
+    """What one model scored on both sets."""
+
+    model: str
+    video: EvalReport
+    photos: EvalReport
+    seconds_per_image: float
+
+
+def score_model(model: str, out_root: Path, device: str) -> ModelScores:
+    """Predict with ``model`` into ``out_root`` and score both sets through arti3d.eval."""
+    detector = Detector.load(model, device)
+    folder = out_root / re.sub(r"[^A-Za-z0-9._-]+", "_", Path(model).stem if Path(model).is_file() else model)
+    t0 = time.perf_counter()
+    n = sum(predict_clip(detector, clip, folder / "realvideo", model) for clip in read_realvideo_clips(REALVIDEO_JSON))
+    n += predict_photos(detector, folder / "doordetect", model)
+    seconds = (time.perf_counter() - t0) / max(n, 1)
+    cfg = EvalConfig(protocol="strict")
+    return ModelScores(model=model, video=evaluate_paths(folder / "realvideo", REALVIDEO_JSON, cfg),
+                       photos=evaluate_paths(folder / "doordetect", DOORDETECT, cfg), seconds_per_image=seconds)
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{100.0 * value:.1f}"
+
+
+def format_markdown(scores: list[ModelScores]) -> str:
+    """The two markdown tables: headline metrics per model, matched parts per video per model."""
+    lines = ["| model | rotation AP50 | rotation +axis | translation AP50 | translation +axis | AUROC | "
+             "DoorDetect part AP50 | s/image |", "|---|---|---|---|---|---|---|---|"]
+    for s in scores:
+        ap = s.video.ap.ap
+        lines.append(f"| {s.model} | {_pct(ap['rotation']['bbox'])} | {_pct(ap['rotation']['bbox+axis'])} | "
+                     f"{_pct(ap['translation']['bbox'])} | {_pct(ap['translation']['bbox+axis'])} | "
+                     f"{_pct(s.video.recognition.auroc)} | {_pct(s.photos.ap.part_ap)} | {s.seconds_per_image:.2f} |")
+    clips = list(scores[0].video.per_clip)
+    lines += ["", "| model | " + " | ".join(clips) + " |", "|---|" + "---|" * len(clips)]
+    for s in scores:
+        cells = [f"{m.bbox}/{m.parts} ({m.any_type})" for m in (s.video.per_clip[c] for c in clips)]
+        lines.append(f"| {s.model} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", action="append", default=None,
+                        help=f"shipped model name or weights path (repeatable; default {DEFAULT_MODEL})")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--out", default=None, help="keep the result.json files here (default: a temporary folder)")
+    args = parser.parse_args()
+    if not (REALVIDEO_JSON.is_file() and (DOORDETECT / "dev.txt").is_file()):
+        print(f"{SHARED}: realvideo_dev.json or doordetect/dev.txt is absent; nothing to benchmark")
+        return 0
+    torch.set_num_threads(args.threads)
+    models = args.model or [DEFAULT_MODEL]
+    with tempfile.TemporaryDirectory(prefix="arti3d-bench-real-") as tmp:
+        out_root = Path(args.out) if args.out else Path(tmp)
+        scores = [score_model(m, out_root, args.device) for m in models]
+    n_clips = len(scores[0].video.per_clip)
+    print(f"realvideo_dev.json: {scores[0].video.coverage.frames} frames of {n_clips} videos "
+          f"({scores[0].video.recognition.positives} positive, {scores[0].video.recognition.negatives} negative); "
+          f"DoorDetect dev: {scores[0].photos.coverage.frames} photos, {scores[0].photos.ap.part_npos} part boxes; "
+          f"{args.threads} thread(s), {args.device}\n")
+    print(format_markdown(scores), end="")
+    print("\n(per video: annotated parts matched by a same-type detection, box IoU > 0.5; "
+          "in brackets: by a detection of either type)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
