@@ -7,6 +7,7 @@ pixel values on the 0-255 scale for the normalisation constants. Spec sections r
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
 from typing import Literal
 
@@ -17,7 +18,7 @@ NUM_CLASSES = 3
 #: Box label -> FrameDetection.kind.
 LABEL_TO_KIND = {1: "rotation", 2: "translation"}
 
-Backbone = Literal["resnet50", "resnet18", "resnet10"]
+Backbone = Literal["resnet50", "resnet18", "resnet10", "mobilenet_v2"]
 Norm = Literal["frozen_bn", "bn", "gn"]
 
 
@@ -28,9 +29,13 @@ class DetectorConfig:
     name: str = "custom"
     """A label saved with checkpoints."""
     backbone: Backbone = "resnet50"
-    """ResNet depth of the bottom-up network (spec 1.3: ResNet-50)."""
+    """Bottom-up network: a ResNet depth (spec 1.3: ResNet-50) or MobileNetV2 (:mod:`arti3d.detect.mobilenet`)."""
     norm: Norm = "frozen_bn"
     """Normalisation layers of the backbone: frozen BN (official), trainable BN or GroupNorm (from scratch)."""
+    bn_eps: float = 1e-5
+    """BatchNorm epsilon of the backbone (1e-3 for TensorFlow-trained MobileNetV2 weights)."""
+    tf_same_padding: bool = False
+    """TensorFlow "SAME" padding on the strided MobileNetV2 convolutions (TensorFlow-trained weights)."""
     stride_in_1x1: bool = True
     """Put the stage stride in the first 1x1 conv (detectron2 / official) instead of the 3x3 (torchvision)."""
     fpn_channels: int = 256
@@ -130,6 +135,10 @@ class DetectorConfig:
         for name in ("score_thresh", "nms_iou", "rpn_nms_iou", "mask_threshold", "roi_positive_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"DetectorConfig.{name} must be in [0, 1]. Got {getattr(self, name)!r}")
+        if not 0.0 < self.bn_eps < 1.0:
+            raise ValueError(f"DetectorConfig.bn_eps must be in (0, 1). Got {self.bn_eps}")
+        if self.tf_same_padding and self.backbone != "mobilenet_v2":
+            raise ValueError("DetectorConfig.tf_same_padding applies to the mobilenet_v2 backbone only")
         if self.box_loss_beta < 0:
             raise ValueError(f"DetectorConfig.box_loss_beta must be >= 0. Got {self.box_loss_beta}")
 
@@ -180,5 +189,15 @@ LITE = DetectorConfig(
     autocast_cpu_bf16=True,
 )
 
+#: ``lite`` on a MobileNetV2 backbone with frozen BatchNorm, for fine-tuning weights pretrained on real photos
+#: (:mod:`arti3d.train.pretrained`): ImageNet as is, or the COCO SSD backbone with
+#: ``dataclasses.replace(MOBILE, bn_eps=1e-3, tf_same_padding=True)``.
+MOBILE = dataclasses.replace(LITE, name="mobile", backbone="mobilenet_v2", norm="frozen_bn")
+#: ``mobile`` in the TensorFlow conventions of the COCO SSD MobileNetV2 weights: BatchNorm eps 1e-3, "SAME"
+#: padding, inputs scaled to [-1, 1].
+MOBILE_TF = dataclasses.replace(MOBILE, name="mobile-tf", bn_eps=1e-3, tf_same_padding=True,
+                                pixel_mean=(127.5, 127.5, 127.5), pixel_std=(127.5, 127.5, 127.5))
+
 #: Named presets (nerfstudio-style plain dict; variants via ``dataclasses.replace``).
-PRESETS: dict[str, DetectorConfig] = {"official": OFFICIAL, "lite": LITE}
+PRESETS: dict[str, DetectorConfig] = {"official": OFFICIAL, "lite": LITE, "mobile": MOBILE,
+                                     "mobile-tf": MOBILE_TF}

@@ -24,6 +24,7 @@ from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 from arti3d.detect.config import NUM_CLASSES, DetectorConfig
 from arti3d.detect.heads import AxisHead, DepthHead, FixedStrideAnchorGenerator, LevelRoIAlign, PlaneHead
 from arti3d.detect.losses import depth_loss
+from arti3d.detect.mobilenet import MOBILENET_V2_CHANNELS, MOBILENET_V2_RETURN_LAYERS, mobilenet_v2_features
 from arti3d.detect.roi_heads import ALL_TASKS, ArtiRoIHeads
 
 __all__ = ["ArtiRCNN", "build_model", "model_from_state_dict"]
@@ -89,7 +90,8 @@ class ArtiRCNN(nn.Module):
             losses = dict(rpn_losses) if "rpn" in tasks else {}
             _, roi_losses = self.roi_heads(levels[:4], proposals, batch.image_sizes, targets, tasks)
             losses.update(roi_losses)
-            if "depth" in tasks and all("depth" in t for t in targets):
+            if "depth" in tasks and any("depth" in t for t in targets):
+                # Images without a depth map (real photos) keep an all-zero target: ignored by the loss.
                 pred = self.depth_head(levels, tuple(batch.tensors.shape[-2:]))
                 gt = pred.new_zeros(pred.shape)
                 for i, t in enumerate(targets):
@@ -138,7 +140,14 @@ def _bottom_up(cfg: DetectorConfig) -> tuple[resnet.ResNet, list[int]]:
 
 
 def build_backbone(cfg: DetectorConfig) -> BackboneWithFPN:
-    """ResNet bottom-up network + FPN (p2..p5) + max-pool p6 (spec 1.3)."""
+    """Bottom-up network (ResNet or MobileNetV2) + FPN (p2..p5) + max-pool p6 (spec 1.3)."""
+    if cfg.backbone == "mobilenet_v2":
+        features = mobilenet_v2_features(frozen_bn=cfg.norm == "frozen_bn", bn_eps=cfg.bn_eps,
+                                         tf_same_padding=cfg.tf_same_padding)
+        if cfg.norm == "gn":
+            raise ValueError("DetectorConfig.norm 'gn' is not available for the mobilenet_v2 backbone")
+        return BackboneWithFPN(features, MOBILENET_V2_RETURN_LAYERS, MOBILENET_V2_CHANNELS, cfg.fpn_channels,
+                               extra_blocks=LastLevelMaxPool())
     net, channels = _bottom_up(cfg)
     return BackboneWithFPN(net, {f"layer{i + 1}": str(i) for i in range(4)}, channels, cfg.fpn_channels,
                            extra_blocks=LastLevelMaxPool())

@@ -70,6 +70,16 @@ class DataConfig:
     """Train on frames without annotations too (the official code drops them)."""
     max_images: int | None = None
     """Use only the first N images (debugging)."""
+    doordetect_root: str | None = None
+    """A DoorDetect folder (real photos, :mod:`arti3d.train.doordetect`) mixed into training; None = synthetic only."""
+    doordetect_split: str = "train"
+    """Which DoorDetect id list to train on (never ``dev``, which is the benchmark)."""
+    real_fraction: float = 0.5
+    """Probability that a batch slot is a DoorDetect photo rather than a ``train_json`` image."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.real_fraction <= 1.0:
+            raise ValueError(f"DataConfig.real_fraction must be in [0, 1]. Got {self.real_fraction}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -109,6 +119,9 @@ class TrainConfig:
     """Overrides of the preset's DetectorConfig fields."""
     init_weights: str | None = None
     """Optional weights file to start from (e.g. a converted official checkpoint)."""
+    pretrained: str | None = None
+    """Backbone weights pretrained on real photos, from a package (``arti3d.train.pretrained.PRETRAINED_SOURCES``),
+    copied into a freshly built model; ignored with ``init_weights`` and when resuming."""
     stages: tuple[StageConfig, ...] = JOINT
     """Stages run in order."""
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -188,7 +201,7 @@ def load_train_config(path: str | Path) -> TrainConfig:
             raise InputError(f"{p}: stages must be a list of tables or one of {sorted(named)}")
         data["stages"] = [{f.name: getattr(s, f.name) for f in fields(StageConfig)} for s in named[data["stages"]]]
     base = p.resolve().parent
-    for section, key in (("data", "train_json"), ("data", "image_root"), (None, "out_dir"),
+    for section, key in (("data", "train_json"), ("data", "image_root"), ("data", "doordetect_root"), (None, "out_dir"),
                          (None, "init_weights")):
         holder = data.get(section, {}) if section else data
         if isinstance(holder, dict) and isinstance(holder.get(key), str) and not Path(holder[key]).is_absolute():

@@ -32,6 +32,8 @@ from arti3d.io.atomic import atomic_write
 from arti3d.train.augment import make_example
 from arti3d.train.config import StageConfig, TrainConfig
 from arti3d.train.data import Sample, read_cached_set
+from arti3d.train.doordetect import doordetect_samples
+from arti3d.train.pretrained import check_pretrained_fits, load_pretrained_backbone
 
 __all__ = ["TrainResult", "detector_config", "train"]
 
@@ -113,12 +115,18 @@ def _autocast(device: torch.device, enabled: bool) -> contextlib.AbstractContext
 
 
 def _batch(samples: Sequence[Sample], cfg: TrainConfig, dcfg: DetectorConfig, global_step: int,
-           device: torch.device) -> tuple[list[torch.Tensor], list[dict[str, torch.Tensor]]]:
+           device: torch.device, real: Sequence[Sample] = (),
+           ) -> tuple[list[torch.Tensor], list[dict[str, torch.Tensor]]]:
     rng = np.random.default_rng([cfg.seed, global_step])
     picks = rng.integers(0, len(samples), size=cfg.batch_size)
+    chosen = [samples[int(i)] for i in picks]
+    if real:
+        from_real = rng.random(cfg.batch_size) < cfg.data.real_fraction
+        real_picks = rng.integers(0, len(real), size=cfg.batch_size)
+        chosen = [real[int(j)] if r else s for s, r, j in zip(chosen, from_real, real_picks, strict=True)]
     images, targets = [], []
-    for i in picks:
-        im, tgt = make_example(samples[int(i)], dcfg, cfg.augment, rng)
+    for sample in chosen:
+        im, tgt = make_example(sample, dcfg, cfg.augment, rng)
         images.append(im.to(device))
         targets.append({k: v.to(device) for k, v in tgt.items()})
     return images, targets
@@ -136,14 +144,18 @@ def train(cfg: TrainConfig, *, resume: bool = True, progress: bool = True,
     samples = read_cached_set(cfg.data.train_json, image_root=cfg.data.image_root,
                               keep_negatives=cfg.data.keep_negatives, max_images=cfg.data.max_images)
     _LOG.info("training %s on %d images from %s", dcfg.name, len(samples), cfg.data.train_json)
+    real = doordetect_samples(cfg.data.doordetect_root, cfg.data.doordetect_split) if cfg.data.doordetect_root else []
     torch.manual_seed(cfg.seed)
     model: ArtiRCNN = load_model(cfg.init_weights) if cfg.init_weights else build_model(dcfg)
+    ckpt_path = out / CHECKPOINT
+    if cfg.pretrained and not cfg.init_weights and not (resume and ckpt_path.is_file()):
+        check_pretrained_fits(cfg.pretrained, dcfg)
+        load_pretrained_backbone(model, cfg.pretrained)
     if cfg.init_weights and model.cfg != dcfg:
         _LOG.warning("init_weights config differs from preset %r; using the weights' architecture", cfg.preset)
         dcfg = model.cfg
     model.to(device)
     start_stage, start_step, opt_state = 0, 0, None
-    ckpt_path = out / CHECKPOINT
     if resume and ckpt_path.is_file():
         ckpt = torch.load(ckpt_path, map_location=device, weights_only=True)
         model.load_state_dict(ckpt["model"])
@@ -155,18 +167,21 @@ def train(cfg: TrainConfig, *, resume: bool = True, progress: bool = True,
     for stage_idx in range(start_stage, len(cfg.stages)):
         stage = cfg.stages[stage_idx]
         first = start_step if stage_idx == start_stage else 0
-        summary.extend(_run_stage(model, stage, stage_idx, first, offset, samples, cfg, dcfg, device,
+        summary.extend(_run_stage(model, stage, stage_idx, first, offset, (samples, real), cfg, dcfg, device,
                                   opt_state if stage_idx == start_stage else None, progress, on_step))
         offset += stage.steps
     total = sum(s.steps for s in cfg.stages)
     weights = save_weights(model, out / FINAL, half=cfg.half_weights,
                            meta={"steps": total, "train_json": cfg.data.train_json, "seed": cfg.seed,
+                                 "doordetect": cfg.data.doordetect_root and cfg.data.doordetect_split,
+                                 "pretrained": cfg.pretrained,
                                  "stages": [dataclasses.asdict(s) for s in cfg.stages]})
     return TrainResult(weights_path=weights, steps=total, wall_s=time.perf_counter() - t0, losses=tuple(summary))
 
 
 def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: int, offset: int,
-               samples: Sequence[Sample], cfg: TrainConfig, dcfg: DetectorConfig, device: torch.device,
+               pools: tuple[Sequence[Sample], Sequence[Sample]], cfg: TrainConfig, dcfg: DetectorConfig,
+               device: torch.device,
                opt_state: dict[str, Any] | None, progress: bool,
                on_step: Callable[[int, dict[str, float]], None] | None) -> list[dict[str, float]]:
     _apply_freeze(model, stage)
@@ -182,7 +197,7 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
         global_step = offset + step
         torch.manual_seed(cfg.seed * 1_000_003 + global_step)
         _set_train_mode(model, stage)
-        images, targets = _batch(samples, cfg, dcfg, global_step, device)
+        images, targets = _batch(pools[0], cfg, dcfg, global_step, device, pools[1])
         for group in opt.param_groups:
             group["lr"] = _lr_at(step, stage, cfg.warmup_steps)
         with _autocast(device, cfg.bf16):
