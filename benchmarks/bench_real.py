@@ -18,7 +18,8 @@ For each ``--model`` (default: the shipped ``arti3d.detect.DEFAULT_MODEL``; repe
    DoorDetect: class-agnostic part-box AP50 (every detection with score >= 0.05 counted as a part).
 
 Prints a markdown table per model and the matched annotated parts per video ("6/9": same-type box
-matches; in brackets, matches by a detection of either type). Skips (exit 0) when ../shared/data is absent.
+matches; in brackets, box matches by a detection of either type and bbox+axis matches). Skips (exit 0)
+when ../shared/data is absent.
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ def format_markdown(scores: list[ModelScores]) -> str:
     clips = list(scores[0].video.per_clip)
     lines += ["", "| model | " + " | ".join(clips) + " |", "|---|" + "---|" * len(clips)]
     for s in scores:
-        cells = [f"{m.bbox}/{m.parts} ({m.any_type})" for m in (s.video.per_clip[c] for c in clips)]
+        cells = [f"{m.bbox}/{m.parts} (any {m.any_type}, axis {m.axis})" for m in (s.video.per_clip[c] for c in clips)]
         lines.append(f"| {s.model} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -150,8 +151,8 @@ def main() -> int:
           f"DoorDetect dev: {scores[0].photos.coverage.frames} photos, {scores[0].photos.ap.part_npos} part boxes; "
           f"{args.threads} thread(s), {args.device}\n")
     print(format_markdown(scores), end="")
-    print("\n(per video: annotated parts matched by a same-type detection, box IoU > 0.5; "
-          "in brackets: by a detection of either type)")
+    print("\n(per video: annotated parts matched by a same-type detection, box IoU > 0.5; in brackets: matched "
+          "by a detection of either type, and matched at bbox+axis)")
     return 0
 
 
