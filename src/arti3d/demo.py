@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from arti3d.eval.metrics3d import ArticulationErrors, articulation_errors
+from arti3d.io.output_folder import add_outputs
 from arti3d.pipeline import RunConfig, StageTimes, analyze, prepare_outdir
 from arti3d.results import VideoResult
 from arti3d.synth import SynthConfig, generate_clip
@@ -38,7 +39,11 @@ class DemoReport:
 
 def run_demo(outdir: str | Path, *, seed: int = DEMO_SEED, model: str | None = None, num_frames: int = 90,
              size: tuple[int, int] = (640, 480), overwrite: bool = True, progress: bool = True) -> DemoReport:
-    """Generate the demo clip into ``outdir/input/``, analyse it into ``outdir/``, compare with its GT."""
+    """Generate the demo clip into ``outdir/input/``, analyse it into ``outdir/``, compare with its GT.
+
+    ``outdir`` is replaced only when it is new, empty or holds nothing but arti3d's own outputs (a former
+    demo or run): a folder of anything else is refused with :class:`arti3d.errors.InputError`.
+    """
     out = prepare_outdir(outdir, overwrite)
     staging = Path(tempfile.mkdtemp(prefix="arti3d-demo-"))
     try:
@@ -48,10 +53,8 @@ def run_demo(outdir: str | Path, *, seed: int = DEMO_SEED, model: str | None = N
         run_cfg = RunConfig() if model is None else RunConfig(model=model)
         times = StageTimes()
         result = analyze(summary.path / "clip.mp4", out, run_cfg, overwrite=True, progress=progress, times=times)
+        add_outputs(out, {f"input/{name}": summary.path / name for name in ("clip.mp4", "gt.json")})
         inputs = out / "input"
-        inputs.mkdir(exist_ok=True)
-        for name in ("clip.mp4", "gt.json"):
-            shutil.copy2(summary.path / name, inputs / name)
         gt = VideoResult.load(inputs / "gt.json")
         errors, false_arts = articulation_errors(summary.clip_id, gt, result)
         return DemoReport(clip_path=inputs / "clip.mp4", result=result, ground_truth=gt, errors=tuple(errors),

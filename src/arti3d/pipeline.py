@@ -11,15 +11,15 @@ the camera are scaled; 3D quantities do not change). Frames kept for the exports
 memory (about 100 KB each at 640x480).
 
 Output folder: all files are first written into a temporary sibling folder which is renamed onto
-``outdir`` only once every file is complete, so a crash never leaves partial output.
+``outdir`` only once every file is complete, so a crash never leaves partial output; an existing ``outdir``
+is replaced only when it holds nothing but arti3d's own outputs (:mod:`arti3d.io.output_folder`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-import shutil
-import tempfile
+import math
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -35,13 +35,15 @@ from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.detect import DEFAULT_MODEL, Detector
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS
+from arti3d.export.overlay_video import overlay_size
 from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
+from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 
-__all__ = ["ALL_FORMATS", "RunConfig", "StageTimes", "analyze", "prepare_outdir"]
+__all__ = ["ALL_FORMATS", "RunConfig", "StageTimes", "analyze", "load_detector", "prepare_outdir"]
 
 logger = logging.getLogger(__name__)
 
@@ -93,6 +95,11 @@ class RunConfig:
             raise ValueError(f"RunConfig.stride must be >= 1. Got {self.stride}")
         if self.start < 0 or (self.end is not None and self.end <= self.start):
             raise ValueError(f"RunConfig.start/end must satisfy 0 <= start < end. Got {self.start}, {self.end}")
+        if self.intrinsics is not None and (len(self.intrinsics) != 4
+                                            or not all(math.isfinite(float(v)) for v in self.intrinsics)
+                                            or not (self.intrinsics[0] > 0 and self.intrinsics[1] > 0)):
+            raise ValueError(f"RunConfig.intrinsics must be four finite numbers (fx, fy, cx, cy) with fx, fy > 0 "
+                             f"px. Got {self.intrinsics}")
         if self.hfov_deg is not None and not 0 < self.hfov_deg < 180:
             raise ValueError(f"RunConfig.hfov_deg must be in (0, 180) degrees. Got {self.hfov_deg}")
         if not 0.0 <= self.score_threshold <= 1.0:
@@ -133,35 +140,18 @@ class StageTimes:
 
 
 # --------------------------------------------------------------------------------------------- output folder
-def prepare_outdir(outdir: str | Path, overwrite: bool) -> Path:
-    """Check that ``outdir`` can receive the results before any work is done.
+def prepare_outdir(outdir: str | Path, overwrite: bool, inputs: Sequence[str | Path] = ()) -> Path:
+    """Check that ``outdir`` can receive the results before any work is done; returns it absolute.
+
+    Only a folder that is new, empty or holds nothing but arti3d's own outputs (see
+    :mod:`arti3d.io.output_folder`) is accepted; ``overwrite`` is needed to replace those outputs.
+    Temporary folders left by killed runs into the same folder are removed.
 
     Raises:
-        InputError: ``outdir`` is a file, is a non-empty folder without ``overwrite``, or is not writable.
+        InputError: ``outdir`` is a file, holds one of ``inputs``, is not empty without ``overwrite``,
+            holds files arti3d did not write, or is not writable.
     """
-    out = Path(outdir)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: output path exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise InputError(f"{out}: output folder is not empty (pass --overwrite to replace it)")
-    parent = out.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=parent, prefix=f".{out.name}.check-"):
-            pass
-    except OSError as exc:
-        raise InputError(f"{out}: output folder is not writable ({exc.strerror or exc})") from exc
-    return out
-
-
-def _commit_outdir(tmp: Path, out: Path) -> None:
-    if out.exists():
-        old = out.with_name(f".{out.name}.old-{time.time_ns()}")
-        out.rename(old)
-        tmp.rename(out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(out)
+    return check_output_folder(outdir, overwrite=overwrite, inputs=inputs)
 
 
 # --------------------------------------------------------------------------------------------- scaling
@@ -246,6 +236,19 @@ def _torch_threads(threads: int | None) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def load_detector(model: str, device: str = "cpu") -> Detector:
+    """:meth:`Detector.load`, with any malformed weights file reported as one :class:`InputError`.
+
+    ``Detector.load`` checks the file's format tag; a file that carries the tag but not the layout (no
+    ``config``, a state dict that is not a mapping of tensors...) would otherwise fail deep inside.
+    """
+    try:
+        return Detector.load(model, device=device)
+    except (KeyError, AttributeError, TypeError, ValueError, IndexError) as exc:
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise InputError(f"{model}: not a valid arti3d detector file ({reason})") from None
+
+
 def _check_device(device: str) -> None:
     if device == "cuda":
         import torch
@@ -277,13 +280,15 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     """
     cfg = config or RunConfig()
     st = times if times is not None else StageTimes()
-    out = prepare_outdir(outdir, overwrite) if outdir is not None else None
+    out = prepare_outdir(outdir, overwrite, inputs=[source]) if outdir is not None else None
     _check_device(cfg.device)
     t0 = time.perf_counter()
     reader = open_video(source, stride=cfg.stride, start=cfg.start, end=cfg.end, max_side_px=cfg.max_side_px)
     info = reader.info
     st.decode_s += time.perf_counter() - t0
-    det = detector if detector is not None else Detector.load(cfg.model, device=cfg.device)
+    if out is not None and "overlay" in cfg.formats:
+        overlay_size(info.native_width, info.native_height)  # fails now, not after the analysis
+    det = detector if detector is not None else load_detector(cfg.model, cfg.device)
     segmenter = _person_segmenter(cfg.person_mask)
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
     with _torch_threads(cfg.threads):
@@ -376,12 +381,7 @@ def _jsonable(value: Any) -> Any:
 
 
 def _write_outputs(result: VideoResult, out: Path, store: _JpegFrames, formats: Sequence[str], progress: bool) -> None:
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
-    try:
+    with staged_output(out) as tmp:
         provider = store.provider(result.video.width, result.video.height)
         for name in tqdm(formats, desc="export", unit="file", disable=not progress):
             WRITERS[name](result, tmp, provider)
-        _commit_outdir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise

@@ -10,21 +10,11 @@ import torch
 from PIL import Image
 
 from arti3d.cli.main import main
-from arti3d.detect import PRESETS, build_model, save_weights
 from arti3d.geometry.boxes import mask_to_box
 from arti3d.geometry.masks import mask_to_rle
 from arti3d.pipeline import RunConfig, analyze
 from arti3d.results import FrameDetection, VideoResult
 from tests.io.media import write_video
-
-
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A randomly initialised lite detector written by the test (no shipped weights needed)."""
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("model") / "random-lite.pt"
-    save_weights(build_model(PRESETS["lite"]), path)
-    return path
 
 
 def _frames(n: int, w: int = 64, h: int = 48) -> list[np.ndarray]:

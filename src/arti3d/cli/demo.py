@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
 from arti3d.cli.run import write_summary
 from arti3d.demo import DEMO_SEED, run_demo
@@ -14,11 +15,32 @@ HELP = "generate a synthetic clip, run the shipped model on it, and compare with
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
-    parser.add_argument("-o", "--out", default="demo_out", help="output folder (default demo_out; replaced)")
-    parser.add_argument("--seed", type=int, default=DEMO_SEED, help=f"clip seed (default {DEMO_SEED})")
+    parser.add_argument("-o", "--out", default="demo_out",
+                        help="output folder (default demo_out; an earlier demo's or run's outputs are replaced, "
+                             "a folder holding other files is refused)")
+    parser.add_argument("--seed", type=_bounded_int(0, 2**32 - 1), default=DEMO_SEED,
+                        help=f"clip seed (default {DEMO_SEED})")
     parser.add_argument("--model", default=None, help="model name or checkpoint (default: the shipped model)")
-    parser.add_argument("--frames", type=int, default=90, help="clip length in frames (default 90)")
+    parser.add_argument("--frames", type=_bounded_int(2, MAX_DEMO_FRAMES), default=90,
+                        help=f"clip length in frames (default 90, at most {MAX_DEMO_FRAMES})")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
+
+
+#: Longest demo clip (frames): 30 s at 30 fps; the demo is a quick check, not a benchmark.
+MAX_DEMO_FRAMES = 900
+
+
+def _bounded_int(low: int, high: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number. Got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in [{low}, {high}]. Got {value}")
+        return value
+
+    return parse
 
 
 def _fmt(value: float | None, unit: str, digits: int) -> str:

@@ -15,7 +15,10 @@ Encoding: H.264 (libx264, yuv420p, CRF 20) through PyAV; if PyAV's FFmpeg has no
 MPEG-4 part 2 with a logged warning. Each frame keeps its real timestamp (``video.timestamps_s`` minus the
 first one, 1/90000 s time base; 1/60000 s for MPEG-4; stills without timestamps are spaced evenly, see
 ``arti3d.export.frames.export_times_s``). yuv420p needs even sizes, so an odd width or height
-is padded by one replicated pixel column/row on the right/bottom.
+is padded by one replicated pixel column/row on the right/bottom. Frames the encoder cannot take (libx264:
+wider or taller than 16384 px, or more than about 8192 x 8192 px in all, e.g. a 20000 x 20 panorama) are
+drawn at the video's size and scaled down, aspect kept, to fit :data:`FALLBACK_MAX_SIDE_PX` (with a logged
+warning); :func:`overlay_size` says which size that is, or raises when even that cannot be encoded.
 """
 
 from __future__ import annotations
@@ -30,12 +33,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.errors import Arti3dError
 from arti3d.export.frames import STILLS_FPS, FrameProvider, export_times_s
 from arti3d.geometry.camera import Camera
 from arti3d.io.atomic import atomic_write
 from arti3d.results import Articulation, FrameDetection, MotionType, VideoResult
 
-__all__ = ["KIND_RGB", "OVERLAY_NAME", "draw_overlay", "pick_encoder", "write_overlay"]
+__all__ = ["FALLBACK_MAX_SIDE_PX", "KIND_RGB", "OVERLAY_NAME", "draw_overlay", "overlay_size", "pick_encoder",
+           "write_overlay"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -49,6 +54,8 @@ FALLBACK_ENCODER = "mpeg4"
 _TIME_BASE = Fraction(1, 90000)
 #: MPEG-4 part 2 allows time-base denominators up to 65535 only.
 _FALLBACK_TIME_BASE = Fraction(1, 60000)
+#: Longer side (px) of an overlay scaled down because the encoder refused the video's own size.
+FALLBACK_MAX_SIDE_PX = 4096
 
 
 @cache
@@ -212,6 +219,36 @@ def draw_overlay(rgb: NDArray[np.uint8], result: VideoResult, position: int) -> 
 
 
 # --------------------------------------------------------------------------------------------- encoding
+@cache
+def _encoder_accepts(codec: str, width: int, height: int) -> bool:
+    try:
+        ctx = av.CodecContext.create(codec, "w")
+        ctx.width, ctx.height, ctx.pix_fmt = width, height, "yuv420p"
+        ctx.time_base = Fraction(1, 25)
+        ctx.open()
+    except (av.FFmpegError, ValueError, OverflowError):
+        return False
+    return True
+
+
+def overlay_size(width: int, height: int) -> tuple[int, int]:
+    """The (even) size ``overlay.mp4`` is encoded at for a ``width`` x ``height`` video.
+
+    Raises:
+        Arti3dError: the encoder takes neither the video's size nor its scaled-down fallback.
+    """
+    even = (width + width % 2, height + height % 2)
+    codec = pick_encoder()
+    if _encoder_accepts(codec, *even):
+        return even
+    s = FALLBACK_MAX_SIDE_PX / max(width, height)
+    scaled = tuple(max(2, 2 * round(v * min(s, 1.0) / 2)) for v in (width, height))
+    if _encoder_accepts(codec, scaled[0], scaled[1]):
+        return scaled[0], scaled[1]
+    raise Arti3dError(f"{OVERLAY_NAME} cannot be written for a {width}x{height} video: the {codec} encoder takes "
+                      f"neither that size nor {scaled[0]}x{scaled[1]} (leave overlay out of --formats)")
+
+
 def _pts(times_s: NDArray[np.float64], time_base: Fraction) -> list[int]:
     """Strictly increasing presentation times in ``time_base`` units."""
     out: list[int] = []
@@ -237,24 +274,30 @@ def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> l
         return []
     w, h = result.video.width, result.video.height
     even_w, even_h = w + (w % 2), h + (h % 2)
+    enc_w, enc_h = overlay_size(w, h)
+    if (enc_w, enc_h) != (even_w, even_h):
+        _LOG.warning("%s: written at %dx%d; the encoder cannot take the video's %dx%d", OVERLAY_NAME, enc_w, enc_h,
+                     w, h)
     codec = pick_encoder()
     time_base = _FALLBACK_TIME_BASE if codec == FALLBACK_ENCODER else _TIME_BASE
     path = Path(outdir) / OVERLAY_NAME
     with atomic_write(path) as tmp:
         with av.open(str(tmp), "w", format="mp4") as container:
             stream = container.add_stream(codec, rate=_frame_rate(result))
-            stream.width, stream.height, stream.pix_fmt = even_w, even_h, "yuv420p"
+            stream.width, stream.height, stream.pix_fmt = enc_w, enc_h, "yuv420p"
             stream.codec_context.time_base = time_base
             stream.time_base = time_base
             stream.options = {"crf": "20", "preset": "veryfast"} if codec == "libx264" else {}
             if codec == FALLBACK_ENCODER:
-                stream.bit_rate = 4 * even_w * even_h
+                stream.bit_rate = 4 * enc_w * enc_h
             for i, pts in enumerate(_pts(export_times_s(result.video), time_base)):
                 rgb = frames(i)
                 if rgb.shape != (h, w, 3):
                     raise ValueError(f"frame provider gave shape {rgb.shape} at position {i}; expected {(h, w, 3)}")
                 img = draw_overlay(rgb, result, i)
-                if (even_w, even_h) != (w, h):
+                if (enc_w, enc_h) != (even_w, even_h):
+                    img = cv2.resize(img, (enc_w, enc_h), interpolation=cv2.INTER_AREA)
+                elif (even_w, even_h) != (w, h):
                     img = cv2.copyMakeBorder(img, 0, even_h - h, 0, even_w - w, cv2.BORDER_REPLICATE)
                 vf = av.VideoFrame.from_ndarray(img, format="rgb24")
                 vf.pts, vf.time_base = pts, time_base
