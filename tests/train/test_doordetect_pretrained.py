@@ -186,3 +186,19 @@ def test_training_mixes_real_photos_and_synthetic_frames(tmp_path):
     assert all(math.isfinite(v) for stage in result.losses for v in stage.values())
     with pytest.raises(ValueError, match="real_fraction"):
         DataConfig(train_json="x", real_fraction=1.5)
+
+
+def test_a_batch_mixing_images_with_and_without_depth_trains_depth_on_the_first_only():
+    cfg = dataclasses.replace(PRESETS["mobile"], input_max_size_px=(128, 96), rpn_pre_nms_top_n_train=50,
+                              rpn_post_nms_top_n_train=20, roi_batch_size_per_image=16)
+    model = build_model(cfg).train()
+    images = [torch.rand(3, 96, 128), torch.rand(3, 96, 128)]
+    box = torch.tensor([[20.0, 10.0, 90.0, 80.0]])
+    base = {"boxes": box, "labels": torch.tensor([1]), "rot_axis": torch.zeros(1, 4), "tran_axis": torch.zeros(1, 4),
+            "normals": torch.zeros(1, 3), "normal_valid": torch.zeros(1),
+            "masks": torch.zeros(1, 96, 128, dtype=torch.uint8), "mask_valid": torch.zeros(1)}
+    with_depth = {**base, "depth": torch.full((96, 128), 2.0)}
+    losses = model(images, [with_depth, dict(base)])
+    assert "loss_depth" in losses and torch.isfinite(losses["loss_depth"])
+    only_first = model(images[:1], [with_depth])["loss_depth"]
+    assert float(losses["loss_depth"]) == pytest.approx(float(only_first), rel=0.2)  # the zero target is ignored

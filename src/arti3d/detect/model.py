@@ -95,7 +95,8 @@ class ArtiRCNN(nn.Module):
                 pred = self.depth_head(levels, tuple(batch.tensors.shape[-2:]))
                 gt = pred.new_zeros(pred.shape)
                 for i, t in enumerate(targets):
-                    gt[i, : t["depth"].shape[0], : t["depth"].shape[1]] = t["depth"]
+                    if "depth" in t:
+                        gt[i, : t["depth"].shape[0], : t["depth"].shape[1]] = t["depth"]
                 losses["loss_depth"] = depth_loss(pred.float(), gt)
             return losses
         proposals, _ = self.rpn(batch, dict(zip(_FEATURES, levels, strict=True)))
