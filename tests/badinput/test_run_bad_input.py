@@ -10,10 +10,12 @@ import torch
 from PIL import Image
 
 from arti3d.cli.main import main
+from arti3d.errors import Arti3dError
 from arti3d.geometry.boxes import mask_to_box
 from arti3d.geometry.masks import mask_to_rle
 from arti3d.pipeline import RunConfig, analyze
 from arti3d.results import FrameDetection, VideoResult
+from tests.badinput.conftest import NoDetections
 from tests.io.media import write_video
 
 
@@ -197,3 +199,77 @@ def test_absurd_size_is_downscaled(tmp_path: Path) -> None:
     assert d.rotation_axis is not None
     np.testing.assert_allclose(d.rotation_axis, (0.0, -1.0, 62.5), atol=1e-9)
     assert VideoResult.load(tmp_path / "out" / "result.json") == res
+
+
+def test_bad_intrinsics_fail_before_any_work(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                             model_path: Path, tiny_video: Path) -> None:
+    for text in ("-500,-500,320,240", "0,0,320,240", "500,500,nan,240", "inf,500,320,240", "1e999,1,1,1", "a,b,c,d"):
+        code, err = _run([str(tiny_video), "-o", str(tmp_path / "out"), f"--intrinsics={text}",
+                          "--model", str(tmp_path / "never-loaded.pt")], capsys)
+        _assert_one_line_error(code, err, "--intrinsics")
+    assert not (tmp_path / "out").exists()
+
+
+def test_hostile_numeric_flags(tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny_video: Path) -> None:
+    for flags in (["--fov", "nan"], ["--fov", "400"], ["--score-threshold", "inf"], ["--stride", "-3"],
+                  ["--threads", "0"], ["--start", "5", "--end", "2"], ["--stride", "9" * 5000], ["--device", "tpu"],
+                  ["--no-such-flag"]):
+        code, err = _run([str(tiny_video), "-o", str(tmp_path / "out"), *flags], capsys)
+        _assert_one_line_error(code, err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_malformed_model_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny_video: Path,
+                               model_path: Path) -> None:
+    good = torch.load(model_path, weights_only=True)
+    bad = {
+        "no_config": {k: v for k, v in good.items() if k != "config"},
+        "list_state": {**good, "model": [1, 2, 3]},
+        "str_config": {**good, "config": "lite"},
+        "none_tensors": {**good, "model": dict.fromkeys(good["model"])},
+        "list_payload": [good["format"]],
+        "empty": None,
+    }
+    for name, payload in bad.items():
+        path = tmp_path / f"{name}.pt"
+        if payload is None:
+            path.write_bytes(b"")
+        else:
+            torch.save(payload, path)
+        code, err = _run([str(tiny_video), "-o", str(tmp_path / "out"), "--model", str(path)], capsys)
+        _assert_one_line_error(code, err, f"{name}.pt")
+    (tmp_path / "folder.pt").mkdir()
+    code, err = _run([str(tiny_video), "-o", str(tmp_path / "out"), "--model", str(tmp_path / "folder.pt")], capsys)
+    _assert_one_line_error(code, err, "folder.pt")
+    assert not (tmp_path / "out").exists()
+
+
+def test_extreme_aspect_overlay_is_scaled(tmp_path: Path) -> None:
+    # 20000x20: libx264 refuses the size; the overlay is scaled to fit (aspect kept) and every other file written.
+    Image.fromarray(np.full((20, 20000, 3), 128, np.uint8)).save(tmp_path / "strip.png")
+    analyze(tmp_path / "strip.png", tmp_path / "out", RunConfig(person_mask=False),
+            detector=NoDetections(), progress=False)  # type: ignore[arg-type]
+    import av
+
+    with av.open(str(tmp_path / "out" / "overlay.mp4")) as container:
+        stream = container.streams.video[0]
+        assert (stream.width, stream.height) == (4096, 4)
+        assert sum(1 for _ in container.decode(stream)) == 1
+    assert VideoResult.load(tmp_path / "out" / "result.json").video.width == 20000
+
+
+def test_overlay_that_cannot_be_encoded_fails_before_the_work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                                              ) -> None:
+    from arti3d.export import overlay_video
+
+    monkeypatch.setattr(overlay_video, "_encoder_accepts", lambda codec, w, h: False)
+    Image.fromarray(np.zeros((20, 40, 3), np.uint8)).save(tmp_path / "small.png")
+
+    class MustNotRun:
+        def __call__(self, *args: object, **kwargs: object) -> None:
+            raise AssertionError("the detector ran although the overlay cannot be written")
+
+    with pytest.raises(Arti3dError, match="overlay.mp4 cannot be written for a 40x20 video"):
+        analyze(tmp_path / "small.png", tmp_path / "out", RunConfig(person_mask=False), detector=MustNotRun(),  # type: ignore[arg-type]
+                progress=False)
+    assert not (tmp_path / "out").exists()

@@ -1,16 +1,29 @@
 """``arti3d`` entry point: builds the argparse tree from the subcommand modules and runs one.
 
 Each subcommand module exposes ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``.
-User errors (:class:`arti3d.Arti3dError`) are printed as one line on stderr with exit status 2.
+
+Exit status and stderr, always one line and never a traceback:
+
+* 0 success; 1 a run that completed but failed as a whole (``mine``: every video failed);
+* 2 bad input: user errors (:class:`arti3d.Arti3dError`), bad flags (argparse), files that cannot be read or
+  written (``OSError``) and running out of memory;
+* 130 interrupted (SIGINT, Ctrl-C) and 143 terminated (SIGTERM): both raise :class:`Terminated` /
+  ``KeyboardInterrupt`` in the main thread, so temporary files are removed and worker processes stopped
+  before the exit; a second SIGTERM during that cleanup is ignored;
+* 1 with "internal error" for anything else (a bug: ``-vv`` logs the traceback).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import signal
 import sys
-from collections.abc import Sequence
-from types import ModuleType
+import threading
+from collections.abc import Iterator, Sequence
+from types import FrameType, ModuleType
+from typing import NoReturn
 
 from arti3d import __version__
 from arti3d.cli import convert_official, selfcheck
@@ -28,9 +41,23 @@ SUBCOMMANDS: tuple[ModuleType, ...] = (
 )
 
 
+_LOG = logging.getLogger("arti3d.cli")
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM, so that the cleanup of an interruption runs."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser."""
-    parser = argparse.ArgumentParser(prog="arti3d", description="3D articulation of planar parts in videos.")
+    parser = _Parser(prog="arti3d", description="3D articulation of planar parts in videos.")
     parser.add_argument("--version", action="version", version=f"arti3d {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -41,23 +68,63 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` in the main thread while the command runs (previous handler restored)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # let the cleanup finish; SIGKILL still works
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _one_line(text: str, limit: int = 600) -> str:
+    message = " ".join(text.split())  # always one line, however the error was worded
+    return message if len(message) <= limit else message[: limit - 3] + "..."
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit status."""
+    """Run the CLI; returns the exit status (see the module docstring)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a bad flag (already reported on one line)
+        return exc.code if isinstance(exc.code, int) else 2
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    where = f"arti3d {args.command}"
     try:
-        return int(args._run(args))
+        with _sigterm_raises():
+            return int(args._run(args))
     except Arti3dError as exc:
-        message = " ".join(str(exc).split())  # always one line, however the error was worded
-        if len(message) > 600:
-            message = message[:597] + "..."
-        sys.stderr.write(f"arti3d {args.command}: error: {message}\n")
+        sys.stderr.write(f"{where}: error: {_one_line(str(exc))}\n")
         return 2
+    except Terminated:
+        sys.stderr.write("arti3d: terminated\n")
+        return 143
     except KeyboardInterrupt:
         sys.stderr.write("arti3d: interrupted\n")
         return 130
+    except OSError as exc:
+        name = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"{where}: error: {_one_line(f'{name}{exc.strerror or exc}')}\n")
+        return 2
+    except MemoryError:
+        sys.stderr.write(f"{where}: error: out of memory (try a smaller input or size)\n")
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the CLI boundary: a bug is reported on one line, never a traceback
+        _LOG.debug("internal error", exc_info=True)
+        sys.stderr.write(f"{where}: internal error: {_one_line(f'{type(exc).__name__}: {exc}')} "
+                         "(run with -vv for the traceback)\n")
+        return 1
 
 
 if __name__ == "__main__":
