@@ -22,7 +22,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.errors import SchemaError
+from arti3d.errors import InputError, SchemaError
 from arti3d.geometry.axis2d import axis_line_in_image, translation_direction_px
 from arti3d.geometry.axis3d import Axis3D
 from arti3d.geometry.boxes import box_center
@@ -30,6 +30,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import Rle
 from arti3d.geometry.plane import Plane
 from arti3d.io.atomic import write_json_atomic
+from arti3d.io.documents import load_json_document
 
 __all__ = [
     "MOTION_TYPES",
@@ -464,11 +465,9 @@ class VideoResult:
         """Read a ``result.json``; raises :class:`SchemaError` naming the file on any problem."""
         p = Path(path)
         try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError as exc:
-            raise SchemaError(f"{p}: no such file") from exc
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise SchemaError(f"{p}: not valid JSON ({exc})") from exc
+            data = load_json_document(p, "result file")
+        except InputError as exc:
+            raise SchemaError(str(exc)) from None
         try:
             return cls.from_dict(data)
         except SchemaError as exc:

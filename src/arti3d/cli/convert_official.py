@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from arti3d.detect.official import convert_official_file
+from arti3d.errors import InputError
+from arti3d.io.output_folder import writable_location
 
 NAME = "convert-official"
 HELP = "convert the authors' detectron2 checkpoint (model_final.pth) into an arti3d detector weights file"
@@ -18,8 +21,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--half", action="store_true", help="store the weights as float16 (415 MB instead of 830 MB)")
 
 
+def _check_paths(src: Path, dst: Path) -> None:
+    if dst.is_dir():
+        raise InputError(f"{dst}: output is a folder; give the weights file to write (e.g. {dst / 'official.pt'})")
+    if dst.resolve() == src.resolve():
+        raise InputError(f"{dst}: output is the input checkpoint itself; choose another file name")
+    writable_location(dst)
+
+
 def run(args: argparse.Namespace) -> int:
     """Convert and report."""
-    path = convert_official_file(args.checkpoint, args.out, half=args.half)
+    _check_paths(Path(args.checkpoint), Path(args.out))
+    try:
+        path = convert_official_file(args.checkpoint, args.out, half=args.half)
+    except (KeyError, AttributeError, TypeError, ValueError, IndexError) as exc:
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise InputError(f"{args.checkpoint}: not an Articulation3D detectron2 checkpoint ({reason})") from None
     sys.stdout.write(f"wrote {path}\n")
     return 0

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from arti3d.eval import PROTOCOLS, EvalConfig, evaluate_paths, format_tables, write_report
+from arti3d.errors import InputError
+from arti3d.eval import PROTOCOLS, EvalConfig, EvalInputError, evaluate_paths, format_tables, write_report
+from arti3d.io.documents import load_json_document
+from arti3d.io.output_folder import writable_location
 
 NAME = "eval"
 HELP = ("evaluate result.json predictions against a cached_set_<split>.json or a synthetic dataset: "
@@ -27,11 +31,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "carry plane_offset_m, as in our synthetic sets; else the authors' convention)")
 
 
+def _check_gt_file(path: Path) -> None:
+    """A ground-truth file is parsed once with the hardened reader first, so that hostile JSON (a 5000-digit
+    integer, deep nesting, binary bytes) is one error line naming it."""
+    if path.is_file() or (path.exists() and not path.is_dir()):
+        try:
+            load_json_document(path, "ground-truth file")
+        except InputError as exc:
+            raise EvalInputError(str(exc)) from None
+
+
+def _check_out(path: Path) -> None:
+    if path.exists() and not path.is_dir():
+        raise EvalInputError(f"{path}: --out exists and is not a folder")
+    writable_location(path)
+
+
 def run(args: argparse.Namespace) -> int:
     """Evaluate, print the tables, and write the files when --out is given."""
+    if args.out is not None:
+        _check_out(Path(args.out))  # before the evaluation, which may take a while
+    _check_gt_file(Path(args.gt))
     report = evaluate_paths(args.pred, args.gt, EvalConfig(protocol=args.protocol), normal_frame=args.gt_normals)
     sys.stdout.write(format_tables(report))
     if args.out is not None:
-        written = write_report(report, args.out)
+        try:
+            written = write_report(report, args.out)
+        except OSError as exc:
+            raise EvalInputError(f"{args.out}: cannot write the report ({exc.strerror or exc})") from None
         sys.stdout.write(f"wrote {', '.join(str(p) for p in written)}\n")
     return 0

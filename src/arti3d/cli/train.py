@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from pathlib import Path
 
+from arti3d.errors import InputError
+from arti3d.io.documents import load_json_document, load_toml_document
 from arti3d.train import load_train_config, train
 
 NAME = "train"
@@ -20,8 +23,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
+def _check_config_file(path: Path) -> None:
+    """Parse the config once with the hardened readers (binary files, 5000-digit integers, deep nesting, a
+    top level that is not a table), so that :func:`load_train_config` only sees a well-formed document."""
+    if path.suffix.lower() == ".toml":
+        load_toml_document(path, "training config")
+        return
+    doc = load_json_document(path, "training config")
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: a training config must be a JSON object of TrainConfig fields. "
+                         f"Got a {type(doc).__name__}")
+
+
 def run(args: argparse.Namespace) -> int:
     """Train and print where the weights went."""
+    _check_config_file(Path(args.config))
     cfg = load_train_config(args.config)
     if args.device is not None:
         cfg = dataclasses.replace(cfg, device=args.device)

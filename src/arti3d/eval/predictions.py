@@ -81,7 +81,7 @@ def find_result_files(path: str | Path) -> list[Path]:
         return [p]
     if not p.is_dir():
         raise EvalInputError(f"{p}: no such file or folder")
-    files = sorted(p.rglob("result.json"))
+    files = sorted(f for f in p.rglob("result.json") if f.is_file())  # a folder named result.json is no result
     if not files:
         raise EvalInputError(f"{p}: no result.json found in this folder or below")
     return files
