@@ -35,7 +35,7 @@ def read_text_document(path: str | os.PathLike[str], what: str = "file", *,
     """The UTF-8 text of a regular file; :class:`InputError` if missing, not a file, too big or not text."""
     p = Path(path)
     if not p.exists():
-        raise InputError(f"{p}: no such {what}")
+        raise InputError(f"{p}: no such file (a {what} was expected)")
     if not p.is_file():
         raise InputError(f"{p}: expected a {what}, got a {'folder' if p.is_dir() else 'special file'}")
     try:
