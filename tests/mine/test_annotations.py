@@ -166,7 +166,7 @@ def test_bad_annotation_files(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"bad\.json: record 0 box 0: box must satisfy"):
         read_mosaic_annotations(bad)
     bad.write_text("{not json")
-    with pytest.raises(InputError, match="not JSON"):
+    with pytest.raises(InputError, match=r"bad\.json: line 1: not valid JSON"):
         read_mosaic_annotations(bad)
     with pytest.raises(InputError, match="no mining manifest"):
         import_annotations(tmp_path / "empty", bad)

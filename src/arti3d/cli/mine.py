@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 
 from arti3d.errors import InputError
+from arti3d.io.documents import read_text_document
+from arti3d.io.output_folder import writable_location
 
 NAME = "mine"
 HELP = ("mine videos into 3 s clips worth annotating (shots, hand filter, keyframes, mosaics, manifest); "
@@ -56,16 +58,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _read_list(path: Path | None) -> list[str]:
     if path is None:
         return []
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    return [line.strip() for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    text = read_text_document(path, "source list")
+    return [line.strip() for line in text.splitlines() if line.strip()]
 
 
 def _import(args: argparse.Namespace) -> int:
     from arti3d.mine.annotations import ImportConfig, import_annotations
 
-    config = ImportConfig(seed=args.split_seed, negatives_per_shot=args.negatives_per_shot,
-                          split_sources={"val": _read_list(args.val_sources), "test": _read_list(args.test_sources)})
+    try:
+        config = ImportConfig(seed=args.split_seed, negatives_per_shot=args.negatives_per_shot,
+                              split_sources={"val": _read_list(args.val_sources),
+                                             "test": _read_list(args.test_sources)})
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     report = import_annotations(args.out, args.annotations, config)
     out = sys.stdout
     out.write(f"{'split':<6} {'positive frames':>15} {'negative frames':>15} {'boxes':>6}  file\n")
@@ -81,8 +86,11 @@ def _charades(args: argparse.Namespace) -> int:
     from arti3d.mine.charades import mine_charades
     from arti3d.mine.clips import ClipConfig
 
-    records = mine_charades(args.charades, [Path(v) for v in args.videos], args.out,
-                            ClipConfig(max_side_px=args.clip_size, write_video=not args.no_clip_video))
+    try:
+        config = ClipConfig(max_side_px=args.clip_size, write_video=not args.no_clip_video)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    records = mine_charades(args.charades, [Path(v) for v in args.videos], args.out, config)
     written = sum(1 for r in records if r["decision"] == "written")
     sys.stdout.write(f"charades: {written} mini-clips written, {len(records) - written} dropped, into {args.out}\n")
     return 0
@@ -138,6 +146,9 @@ def _mine(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to mining, annotation import or Charades selection; exit 1 when every video failed."""
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"{args.out}: output path exists and is not a folder")
+    writable_location(args.out)  # before any input is read: OUTDIR under a file or in a read-only place
     if args.annotations is not None:
         return _import(args)
     if args.charades is not None:

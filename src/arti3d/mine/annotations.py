@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import json
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -38,6 +37,7 @@ import numpy as np
 from arti3d import __version__
 from arti3d.errors import InputError
 from arti3d.io.atomic import write_json_atomic
+from arti3d.io.documents import load_json_document, load_json_lines, read_text_document
 from arti3d.mine.manifest import Manifest
 
 __all__ = ["SPLITS", "ImportConfig", "ImportReport", "MosaicBox", "assign_split", "assign_tile",
@@ -75,6 +75,8 @@ class ImportConfig:
         unknown = set(self.split_sources) - set(SPLITS)
         if unknown:
             raise ValueError(f"ImportConfig.split_sources keys must be {SPLITS}. Got {sorted(unknown)}")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"ImportConfig.seed must be in [0, 2**63). Got {self.seed}")
         if self.negatives_per_shot < 0:
             raise ValueError(f"ImportConfig.negatives_per_shot must be >= 0. Got {self.negatives_per_shot}")
         if not 0.0 <= self.tile_slack < 1.0 / 3.0:
@@ -157,6 +159,15 @@ def assign_split(source: str, config: ImportConfig) -> str:
     return "train" if u < train else "val" if u < train + val else "test"
 
 
+def _is_finite_number(x: Any) -> bool:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
 def _parse_box(entry: Any, where: str) -> MosaicBox:
     if not isinstance(entry, dict) or "box" not in entry or "type" not in entry:
         raise InputError(f"{where}: a box needs 'box' and 'type'. Got {entry!r}")
@@ -165,8 +176,7 @@ def _parse_box(entry: Any, where: str) -> MosaicBox:
         raise InputError(f"{where}: 'type' must be 'rotation' or 'translation'. Got {entry['type']!r}")
     values = [entry["box"]] + ([entry["axis"]] if entry.get("axis") is not None else [])
     for v in values:
-        if not (isinstance(v, list) and len(v) == 4 and all(isinstance(x, int | float) and math.isfinite(x)
-                                                                for x in v)):
+        if not (isinstance(v, list) and len(v) == 4 and all(_is_finite_number(x) for x in v)):
             raise InputError(f"{where}: coordinates must be 4 finite numbers. Got {v!r}")
     x1, y1, x2, y2 = entry["box"]
     if not (0.0 <= x1 < x2 <= 1.0 and 0.0 <= y1 < y2 <= 1.0):
@@ -178,14 +188,9 @@ def _parse_box(entry: Any, where: str) -> MosaicBox:
 def read_mosaic_annotations(path: str | os.PathLike[str]) -> dict[str, tuple[bool, list[MosaicBox]]]:
     """clip_id -> (articulated, boxes) from a JSON list or JSON-lines file (see the module docstring)."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
-    text = p.read_text(encoding="utf-8")
-    try:
-        items = json.loads(text) if text.lstrip().startswith("[") else \
-            [json.loads(line) for line in text.splitlines() if line.strip()]
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not JSON or JSON lines ({exc.msg} at line {exc.lineno})") from None
+    text = read_text_document(p, "annotation file")
+    items = load_json_document(p, "annotation file") if text.lstrip().startswith("[") else \
+        load_json_lines(p, "annotation file")
     out: dict[str, tuple[bool, list[MosaicBox]]] = {}
     for n, item in enumerate(items):
         where = f"{p}: record {n}"

@@ -49,9 +49,9 @@ def detector_scorer(model: str | Path, device: str = "cpu") -> CategoryScorer:
 
     ``arti3d.detect`` (and torch) is imported here, only when a model is asked for.
     """
-    from arti3d.detect import Detector
+    from arti3d.pipeline import load_detector
 
-    detector = Detector.load(model, device)
+    detector = load_detector(str(model), device)
 
     def score(frames: Sequence[NDArray[np.uint8]]) -> float:
         detections = detector(list(frames))

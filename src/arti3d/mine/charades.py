@@ -12,17 +12,23 @@ dropped. :func:`mine_charades` cuts them from the videos with the clip writer of
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from arti3d.errors import InputError
+from arti3d.io.documents import read_text_document
 from arti3d.io.video import open_video
 from arti3d.mine.clips import ClipAssembler, ClipConfig, ClipPlan, write_clip
 from arti3d.mine.shots import Shot
+
+#: What a Charades id may look like (they name files: no separators, no "..").
+_SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")
 
 __all__ = ["CHARADES_ARTICULATION_CLASSES", "CharadesAction", "CharadesVideo", "MiniClip", "Window",
            "mine_charades", "read_charades_csv", "select_windows", "split_windows"]
@@ -91,8 +97,10 @@ def _parse_actions(text: str, where: str) -> tuple[CharadesAction, ...]:
             if len(fields) != 3:
                 raise ValueError("expected 'cNNN start end'")
             start, end = float(fields[1]), float(fields[2])
+            if not (math.isfinite(start) and math.isfinite(end)):
+                raise ValueError("times must be finite seconds")
         except ValueError as exc:
-            raise InputError(f"{where}: bad action {part!r} ({exc})") from None
+            raise InputError(f"{where}: bad action {part[:80]!r} ({exc})") from None
         actions.append(CharadesAction(fields[0], start, end))
     return tuple(actions)
 
@@ -100,21 +108,31 @@ def _parse_actions(text: str, where: str) -> tuple[CharadesAction, ...]:
 def read_charades_csv(path: str | os.PathLike[str]) -> list[CharadesVideo]:
     """Rows of a Charades annotation CSV (needs the ``id``, ``actions`` and ``length`` columns)."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file")
-    with open(p, newline="", encoding="utf-8") as f:
-        reader = csv.DictReader(f)
-        missing = {"id", "actions", "length"} - set(reader.fieldnames or ())
-        if missing:
-            raise InputError(f"{p}: missing Charades columns {sorted(missing)} (have {reader.fieldnames})")
-        videos = []
-        for line, row in enumerate(reader, start=2):
-            where = f"{p}: line {line}"
-            try:
-                length = float(row["length"])
-            except (TypeError, ValueError):
-                raise InputError(f"{where}: 'length' must be a number. Got {row['length']!r}") from None
-            videos.append(CharadesVideo(row["id"], length, _parse_actions(row["actions"] or "", where)))
+    text = read_text_document(p, "Charades CSV file")
+    try:
+        return _read_rows(p, csv.DictReader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise InputError(f"{p}: not a readable CSV file ({exc})") from None
+
+
+def _read_rows(p: Path, reader: csv.DictReader[str]) -> list[CharadesVideo]:
+    missing = {"id", "actions", "length"} - set(reader.fieldnames or ())
+    if missing:
+        raise InputError(f"{p}: missing Charades columns {sorted(missing)} (have {reader.fieldnames})")
+    videos = []
+    for line, row in enumerate(reader, start=2):
+        where = f"{p}: line {line}"
+        try:
+            length = float(row["length"])
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: 'length' must be a number. Got {row['length']!r}") from None
+        video_id = row["id"] or ""
+        if not _SAFE_ID.fullmatch(video_id):
+            raise InputError(f"{where}: id {video_id[:60]!r} is not a plain video name (letters, digits, '_' "
+                             "and '-'; it names <id>.mp4 in the video folders and the clips written)")
+        if not math.isfinite(length) or length < 0:
+            raise InputError(f"{where}: 'length' must be a finite duration >= 0 s. Got {row['length']!r}")
+        videos.append(CharadesVideo(video_id, length, _parse_actions(row["actions"] or "", where)))
     return videos
 
 

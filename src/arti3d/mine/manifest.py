@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from arti3d.errors import InputError
+from arti3d.io.documents import read_text_document
 
 __all__ = ["MANIFEST_NAME", "Manifest"]
 
@@ -56,17 +57,18 @@ class Manifest:
         """
         if not self.path.exists():
             return []
-        lines = self.path.read_text(encoding="utf-8").splitlines()
+        lines = read_text_document(self.path, "mining manifest").splitlines()
         out = []
         for number, line in enumerate(lines, start=1):
             if not line.strip():
                 continue
             try:
                 record = json.loads(line)
-            except json.JSONDecodeError as exc:
+            except (json.JSONDecodeError, RecursionError, ValueError) as exc:
                 if number == len(lines):
                     break
-                raise InputError(f"{self.path}: line {number} is not JSON ({exc.msg})") from None
+                reason = exc.msg if isinstance(exc, json.JSONDecodeError) else type(exc).__name__
+                raise InputError(f"{self.path}: line {number} is not JSON ({reason})") from None
             if isinstance(record, dict):
                 out.append(record)
         return out

@@ -22,15 +22,18 @@ import re
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import CancelledError, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from tqdm import tqdm
 
+from arti3d.errors import InputError
 from arti3d.io.video import open_video
+from arti3d.io.worker_pool import worker_pool
 from arti3d.mine.category import CategoryConfig, CategoryScorer, category_decision, detector_scorer
 from arti3d.mine.clips import ClipAssembler, ClipConfig, ClipFrames, ClipPlan, plan_clips, write_clip
 from arti3d.mine.hands import HandConfig, HandCounter, HandSampler, MediapipeHands, shot_hand_decision
@@ -93,18 +96,65 @@ class MiningSummary:
         return tuple(v for v in self.videos if v.status == "failed")
 
 
-def assign_video_ids(paths: Sequence[Path]) -> dict[Path, str]:
-    """A unique, filesystem-safe id per input: its stem, plus a short hash of its path when stems collide."""
-    stems = {p: re.sub(r"[^A-Za-z0-9_-]+", "-", p.name if p.is_dir() else p.stem).strip("-") or "video"
-             for p in paths}
+def _stem_id(path: Path) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", path.name if path.is_dir() else path.stem).strip("-") or "video"
+
+
+def _path_key(path: str | os.PathLike[str]) -> str:
+    return str(Path(path).resolve())
+
+
+def assign_video_ids(paths: Sequence[Path], taken: Mapping[str, str] | None = None) -> dict[Path, str]:
+    """A unique, filesystem-safe id per input: its stem, plus a short hash of its path when stems collide.
+
+    ``taken`` maps ids already used in the output folder to the resolved path of their video: a video found
+    there keeps its id, and a stem used there by another video gets the hash too, so that a different video
+    of the same file name is never taken for one already mined.
+    """
+    known = dict(taken or {})
+    known_ids = {path: vid for vid, path in known.items()}
+    stems = {p: _stem_id(p) for p in paths}
     counts: dict[str, int] = {}
     for stem in stems.values():
         counts[stem] = counts.get(stem, 0) + 1
     out = {}
     for p, stem in stems.items():
-        digest = hashlib.sha1(str(p.resolve()).encode("utf-8")).hexdigest()[:8]
-        out[p] = stem if counts[stem] == 1 else f"{stem}-{digest}"
+        key = _path_key(p)
+        if key in known_ids:
+            out[p] = known_ids[key]
+            continue
+        digest = hashlib.sha1(key.encode("utf-8")).hexdigest()[:8]
+        clash = counts[stem] > 1 or (stem in known and known[stem] != key)
+        out[p] = f"{stem}-{digest}" if clash else stem
     return out
+
+
+def _unique_paths(videos: Sequence[str | os.PathLike[str]]) -> list[Path]:
+    """The inputs in order, each video once (the same file named twice, or by two spellings, is mined once)."""
+    seen: set[str] = set()
+    paths = []
+    for v in videos:
+        key = _path_key(v)
+        if key in seen:
+            _log.warning("%s is given more than once; it is mined once", v)
+            continue
+        seen.add(key)
+        paths.append(Path(v))
+    return paths
+
+
+def _manifest_paths(done: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
+    """video id -> resolved path of its video, for the completed videos of a manifest."""
+    return {vid: str(r.get("resolved_path") or _path_key(str(r.get("path", "")))) for vid, r in done.items()}
+
+
+def _prepare_outdir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: output path exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
 
 
 @functools.lru_cache(maxsize=2)
@@ -214,7 +264,8 @@ def mine_video(path: str | os.PathLike[str], outdir: str | os.PathLike[str], con
     records += _cut_clips(src, out, vid, plans, cfg, category_scorer)
     written = sum(1 for r in records if r["type"] == "clip" and r["decision"] == "written")
     source = src.resolve().parent.name if cfg.source == "folder" else vid
-    records.append({"type": "video", "video_id": vid, "status": "done", "path": str(src), "source": source,
+    records.append({"type": "video", "video_id": vid, "status": "done", "path": str(src),
+                    "resolved_path": _path_key(src), "source": source,
                     "info": asdict(info), "shots_found": len(shots),
                     "shots_kept": sum(1 for r in records if r["type"] == "shot" and r["decision"] == "kept"),
                     "clips_written": written, "hand_samples": len(samples),
@@ -232,8 +283,7 @@ def _task(path: str, outdir: str, config: MineConfig, video_id: str, hand_counte
                           category_scorer=category_scorer)
     except Exception as exc:  # noqa: BLE001 - the worker boundary: any failure of one video is recorded, not raised
         _log.debug("mining %s failed:\n%s", path, traceback.format_exc())
-        return [{"type": "video", "video_id": video_id, "status": "failed", "path": path,
-                 "error": f"{type(exc).__name__}: {' '.join(str(exc).split())}", "attempt": uuid.uuid4().hex}]
+        return [_failed_record(path, video_id, f"{type(exc).__name__}: {' '.join(str(exc).split())}")]
 
 
 def _summary(video_id: str, path: str, records: Sequence[dict[str, Any]], skipped: bool = False) -> VideoSummary:
@@ -247,12 +297,25 @@ def _summary(video_id: str, path: str, records: Sequence[dict[str, Any]], skippe
                         shots_kept=last["shots_kept"], clips_written=last["clips_written"])
 
 
-def _run_pool(tasks: Sequence[tuple[Any, ...]], workers: int) -> Iterable[list[dict[str, Any]]]:
+def _failed_record(path: str, video_id: str, error: str) -> dict[str, Any]:
+    return {"type": "video", "video_id": video_id, "status": "failed", "path": path, "error": error,
+            "attempt": uuid.uuid4().hex}
+
+
+def _run_pool(tasks: Sequence[tuple[Any, ...]], workers: int) -> Iterator[list[dict[str, Any]]]:
+    """Tasks in worker processes that end with this one (:func:`arti3d.io.worker_pool.worker_pool`); a worker
+    that dies (killed, out of memory) fails its video, not the run."""
     context = multiprocessing.get_context("spawn")  # no fork: mediapipe and torch hold threads
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(_task, *t) for t in tasks]
+    with worker_pool(workers, context) as pool:
+        futures = {pool.submit(_task, *t): t for t in tasks}
         for future in as_completed(futures):
-            yield future.result()
+            try:
+                records = future.result()
+            except (BrokenProcessPool, CancelledError) as exc:
+                task = futures[future]
+                records = [_failed_record(task[0], task[3], f"{type(exc).__name__}: the worker process died "
+                                                            "(killed or out of memory)")]
+            yield records
 
 
 def _run_dask(tasks: Sequence[tuple[Any, ...]], scheduler: str) -> Iterable[list[dict[str, Any]]]:
@@ -289,11 +352,11 @@ def run_mining(videos: Sequence[str | os.PathLike[str]], outdir: str | os.PathLi
     if cfg.hands.enabled and hand_counter is None:
         import_mediapipe_solutions()  # fail now, not once per video, when the hand filter cannot run
     out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [Path(v) for v in videos]
-    ids = assign_video_ids(paths)
+    _prepare_outdir(out)
+    paths = _unique_paths(videos)
     manifest = Manifest.in_folder(out)
     done = manifest.completed()
+    ids = assign_video_ids(paths, _manifest_paths(done))
     summaries: dict[str, VideoSummary] = {}
     tasks = []
     for p in paths:
@@ -311,10 +374,15 @@ def run_mining(videos: Sequence[str | os.PathLike[str]], outdir: str | os.PathLi
         results = (_task(*t) for t in tasks)
     else:
         results = _run_pool(tasks, min(n_workers, len(tasks)))
-    for records in tqdm(results, total=len(tasks), desc="mining", unit="video", disable=not progress):
-        manifest.append(records)
-        video_id = str(records[-1]["video_id"])
-        summaries[video_id] = _summary(video_id, str(records[-1].get("path")), records)
-        if on_video is not None:
-            on_video(summaries[video_id])
+    try:
+        for records in tqdm(results, total=len(tasks), desc="mining", unit="video", disable=not progress):
+            manifest.append(records)
+            video_id = str(records[-1]["video_id"])
+            summaries[video_id] = _summary(video_id, str(records[-1].get("path")), records)
+            if on_video is not None:
+                on_video(summaries[video_id])
+    finally:
+        close = getattr(results, "close", None)
+        if close is not None:
+            close()  # an interruption stops the workers now, not when the generator is collected
     return MiningSummary(outdir=str(out), videos=tuple(summaries[ids[p]] for p in paths))

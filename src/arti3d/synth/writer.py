@@ -13,7 +13,7 @@ import logging
 import os
 import zipfile
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from fractions import Fraction
@@ -25,6 +25,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_json_atomic
+from arti3d.io.worker_pool import worker_pool
 from arti3d.synth.clip import SimulatedClip, SynthError, simulate_clip
 from arti3d.synth.config import GENERATOR_VERSION, SynthConfig
 from arti3d.synth.groundtruth import build_result, official_records
@@ -207,7 +208,7 @@ def generate_dataset(config: SynthConfig, outdir: str | os.PathLike[str], num_cl
             results[i] = _worker(job)
             bar.update(1)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with worker_pool(workers) as pool:  # workers end with this process, even when it is killed
             futures = {pool.submit(_worker, job): i for i, job in enumerate(jobs)}
             for fut in as_completed(futures):
                 results[futures[fut]] = fut.result()
