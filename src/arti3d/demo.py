@@ -15,7 +15,7 @@ from pathlib import Path
 
 from arti3d.eval.metrics3d import ArticulationErrors, articulation_errors
 from arti3d.io.output_folder import add_outputs
-from arti3d.pipeline import RunConfig, StageTimes, analyze, prepare_outdir
+from arti3d.pipeline import RunConfig, StageTimes, analyze, load_detector, prepare_outdir
 from arti3d.results import VideoResult
 from arti3d.synth import SynthConfig, generate_clip
 
@@ -45,14 +45,16 @@ def run_demo(outdir: str | Path, *, seed: int = DEMO_SEED, model: str | None = N
     demo or run): a folder of anything else is refused with :class:`arti3d.errors.InputError`.
     """
     out = prepare_outdir(outdir, overwrite)
+    run_cfg = RunConfig() if model is None else RunConfig(model=model)
+    detector = load_detector(run_cfg.model, run_cfg.device)  # a bad --model fails before the clip is made
     staging = Path(tempfile.mkdtemp(prefix="arti3d-demo-"))
     try:
         cfg = SynthConfig(width=size[0], height=size[1], num_frames=num_frames, negative_fraction=0.0,
                           write_frames=False)
         summary = generate_clip(cfg, seed=seed, outdir=staging / "synth")
-        run_cfg = RunConfig() if model is None else RunConfig(model=model)
         times = StageTimes()
-        result = analyze(summary.path / "clip.mp4", out, run_cfg, overwrite=True, progress=progress, times=times)
+        result = analyze(summary.path / "clip.mp4", out, run_cfg, overwrite=True, progress=progress, times=times,
+                         detector=detector)
         add_outputs(out, {f"input/{name}": summary.path / name for name in ("clip.mp4", "gt.json")})
         inputs = out / "input"
         gt = VideoResult.load(inputs / "gt.json")

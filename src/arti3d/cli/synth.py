@@ -8,7 +8,9 @@ import sys
 from pathlib import Path
 
 from arti3d.errors import InputError
+from arti3d.io.output_folder import writable_location
 from arti3d.synth import SynthConfig, generate_dataset, write_preview
+from arti3d.synth.textures import user_photo_paths
 
 NAME = "synth"
 HELP = "generate synthetic videos of people opening/closing doors, drawers, laptops... with exact 3D ground truth"
@@ -39,12 +41,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preview", action="store_true", help="also write OUT/preview.png (a contact sheet)")
 
 
+#: Most clips one command generates, and most worker processes.
+MAX_CLIPS = 1_000_000
+MAX_WORKERS = 256
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in text.lower().split("x"))
     except ValueError as exc:
-        raise InputError(f"--size must look like 640x480. Got {text!r}") from exc
+        raise InputError(f"--size must look like 640x480. Got {text[:40]!r}") from exc
     return w, h
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    if not 0 <= args.clips <= MAX_CLIPS:
+        raise InputError(f"--clips must be in [0, {MAX_CLIPS}]. Got {args.clips}")
+    if not 1 <= args.workers <= MAX_WORKERS:
+        raise InputError(f"--workers must be in [1, {MAX_WORKERS}]. Got {args.workers}")
+    if not 0 <= args.seed < 2**32:
+        raise InputError(f"--seed must be in [0, 2**32). Got {args.seed}")
+    user_photo_paths(args.textures)  # a bad --textures folder is refused before anything is rendered
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"{args.out}: output path exists and is not a folder")
+    writable_location(args.out)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
                              render_frames="keyframes" if args.keyframes_only else "all")
     except ValueError as exc:
         raise InputError(str(exc)) from exc
-    if args.clips < 0 or args.workers < 1:
-        raise InputError(f"--clips must be >= 0 and --workers >= 1. Got {args.clips}, {args.workers}")
+    _check_flags(args)
     if args.clips:
         summaries = generate_dataset(config, args.out, args.clips, args.seed, workers=args.workers)
         positives = sum(s.positive for s in summaries)

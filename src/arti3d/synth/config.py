@@ -8,13 +8,27 @@ seed and stored in that clip's ``gt.json`` (``config.plan``), so a clip is regen
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
-__all__ = ["CATEGORIES", "GENERATOR_VERSION", "SynthConfig"]
+__all__ = ["CATEGORIES", "FRAME_BYTES_PER_PX", "GENERATOR_VERSION", "MAX_FPS", "MAX_MEMORY_BYTES", "MAX_SIDE_PX",
+           "RENDER_BYTES_PER_PX", "SynthConfig"]
 
 #: Bumped whenever the same (config, seed) would give different bytes.
 GENERATOR_VERSION = "synth-1"
+
+#: Largest frame side (px). libx264 refuses wider frames than 16384 px and more than ~8192 x 8192 in all;
+#: 4096 keeps a 4K clip's memory near 1 GiB (see :data:`RENDER_BYTES_PER_PX`).
+MAX_SIDE_PX = 4096
+#: Highest frame rate (frames per second).
+MAX_FPS = 1000.0
+#: Bytes a pixel the generator keeps for each rendered frame: RGB 3, depth 4, three masks 3.
+FRAME_BYTES_PER_PX = 10
+#: Bytes a pixel of the renderer's working buffers for the frame being drawn (measured: ~100 at 1280 x 960).
+RENDER_BYTES_PER_PX = 120
+#: Largest memory estimate of one clip accepted (bytes); each worker process renders one clip at a time.
+MAX_MEMORY_BYTES = 8 * 2**30
 
 #: The paper's ten categories (section 4 of the paper), plus the sliding door (a translation).
 CATEGORIES: tuple[str, ...] = (
@@ -67,8 +81,13 @@ class SynthConfig:
             raise ValueError(f"SynthConfig width/height must be even (H.264). Got {self.width}x{self.height}")
         if not isinstance(self.num_frames, int) or self.num_frames < 2:
             raise ValueError(f"SynthConfig.num_frames must be an integer >= 2. Got {self.num_frames!r}")
-        if not self.fps > 0:
-            raise ValueError(f"SynthConfig.fps must be positive (frames per second). Got {self.fps}")
+        if max(self.width, self.height) > MAX_SIDE_PX:
+            raise ValueError(f"SynthConfig width/height must be at most {MAX_SIDE_PX} px (H.264 level limits; the "
+                             f"renderer needs about {RENDER_BYTES_PER_PX} bytes a pixel). Got "
+                             f"{self.width}x{self.height}")
+        if not (isinstance(self.fps, int | float) and math.isfinite(self.fps) and 0 < self.fps <= MAX_FPS):
+            raise ValueError(f"SynthConfig.fps must be a finite frame rate in (0, {MAX_FPS}] frames per second. "
+                             f"Got {self.fps}")
         if not 0.0 <= self.negative_fraction <= 1.0:
             raise ValueError(f"SynthConfig.negative_fraction must be in [0, 1]. Got {self.negative_fraction}")
         unknown = [c for c in self.categories if c not in CATEGORIES]
@@ -84,6 +103,21 @@ class SynthConfig:
             raise ValueError(f"SynthConfig.shake must be in [0, 5]. Got {self.shake}")
         if self.max_attempts < 1:
             raise ValueError(f"SynthConfig.max_attempts must be >= 1. Got {self.max_attempts}")
+        need = self.memory_estimate_bytes
+        if need > MAX_MEMORY_BYTES:
+            raise ValueError(f"SynthConfig: a clip of {self.num_frames} frames at {self.width}x{self.height} needs "
+                             f"about {need / 2**30:.1f} GiB of memory (every rendered frame's RGB, depth and masks "
+                             f"are kept, {FRAME_BYTES_PER_PX} bytes a pixel, plus {RENDER_BYTES_PER_PX} a pixel "
+                             f"while rendering); at most {MAX_MEMORY_BYTES / 2**30:.0f} GiB: use fewer frames or "
+                             "a smaller size")
+
+    @property
+    def memory_estimate_bytes(self) -> int:
+        """Rough peak memory of one clip (bytes): the kept frames plus one frame being rendered."""
+        step = max(1, self.keyframe_step)
+        keyframes = len(range(step // 2, self.num_frames, step))  # no tuple: num_frames may be absurd
+        rendered = keyframes if self.render_frames == "keyframes" else self.num_frames
+        return (FRAME_BYTES_PER_PX * rendered + RENDER_BYTES_PER_PX) * self.width * self.height
 
     @property
     def keyframes(self) -> tuple[int, ...]:

@@ -9,12 +9,14 @@ category, motion type and per-frame angle or displacement. Negative clips say "n
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.errors import InputError
 from arti3d.io.atomic import write_bytes_atomic
 from arti3d.results import VideoResult
 
@@ -65,8 +67,6 @@ def draw_frame(rgb: NDArray[np.uint8], result: VideoResult, extra: dict[str, NDA
 def write_preview(outdir: str | os.PathLike[str], path: str | os.PathLike[str] | None = None,
                   max_clips: int = 12) -> Path:
     """Write a contact sheet PNG of the clips under ``outdir/clips`` (default ``outdir/preview.png``)."""
-    from arti3d.errors import InputError
-
     root = Path(outdir)
     clips = sorted(p for p in (root / "clips").glob("*") if (p / "gt.json").is_file())[:max_clips]
     if not clips:
@@ -74,8 +74,12 @@ def write_preview(outdir: str | os.PathLike[str], path: str | os.PathLike[str] |
     rows = []
     for folder in clips:
         result = VideoResult.load(folder / "gt.json")
-        with np.load(folder / "extra.npz") as data:
-            extra = {k: data[k] for k in ("visible", "amodal", "person")}
+        try:
+            with np.load(folder / "extra.npz") as data:
+                extra = {k: data[k] for k in ("visible", "amodal", "person")}
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+            raise InputError(f"{folder / 'extra.npz'}: not a readable extra.npz ({type(exc).__name__}: "
+                             f"{exc})") from None
         n = len(result.video.frame_indices)
         tiles = []
         for pos in (0, n // 2, n - 1):
