@@ -273,3 +273,28 @@ def test_overlay_that_cannot_be_encoded_fails_before_the_work(tmp_path: Path, mo
         analyze(tmp_path / "small.png", tmp_path / "out", RunConfig(person_mask=False), detector=MustNotRun(),  # type: ignore[arg-type]
                 progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_hostile_paths_and_files(tmp_path: Path, capsys: pytest.CaptureFixture[str], model_path: Path) -> None:
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    # a PNG that declares 100000 x 100000 pixels (a decompression bomb): refused, never decoded
+    (tmp_path / "bomb.png").write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 100000, 100000,
+                                                                                          8, 2, 0, 0, 0))
+                                        + chunk(b"IDAT", zlib.compress(b"\x00" * 100)) + chunk(b"IEND", b""))
+    (tmp_path / "empty.mp4").write_bytes(b"")
+    (tmp_path / "loop1").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop1")
+    (tmp_path / "binimgs").mkdir()
+    (tmp_path / "binimgs" / "a.jpg").write_bytes(b"\xff\xd8\xff" + bytes(range(256)) * 4)
+    for source, needle in ((tmp_path / "bomb.png", "bomb.png"), (tmp_path / "empty.mp4", "empty"),
+                           (tmp_path / "loop1", "loop1"), (tmp_path / "binimgs", "a.jpg"), (Path("/dev/null"), "null")):
+        code, err = _run([str(source), "-o", str(tmp_path / "out"), "--model", str(model_path)], capsys)
+        _assert_one_line_error(code, err, needle)
+    code, err = _run([str(tmp_path / "bomb.png"), "-o", str(tmp_path / "loop1"), "--model", str(model_path)], capsys)
+    _assert_one_line_error(code, err, "loop1")
+    assert not (tmp_path / "out").exists()

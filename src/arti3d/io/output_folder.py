@@ -178,7 +178,10 @@ def check_output_folder(path: str | os.PathLike[str], *, overwrite: bool,
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: output path exists and is not a folder")
     for given in inputs:
-        source = Path(given).expanduser().resolve()
+        try:
+            source = Path(given).expanduser().resolve()
+        except (OSError, RuntimeError):  # a symlink loop: the reader reports it
+            continue
         if _contains(out, source):
             raise InputError(f"{out}: output folder contains the input {given}; choose another output folder")
     clean_leftovers(out)
