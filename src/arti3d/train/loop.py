@@ -232,5 +232,6 @@ def _first_last(history: list[dict[str, float]]) -> list[dict[str, float]]:
     if not history:
         return []
     n = max(1, len(history) // 10)
-    keys = history[0].keys()
-    return [{k: float(np.mean([h[k] for h in part])) for k in keys} for part in (history[:n], history[-n:])]
+    keys = list(dict.fromkeys(k for h in history for k in h))  # a loss may be absent from some steps (depth)
+    return [{k: float(np.mean(values)) for k in keys if (values := [h[k] for h in part if k in h])}
+            for part in (history[:n], history[-n:])]
