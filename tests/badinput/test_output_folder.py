@@ -185,3 +185,17 @@ def test_read_only_output_folder(tmp_path: Path, tiny_video: Path, capsys: pytes
         assert_one_line_error(code, err, "not writable")
     finally:
         locked.chmod(0o700)
+
+
+def test_a_users_folder_is_refused_without_walking_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    home = tmp_path / "home"
+    (home / "deep" / "er").mkdir(parents=True)
+    for i in range(5):
+        (home / f"f{i}.txt").write_text("x")
+
+    def no_walk(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a folder without arti3d's marker was walked")
+
+    monkeypatch.setattr(os, "walk", no_walk)
+    with pytest.raises(InputError, match=r"deep/, f0\.txt, f1\.txt and more"):
+        _analyze(tmp_path / "never-read.mp4", home, overwrite=True)

@@ -72,17 +72,31 @@ def _files_below(folder: Path) -> list[str]:
     return sorted(out)
 
 
-def foreign_entries(folder: Path) -> list[str]:
-    """Entries of ``folder`` that arti3d did not write: unlisted files, and folders holding none of its files."""
+def foreign_entries(folder: Path, limit: int | None = None) -> list[str]:
+    """Entries of ``folder`` that arti3d did not write: unlisted files, and folders holding none of its files
+    (folders end with ``/``). At most ``limit`` are returned; a folder without a marker is not walked (every
+    entry in it is foreign), so checking a large folder of the user's costs one listing."""
     owned = owned_files(folder)
+    if not owned:
+        names = sorted(e.name + ("/" if e.is_dir() and not e.is_symlink() else "") for e in folder.iterdir()
+                       if e.name != MARKER_NAME)
+        return names[:limit]
     implied = {p.as_posix() for f in owned for p in Path(f).parents if p != Path(".")}
-    foreign = [f for f in _files_below(folder) if f not in owned]
-    for root, dirs, _ in os.walk(folder):
+    foreign: list[str] = []
+    for root, dirs, files in os.walk(folder):
         base = Path(root).relative_to(folder)
-        foreign += [(base / d).as_posix() + "/" for d in dirs
-                    if (base / d).as_posix() not in implied and not (Path(root) / d).is_symlink()
-                    and not any(f.startswith((base / d).as_posix() + "/") for f in foreign)]
-    return sorted(foreign)
+        for name in files + [d for d in dirs if (Path(root) / d).is_symlink()]:
+            rel = (base / name).as_posix()
+            if rel != MARKER_NAME and rel not in owned:
+                foreign.append(rel)
+        for d in list(dirs):
+            rel = (base / d).as_posix()
+            if rel not in implied and not (Path(root) / d).is_symlink():
+                foreign.append(rel + "/")
+                dirs.remove(d)  # everything below a foreign folder is foreign: no need to look inside
+        if limit is not None and len(foreign) >= limit:
+            break
+    return sorted(foreign)[:limit]
 
 
 # --------------------------------------------------------------------------------------------- checks
@@ -191,9 +205,9 @@ def check_output_folder(path: str | os.PathLike[str], *, overwrite: bool,
         except OSError as exc:
             raise InputError(f"{out}: output folder cannot be read ({exc.strerror or exc})") from None
         if entries:
-            foreign = foreign_entries(out)
+            foreign = foreign_entries(out, limit=4)
             if foreign:
-                shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+                shown = ", ".join(foreign[:3]) + (" and more" if len(foreign) > 3 else "")
                 raise InputError(f"{out}: output folder is not empty and holds files arti3d did not write "
                                  f"({shown}); --overwrite only replaces arti3d's own outputs: choose a new folder")
             if not overwrite:
@@ -242,7 +256,7 @@ def _commit(tmp: Path, out: Path) -> None:
     if not out.exists():
         tmp.rename(out)
         return
-    foreign = foreign_entries(out)  # checked again: the folder may have changed during the run
+    foreign = foreign_entries(out, limit=3)  # checked again: the folder may have changed during the run
     if foreign:
         raise InputError(f"{out}: files arti3d did not write appeared during the run ({', '.join(foreign[:3])}); "
                          "nothing was replaced")
