@@ -78,6 +78,8 @@ def test_hostile_training_configs(tmp_path: Path, capsys: pytest.CaptureFixture[
               **{f"toml_{k}": v for k, v in write_corpus(tmp_path / "toml", {
                   "binary": BINARY, "huge_int": "batch_size = " + "9" * 5000, "inf": "lr = inf",
                   "deep": "x = " + "[" * 5000 + "]" * 5000, "truncated": "[data\ntrain_json = 'a", "array": "= [1]",
+                  "stages_int": "out_dir = 'o'\nstages = 5\n", "data_int": "out_dir = 'o'\ndata = 5\n",
+                  "stages_list": "out_dir = 'o'\nstages = [1, 2]\n", "out_dir_int": "out_dir = 5\n",
               }, ".toml").items()}}
     corpus["folder"] = tmp_path / "folder.toml"
     corpus["folder"].mkdir()

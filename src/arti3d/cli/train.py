@@ -38,7 +38,11 @@ def _check_config_file(path: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     """Train and print where the weights went."""
     _check_config_file(Path(args.config))
-    cfg = load_train_config(args.config)
+    try:
+        cfg = load_train_config(args.config)
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:  # a field of the wrong type
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise InputError(f"{args.config}: not a valid training config ({reason})") from None
     if args.device is not None:
         cfg = dataclasses.replace(cfg, device=args.device)
     result = train(cfg, resume=not args.no_resume, progress=not args.no_progress)
