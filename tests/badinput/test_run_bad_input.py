@@ -213,7 +213,7 @@ def test_bad_intrinsics_fail_before_any_work(tmp_path: Path, capsys: pytest.Capt
 def test_hostile_numeric_flags(tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny_video: Path) -> None:
     for flags in (["--fov", "nan"], ["--fov", "400"], ["--score-threshold", "inf"], ["--stride", "-3"],
                   ["--threads", "0"], ["--start", "5", "--end", "2"], ["--stride", "9" * 5000], ["--device", "tpu"],
-                  ["--no-such-flag"]):
+                  ["--no-such-flag"], ["--formats", ""], ["--formats", ",,"], ["--formats", "../x"]):
         code, err = _run([str(tiny_video), "-o", str(tmp_path / "out"), *flags], capsys)
         _assert_one_line_error(code, err)
     assert not (tmp_path / "out").exists()

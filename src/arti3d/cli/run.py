@@ -81,7 +81,9 @@ def _finite_float(text: str) -> float:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """Fill a :class:`RunConfig` from parsed flags (ValueError -> InputError with the flag's message)."""
-    formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
+    formats = tuple(dict.fromkeys(f.strip() for f in args.formats.split(",") if f.strip()))
+    if not formats:
+        raise InputError(f"--formats must name at least one of {','.join(ALL_FORMATS)}. Got {args.formats!r}")
     try:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
                          hfov_deg=args.fov, intrinsics=args.intrinsics,
