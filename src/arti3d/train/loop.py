@@ -32,6 +32,7 @@ from arti3d.io.atomic import atomic_write
 from arti3d.train.augment import make_example
 from arti3d.train.config import StageConfig, TrainConfig
 from arti3d.train.data import Sample, read_cached_set
+from arti3d.train.distributed import SINGLE, World, barrier, device_for, process_group, world_from_env, wrap_model
 from arti3d.train.doordetect import doordetect_samples
 from arti3d.train.pretrained import check_pretrained_fits, load_pretrained_backbone
 
@@ -115,9 +116,9 @@ def _autocast(device: torch.device, enabled: bool) -> contextlib.AbstractContext
 
 
 def _batch(samples: Sequence[Sample], cfg: TrainConfig, dcfg: DetectorConfig, global_step: int,
-           device: torch.device, real: Sequence[Sample] = (),
+           device: torch.device, real: Sequence[Sample] = (), world: World = SINGLE,
            ) -> tuple[list[torch.Tensor], list[dict[str, torch.Tensor]]]:
-    rng = np.random.default_rng([cfg.seed, global_step])
+    rng = np.random.default_rng([cfg.seed, global_step, world.rank] if world.distributed else [cfg.seed, global_step])
     picks = rng.integers(0, len(samples), size=cfg.batch_size)
     chosen = [samples[int(i)] for i in picks]
     if real:
@@ -134,16 +135,27 @@ def _batch(samples: Sequence[Sample], cfg: TrainConfig, dcfg: DetectorConfig, gl
 
 def train(cfg: TrainConfig, *, resume: bool = True, progress: bool = True,
           on_step: Callable[[int, dict[str, float]], None] | None = None) -> TrainResult:
-    """Run every stage of ``cfg``; resumes from ``out_dir/checkpoint.pt`` when present and ``resume``."""
+    """Run every stage of ``cfg``; resumes from ``out_dir/checkpoint.pt`` when present and ``resume``.
+
+    Under torchrun (``WORLD_SIZE`` > 1) the processes train data-parallel (:mod:`arti3d.train.distributed`).
+    """
+    world = world_from_env()
+    device = device_for(world, torch.device(cfg.device))
+    with process_group(world, device):
+        return _train(cfg, world, device, resume=resume, progress=progress and world.is_main, on_step=on_step)
+
+
+def _train(cfg: TrainConfig, world: World, device: torch.device, *, resume: bool, progress: bool,
+           on_step: Callable[[int, dict[str, float]], None] | None) -> TrainResult:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    device = torch.device(cfg.device)
     if cfg.num_threads is not None:
         torch.set_num_threads(cfg.num_threads)
     dcfg = detector_config(cfg)
     samples = read_cached_set(cfg.data.train_json, image_root=cfg.data.image_root,
                               keep_negatives=cfg.data.keep_negatives, max_images=cfg.data.max_images)
-    _LOG.info("training %s on %d images from %s", dcfg.name, len(samples), cfg.data.train_json)
+    _LOG.info("training %s on %d images from %s (process %d of %d)", dcfg.name, len(samples), cfg.data.train_json,
+              world.rank + 1, world.size)
     real = doordetect_samples(cfg.data.doordetect_root, cfg.data.doordetect_split) if cfg.data.doordetect_root else []
     torch.manual_seed(cfg.seed)
     model: ArtiRCNN = load_model(cfg.init_weights) if cfg.init_weights else build_model(dcfg)
@@ -168,14 +180,17 @@ def train(cfg: TrainConfig, *, resume: bool = True, progress: bool = True,
         stage = cfg.stages[stage_idx]
         first = start_step if stage_idx == start_stage else 0
         summary.extend(_run_stage(model, stage, stage_idx, first, offset, (samples, real), cfg, dcfg, device,
-                                  opt_state if stage_idx == start_stage else None, progress, on_step))
+                                  opt_state if stage_idx == start_stage else None, progress, on_step, world))
         offset += stage.steps
     total = sum(s.steps for s in cfg.stages)
-    weights = save_weights(model, out / FINAL, half=cfg.half_weights,
-                           meta={"steps": total, "train_json": cfg.data.train_json, "seed": cfg.seed,
-                                 "doordetect": cfg.data.doordetect_root and cfg.data.doordetect_split,
-                                 "pretrained": cfg.pretrained,
-                                 "stages": [dataclasses.asdict(s) for s in cfg.stages]})
+    weights = out / FINAL
+    if world.is_main:
+        save_weights(model, weights, half=cfg.half_weights,
+                     meta={"steps": total, "train_json": cfg.data.train_json, "seed": cfg.seed,
+                           "doordetect": cfg.data.doordetect_root and cfg.data.doordetect_split,
+                           "pretrained": cfg.pretrained, "processes": world.size,
+                           "stages": [dataclasses.asdict(s) for s in cfg.stages]})
+    barrier(world)
     return TrainResult(weights_path=weights, steps=total, wall_s=time.perf_counter() - t0, losses=tuple(summary))
 
 
@@ -183,8 +198,10 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
                pools: tuple[Sequence[Sample], Sequence[Sample]], cfg: TrainConfig, dcfg: DetectorConfig,
                device: torch.device,
                opt_state: dict[str, Any] | None, progress: bool,
-               on_step: Callable[[int, dict[str, float]], None] | None) -> list[dict[str, float]]:
+               on_step: Callable[[int, dict[str, float]], None] | None, world: World = SINGLE,
+               ) -> list[dict[str, float]]:
     _apply_freeze(model, stage)
+    net = wrap_model(model, world, device)
     opt = _optimizer(model, cfg, stage.lr)
     if opt_state is not None and first_step > 0:
         opt.load_state_dict(opt_state)
@@ -195,13 +212,13 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
     started = time.perf_counter()
     for step in bar:
         global_step = offset + step
-        torch.manual_seed(cfg.seed * 1_000_003 + global_step)
+        torch.manual_seed(cfg.seed * 1_000_003 + global_step + 7_919 * world.rank)
         _set_train_mode(model, stage)
-        images, targets = _batch(pools[0], cfg, dcfg, global_step, device, pools[1])
+        images, targets = _batch(pools[0], cfg, dcfg, global_step, device, pools[1], world)
         for group in opt.param_groups:
             group["lr"] = _lr_at(step, stage, cfg.warmup_steps)
         with _autocast(device, cfg.bf16):
-            losses = model(images, targets, tasks=stage.tasks)
+            losses = net(images, targets, tasks=stage.tasks)
         if not isinstance(losses, dict):
             raise TypeError("the model returned detections in training mode")
         total = sum(v.float() for v in losses.values())
@@ -217,13 +234,15 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
                                                             for k, v in values.items() if k != "total"})
         if on_step is not None:
             on_step(global_step, values)
-        if (step + 1) % cfg.log_every == 0:
+        if (step + 1) % cfg.log_every == 0 and world.is_main:
             _LOG.info("%s step %d/%d lr %.2e %.0f s %s", stage.name, step + 1, stage.steps,
                       opt.param_groups[0]["lr"], time.perf_counter() - started,
                       " ".join(f"{k}={v:.4f}" for k, v in values.items()))
         if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == stage.steps:
             nxt = (stage_idx, step + 1) if step + 1 < stage.steps else (stage_idx + 1, 0)
-            _save_checkpoint(ckpt_path, model, opt, nxt[0], nxt[1], cfg)
+            if world.is_main:
+                _save_checkpoint(ckpt_path, model, opt, nxt[0], nxt[1], cfg)
+            barrier(world)
     bar.close()
     return _first_last(history)
 
