@@ -209,3 +209,33 @@ def test_sigkilled_export_leaves_a_folder_the_next_run_removes(tmp_path: Path, t
     # the model is missing, so this run fails, but only after the check of the output folder removed the leftover
     assert code == 2 and "unused.pt" in capsys.readouterr().err
     assert not leftover.exists() and not out.exists()
+
+
+_SLEEPING_POOL = """
+import sys, time
+from arti3d.io.worker_pool import worker_pool
+
+with worker_pool(2) as pool:  # fork context, as arti3d synth uses
+    futures = [pool.submit(time.sleep, 120) for _ in range(2)]
+    print("started", flush=True)
+    futures[0].result()
+"""
+
+
+@needs_proc
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
+def test_worker_pool_workers_end_with_their_parent(signum: int) -> None:
+    env = {**os.environ, "PYTHONPATH": str(REPO / "src")}
+    proc = subprocess.Popen([sys.executable, "-c", _SLEEPING_POOL], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == b"started"
+        assert _wait_until(lambda: len(_descendants(proc.pid)) >= 2, 30)
+        children = _descendants(proc.pid)
+        proc.send_signal(signum)
+        proc.wait(30)
+        assert _wait_until(lambda: not any(_alive(c) for c in children), 10), "workers outlived their parent"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
