@@ -208,8 +208,12 @@ def check_output_folder(path: str | os.PathLike[str], *, overwrite: bool,
             foreign = foreign_entries(out, limit=4)
             if foreign:
                 shown = ", ".join(foreign[:3]) + (" and more" if len(foreign) > 3 else "")
+                legacy = not (out / MARKER_NAME).exists() and (out / "result.json").is_file()
+                hint = (f" (outputs of an arti3d older than {MARKER_NAME}? delete the folder yourself)" if legacy
+                        else "")
                 raise InputError(f"{out}: output folder is not empty and holds files arti3d did not write "
-                                 f"({shown}); --overwrite only replaces arti3d's own outputs: choose a new folder")
+                                 f"({shown}){hint}; --overwrite only replaces arti3d's own outputs: choose a new "
+                                 "folder")
             if not overwrite:
                 raise InputError(f"{out}: output folder is not empty (pass --overwrite to replace it)")
     writable_location(out)
