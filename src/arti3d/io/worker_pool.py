@@ -6,7 +6,8 @@ tracker with it. Workers of :func:`worker_pool` watch their parent (a thread pol
 exit as soon as it is gone; an exception or interruption in the parent (``KeyboardInterrupt``, arti3d's
 SIGTERM handling) cancels the pending tasks and terminates the running ones instead of waiting for them.
 Workers ignore SIGINT (Ctrl-C reaches the whole process group: the parent stops them) and take the default
-action on SIGTERM.
+action on SIGTERM. The parent holds SIGINT/SIGTERM while it starts a worker, so that an interruption never
+leaves a half-started worker printing a traceback.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from multiprocessing.context import BaseContext
 from typing import Any
 
@@ -34,7 +35,34 @@ def _watch_parent(parent_pid: int) -> None:
         time.sleep(PARENT_POLL_S)
 
 
+_DEFERRED = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM while a worker is being started: an interruption half-way through sending a spawned
+    worker its start-up data would make it die with a traceback ("EOFError: Ran out of input")."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)  # a held signal is delivered now
+
+
+class _Pool(ProcessPoolExecutor):
+    """A ``ProcessPoolExecutor`` that starts its workers (inside ``submit``) with interruptions held."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        with _signals_deferred():
+            return super().submit(fn, *args, **kwargs)
+
+
 def _init_worker(parent_pid: int, initializer: Callable[..., Any] | None, initargs: tuple[Any, ...]) -> None:
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _DEFERRED)  # started with them held (see _signals_deferred)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if os.getppid() != parent_pid:  # the parent died while this worker was starting
@@ -69,8 +97,8 @@ def worker_pool(workers: int, mp_context: BaseContext | None = None,
 
     On normal exit the pool is shut down after its tasks; on any exception the workers are stopped at once.
     """
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp_context, initializer=_init_worker,
-                               initargs=(os.getpid(), initializer, initargs))
+    pool = _Pool(max_workers=workers, mp_context=mp_context, initializer=_init_worker,
+                 initargs=(os.getpid(), initializer, initargs))
     try:
         yield pool
     except BaseException:
