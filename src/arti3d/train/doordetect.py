@@ -6,7 +6,7 @@ README) gives YOLO boxes ``<class> <cx> <cy> <w> <h>`` relative to the image siz
 ``dev.txt`` id lists. It has no masks, axes, planes or articulation state: every part becomes a training box
 and the labels below are *derived* from the box and its handle (:class:`WeakLabelRule`).
 
-The weak-label rule (measured precision in ``src/arti3d/models/MODEL_CARD-lite-real-v2.md``):
+The weak-label rule (its precision, checked by eye, is in ``src/arti3d/models/MODEL_CARD.md``):
 
 1. A handle belongs to the smallest part box that contains its centre.
 2. **Drawer** (translation) when the front is wider than tall (``w / h >= drawer_min_aspect``) and its
