@@ -24,7 +24,8 @@ Angles
 
 Planes
     A plane is a unit normal n and an offset d in metres with n . X = d for points X on it. We keep
-    d > 0, i.e. n points from the camera towards the plane (official spec section 0.3).
+    d > 0, i.e. n points from the camera towards the plane (the authors' code stores n d as one
+    3-vector, whose normalisation always points that way).
 
 Rotations
     Right-hand rule about the stored unit axis direction; column vectors only: X' = R X + t.
@@ -37,6 +38,9 @@ Other frames, reached only through the converters below
       z up. Used only at official-format boundaries (checkpoints, dataset JSON).
     * glTF / web frame: x right, y up, z backwards (camera looks along -Z): the camera frame with
       y and z negated.
+    * annotated normals of the authors' ``cached_set`` test split: (g0, g1, g2) is the camera-frame normal
+      (g0, -g1, g2), not renormalised (that is how the authors' evaluator reads them). Our own
+      ``cached_set`` files (annotations with ``plane_offset_m``) store camera-frame unit normals.
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ __all__ = [
     "camera_to_gltf",
     "camera_to_official",
     "gltf_to_camera",
+    "official_annotation_normal_to_camera",
     "official_to_camera",
 ]
 
@@ -65,8 +70,8 @@ def official_to_camera(vectors: ArrayLike) -> NDArray[np.float64]:
     Axis by axis: x_cam = x_S, y_cam = -z_S, z_cam = y_S, i.e. (a, b, c) -> (a, -c, b).
     Works for points, directions and plane vectors n*d alike (it is a rotation).
 
-    >>> official_to_camera([0.0, 1.0, 0.0]).tolist()
-    [0.0, 0.0, 1.0]
+    >>> official_to_camera([1.0, 2.0, 3.0]).tolist()
+    [1.0, -3.0, 2.0]
     """
     arr = _as_vectors(vectors, "vectors")
     return np.stack([arr[..., 0], -arr[..., 2], arr[..., 1]], axis=-1)
@@ -94,3 +99,14 @@ def camera_to_gltf(vectors: ArrayLike) -> NDArray[np.float64]:
 def gltf_to_camera(vectors: ArrayLike) -> NDArray[np.float64]:
     """glTF/web frame to the camera frame: (x, y, z) -> (x, -y, -z)."""
     return camera_to_gltf(vectors)
+
+
+def official_annotation_normal_to_camera(normals: ArrayLike) -> NDArray[np.float64]:
+    """Annotated normal of the authors' ``cached_set`` test split to the camera frame: (g0, g1, g2) ->
+    (g0, -g1, g2), length kept (their evaluator negates component 1 and does not renormalise).
+
+    >>> official_annotation_normal_to_camera([0.0, 0.5, 1.0]).tolist()
+    [0.0, -0.5, 1.0]
+    """
+    arr = _as_vectors(normals, "normals")
+    return np.stack([arr[..., 0], -arr[..., 1], arr[..., 2]], axis=-1)

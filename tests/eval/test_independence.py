@@ -7,10 +7,11 @@ from pathlib import Path
 
 import arti3d.eval
 
-ALLOWED = ("arti3d.eval", "arti3d.results", "arti3d.geometry", "arti3d.errors", "arti3d.io")
+ALLOWED = ("arti3d.eval", "arti3d.results", "arti3d.datasets", "arti3d.geometry", "arti3d.conventions",
+           "arti3d.errors", "arti3d.io")
 
 
-def test_eval_imports_only_records_geometry_errors_and_io() -> None:
+def test_eval_imports_only_records_formats_geometry_errors_and_io() -> None:
     root = Path(arti3d.eval.__file__).parent
     seen = set()
     for path in sorted(root.glob("*.py")):

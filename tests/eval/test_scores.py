@@ -9,11 +9,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arti3d.eval.ea_score import ea_score, gt_segment, pred_segment, segment_angle_rad
-from arti3d.eval.ground_truth import _official_part
+from arti3d.datasets.cached_set import parse_cached_set
+from arti3d.eval.ground_truth import GtPart, gt_part_from_annotation
 from arti3d.eval.recognition import auroc, recognition
 from arti3d.eval.voc_ap import precision_recall, voc_ap
 from tests.eval.factories import det, official_ann
 from tests.tolerances import SPEC_PRINTED_ATOL
+
+
+def _official_part(ann: dict) -> GtPart:
+    record = parse_cached_set({"data": [{"file_name": "c_5.png", "annotations": [ann]}]}, "ann").records[0]
+    return gt_part_from_annotation(record.annotations[0], camera_normals=False)
 
 
 def test_ea_reference_vector_spec_2_5() -> None:
@@ -24,7 +30,7 @@ def test_ea_reference_vector_spec_2_5() -> None:
 
 def test_ea_reference_end_to_end_from_annotation_and_prediction() -> None:
     # GT box (100, 50, 300, 400), annotated axis (120, 60)-(130, 390); prediction t = 178 deg, q = 0.70.
-    part = _official_part(official_ann(), "ann", camera_normals=False)
+    part = _official_part(official_ann())
     np.testing.assert_allclose(part.official_rotation_axis, [0.0302891, -0.9995412, 0.7496559],
                                atol=SPEC_PRINTED_ATOL)
     assert gt_segment(part, "official", 640, 480) == (118, 0, 132, 479)
@@ -36,7 +42,7 @@ def test_ea_reference_end_to_end_from_annotation_and_prediction() -> None:
 
 
 def test_ea_strict_lines_are_exact_and_close_to_official() -> None:
-    part = _official_part(official_ann(), "ann", camera_normals=False)
+    part = _official_part(official_ann())
     g = gt_segment(part, "strict", 640, 480)
     assert g is not None
     # The exact line through (120, 60) and (130, 390) meets y = 0 at x = 120 - 60 / 33 and y = 479 at

@@ -66,7 +66,7 @@ def test_official_records_merge_and_ignore_their_normals(tmp_path, toy):
     path.write_text(json.dumps({"data": [{"file_name": "a.jpg", "annotations": [{"bbox": [1, 2]}]}]}))
     with pytest.raises(SchemaError, match=r"data\[0\]\.annotations\[0\]"):
         read_cached_set(path)
-    with pytest.raises(InputError, match="not found"):
+    with pytest.raises(InputError, match="no such file"):
         read_cached_set(tmp_path / "missing.json")
 
 

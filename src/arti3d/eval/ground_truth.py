@@ -6,16 +6,16 @@ Frame: pixels of each ground-truth frame (u right, v down, boxes xyxy); normals 
 frame (``arti3d.conventions``). Every reader returns a :class:`GroundTruth`, a map from
 (clip name, frame index) to :class:`GtFrame`.
 
-Official JSON (spec section 7.2): one record per keyframe and per annotated box; ``file_name`` is
-``<clip name>_<frame offset>.<ext>``. Records sharing a file name (the generator's way of storing several
-boxes in one keyframe) are merged into one :class:`GtFrame` whose ``records`` keep the original grouping,
-because the ``official`` protocol evaluates each record on its own. The annotated ``normal`` is converted
-as the authors' evaluator does, (g0, g1, g2) -> (g0, -g1, g2), and kept unnormalised (spec 6.4 step 2),
-unless the file is our synthetic one (annotations carry ``plane_offset_m``, contract 3), whose normals are
-already in the camera frame.
+Official JSON (read by :mod:`arti3d.datasets.cached_set`): one record per keyframe and per annotated box;
+``file_name`` is ``<clip name>_<frame offset>.<ext>``. Records sharing a file name (the authors' generator
+stored several boxes of one keyframe that way) are merged into one :class:`GtFrame` whose ``records`` keep
+the original grouping, because the ``official`` protocol evaluates each record on its own. The annotated
+``normal`` is converted as the authors' evaluator does
+(:func:`arti3d.conventions.official_annotation_normal_to_camera`, not renormalised), unless the file is
+one of ours (annotations carry ``plane_offset_m``), whose normals are already in the camera frame.
 
-Synthetic ground truth (contract 3): ``DIR/clips/<clip_id>/gt.json`` are :class:`VideoResult` files with
-one detection per visible part and the exact 3D articulation; every frame of the clip is listed.
+Synthetic ground truth (``arti3d synth``): ``DIR/clips/<clip_id>/gt.json`` are :class:`VideoResult` files
+with one detection per visible part and the exact 3D articulation; every frame of the clip is listed.
 
 :func:`load_ground_truth` tells the formats apart by content: a folder with ``clips/*/gt.json``
 (synthetic), a DoorDetect folder (``labels/`` and ``images/``) or one of its split files (``dev.txt``),
@@ -33,7 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from arti3d.errors import SchemaError
+from arti3d.conventions import official_annotation_normal_to_camera
+from arti3d.datasets import cached_set as datasets
+from arti3d.datasets.cached_set import CachedSet, CachedSetAnnotation, DatasetFormatError
+from arti3d.errors import InputError, SchemaError
 from arti3d.eval.errors import EvalInputError
 from arti3d.geometry.axis2d import OFFSET_SCALE_PX, encode_axis, encode_translation_axis
 from arti3d.geometry.boxes import box_center
@@ -47,6 +50,8 @@ __all__ = [
     "PartKind",
     "clip_name_of_result",
     "ground_truth_from_results",
+    "ground_truth_of_cached_set",
+    "gt_part_from_annotation",
     "gt_part_from_detection",
     "gt_part_from_segment",
     "load_ground_truth",
@@ -63,8 +68,6 @@ NormalFrame = Literal["auto", "official", "camera"]
 PartKind = Literal["rotation", "translation", "part"]
 GtFormat = Literal["cached_set", "synthetic", "realvideo", "doordetect"]
 
-#: Official category ids of ``cached_set_<split>.json`` (spec 7.2).
-CATEGORY_KINDS: dict[int, MotionType] = {0: "rotation", 1: "translation"}
 #: File stems that do not name a clip; the folder holding the file names it instead (contract 4).
 GENERIC_STEMS = frozenset({"clip", "result", "gt", "frames"})
 
@@ -180,35 +183,12 @@ def clip_name_of_result(result: VideoResult, path: Path, known: Collection[str] 
 
 
 # --------------------------------------------------------------------------------------------- official JSON
-def _numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple) or len(value) != n:
-        raise EvalInputError(f"{where}: expected a list of {n} numbers. Got {value!r}")
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError) as exc:
-        raise EvalInputError(f"{where}: expected a list of {n} numbers. Got {value!r}") from exc
-    if not all(math.isfinite(v) for v in out):
-        raise EvalInputError(f"{where}: numbers must be finite. Got {value!r}")
-    return out
-
-
-def _segment(value: Any, where: str) -> tuple[float, ...] | None:
+def _segment(value: tuple[float, ...] | None) -> tuple[float, ...] | None:
     if value is None:
         return None
-    seg = _numbers(value, 4, where)
-    return None if (seg[0] == seg[2] and seg[1] == seg[3]) else seg
-
-
-def _official_box(ann: dict[str, Any], where: str) -> Box:
-    x1, y1, a, b = _numbers(ann.get("bbox"), 4, f"{where}.bbox")
-    mode = ann.get("bbox_mode", 0)
-    if mode == 1:  # XYWH_ABS
-        a, b = x1 + a, y1 + b
-    elif mode != 0:
-        raise EvalInputError(f"{where}.bbox_mode: only 0 (XYXY_ABS) and 1 (XYWH_ABS) are supported. Got {mode!r}")
-    if not (x1 <= a and y1 <= b):
-        raise EvalInputError(f"{where}.bbox: expected x1 <= x2 and y1 <= y2. Got {ann.get('bbox')!r}")
-    return (x1, y1, a, b)
+    if len(value) != 4 or not all(math.isfinite(float(v)) for v in value):
+        raise EvalInputError(f"axis: expected 4 finite numbers. Got {value!r}")
+    return None if (value[0] == value[2] and value[1] == value[3]) else tuple(float(v) for v in value)
 
 
 def _encoded_axes(box: Box, rot_seg: tuple[float, ...] | None,
@@ -232,105 +212,69 @@ def gt_part_from_segment(kind: MotionType, box_xyxy_px: Box, axis_segment_px: tu
     """A ground-truth part from a box and an annotated axis segment (x1, y1, x2, y2) of its own ``kind``,
     both in the frame's pixels, with the axis encoded exactly as in an official annotation (``rot_axis`` or
     ``tran_axis``). A segment whose ends coincide is not an axis (no axis annotated)."""
-    seg = None if axis_segment_px is None else _segment(list(axis_segment_px), "axis")
+    seg = _segment(None if axis_segment_px is None else tuple(axis_segment_px))
     axes = _encoded_axes(box_xyxy_px, seg if kind == "rotation" else None, seg if kind == "translation" else None)
     return GtPart(kind=kind, box_xyxy_px=box_xyxy_px, direction_only=direction_only, **axes)
 
 
-def _official_part(ann: Any, where: str, camera_normals: bool) -> GtPart:
-    if not isinstance(ann, dict):
-        raise EvalInputError(f"{where}: expected an annotation object. Got {type(ann).__name__}")
-    kind = CATEGORY_KINDS.get(ann.get("category_id"))  # type: ignore[arg-type]
-    if kind is None:
-        raise EvalInputError(f"{where}.category_id: expected 0 (rotation) or 1 (translation). "
-                             f"Got {ann.get('category_id')!r}")
-    box = _official_box(ann, where)
-    axes = _encoded_axes(box, _segment(ann.get("rot_axis"), f"{where}.rot_axis"),
-                         _segment(ann.get("tran_axis"), f"{where}.tran_axis"))
+def gt_part_from_annotation(ann: CachedSetAnnotation, camera_normals: bool) -> GtPart:
+    """A ground-truth part from a ``cached_set`` annotation; its ``normal`` is converted with
+    :func:`~arti3d.conventions.official_annotation_normal_to_camera` unless ``camera_normals``. Both axes
+    are read whatever the kind, as the authors' evaluator does."""
+    box = tuple(float(v) for v in ann.box_xyxy_px)
+    axes = _encoded_axes(box, _segment(ann.rot_axis_px), _segment(ann.tran_axis_px))  # type: ignore[arg-type]
     normal = None
-    if ann.get("normal") is not None:
-        g = _numbers(ann["normal"], 3, f"{where}.normal")
-        normal = g if camera_normals else (g[0], -g[1], g[2])
-    return GtPart(kind=kind, box_xyxy_px=box, normal=normal, **axes)
-
-
-def _clip_and_offset(file_name: Any, where: str) -> tuple[str, int]:
-    if not isinstance(file_name, str) or not file_name:
-        raise EvalInputError(f"{where}.file_name: expected a keyframe path. Got {file_name!r}")
-    clip, _, offset = Path(file_name).stem.rpartition("_")
-    if not clip or not offset.isdigit():
-        raise EvalInputError(f"{where}.file_name: expected '<clip name>_<frame offset>.<ext>'. Got {file_name!r}")
-    return clip, int(offset)
-
-
-def _uses_camera_normals(records: list[Any], normal_frame: NormalFrame) -> bool:
-    if normal_frame != "auto":
-        return normal_frame == "camera"
-    return any(isinstance(r, dict) and any(isinstance(a, dict) and "plane_offset_m" in a
-                                           for a in r.get("annotations") or ()) for r in records)
-
-
-def _record_size(rec: dict[str, Any], where: str) -> tuple[int, int]:
-    try:
-        width, height = int(rec.get("width", 640)), int(rec.get("height", 480))
-    except (TypeError, ValueError) as exc:
-        raise EvalInputError(f"{where}: width/height must be integers") from exc
-    if width <= 0 or height <= 0:
-        raise EvalInputError(f"{where}: width/height must be positive. Got {width}x{height}")
-    return width, height
+    if ann.normal is not None:
+        g = tuple(float(v) for v in ann.normal)
+        normal = g if camera_normals else tuple(official_annotation_normal_to_camera(g).tolist())
+    return GtPart(kind=ann.kind, box_xyxy_px=box, normal=normal, **axes)  # type: ignore[arg-type]
 
 
 def read_cached_set(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
-    """Read an official-format ``cached_set_<split>.json`` (spec 7.2).
+    """Read a ``cached_set_<split>.json`` (:mod:`arti3d.datasets.cached_set`) as ground truth.
 
     Args:
         path: the JSON file.
-        normal_frame: frame of the annotations' ``normal``: "official" (converted with (g0, -g1, g2)),
-            "camera" (used as is), or "auto" (camera when the annotations carry ``plane_offset_m``).
+        normal_frame: frame of the annotations' ``normal``: "official" (converted with
+            :func:`~arti3d.conventions.official_annotation_normal_to_camera`), "camera" (used as is), or "auto"
+            (camera when the annotations carry ``plane_offset_m``, as ours do).
 
     Raises:
         EvalInputError: naming the file and the record/field on any problem.
     """
-    p = Path(path)
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise EvalInputError(f"{p}: no such file") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise EvalInputError(f"{p}: not valid JSON ({exc})") from exc
-    return _parse_cached_set(doc, p, normal_frame)
+        return ground_truth_of_cached_set(datasets.read_cached_set(path), normal_frame)
+    except InputError as exc:
+        raise EvalInputError(str(exc)) from None
 
 
-def _parse_cached_set(doc: Any, p: Path, normal_frame: NormalFrame) -> GroundTruth:
-    records = doc.get("data") if isinstance(doc, dict) else None
-    if not isinstance(records, list):
-        raise EvalInputError(f"{p}: expected an object with a 'data' list of keyframe records (spec 7.2)")
-    camera_normals = _uses_camera_normals(records, normal_frame)
+def ground_truth_of_cached_set(cached: CachedSet, normal_frame: NormalFrame = "auto") -> GroundTruth:
+    """The key frames of a parsed ``cached_set`` as ground truth. Records sharing a file name are merged into
+    one :class:`GtFrame` whose ``records`` keep the original grouping (the ``official`` protocol scores each
+    record on its own).
+
+    Raises:
+        EvalInputError: a file name that is not ``<clip name>_<frame offset>.<ext>``.
+    """
+    camera_normals = cached.camera_normals if normal_frame == "auto" else normal_frame == "camera"
     parts: dict[tuple[str, int], list[GtPart]] = {}
     groups: dict[tuple[str, int], list[tuple[int, ...]]] = {}
     sizes: dict[tuple[str, int], tuple[int, int]] = {}
-    try:
-        for i, rec in enumerate(records):
-            where = f"data[{i}]"
-            if not isinstance(rec, dict):
-                raise EvalInputError(f"{where}: expected a record object")
-            key = _clip_and_offset(rec.get("file_name"), where)
-            size = _record_size(rec, where)
-            if sizes.setdefault(key, size) != size:
-                raise EvalInputError(f"{where}: size {size} differs from an earlier record of the same keyframe")
-            anns = rec.get("annotations") or []
-            if not isinstance(anns, list):
-                raise EvalInputError(f"{where}.annotations: expected a list")
-            frame_parts = parts.setdefault(key, [])
-            start = len(frame_parts)
-            frame_parts.extend(_official_part(a, f"{where}.annotations[{j}]", camera_normals)
-                               for j, a in enumerate(anns))
-            groups.setdefault(key, []).append(tuple(range(start, len(frame_parts))))
-    except EvalInputError as exc:
-        raise EvalInputError(f"{p}: {exc}") from exc
+    for i, rec in enumerate(cached.records):
+        key = rec.keyframe
+        if key is None:
+            raise EvalInputError(f"{cached.path}: data[{i}].file_name: expected '<clip name>_<frame offset>.<ext>'. "
+                                 f"Got {rec.file_name!r}")
+        if sizes.setdefault(key, (rec.width, rec.height)) != (rec.width, rec.height):
+            raise EvalInputError(f"{cached.path}: data[{i}]: size {(rec.width, rec.height)} differs from an earlier "
+                                 "record of the same keyframe")
+        frame_parts = parts.setdefault(key, [])
+        start = len(frame_parts)
+        frame_parts.extend(gt_part_from_annotation(a, camera_normals) for a in rec.annotations)
+        groups.setdefault(key, []).append(tuple(range(start, len(frame_parts))))
     frames = {key: GtFrame(clip=key[0], frame_index=key[1], width=sizes[key][0], height=sizes[key][1],
                            parts=tuple(parts[key]), records=tuple(groups[key])) for key in parts}
-    return GroundTruth(source=str(p), format="cached_set", frames=frames)
+    return GroundTruth(source=str(cached.path), format="cached_set", frames=frames)
 
 
 # --------------------------------------------------------------------------------------------- synthetic
@@ -413,7 +357,10 @@ def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> G
         return read_synthetic_gt([p], str(p))
     if realvideo.is_realvideo_doc(head):
         return realvideo.parse_realvideo(head, p)
-    truth = _parse_cached_set(head, p, normal_frame)
+    try:
+        truth = ground_truth_of_cached_set(datasets.parse_cached_set(head, p), normal_frame)
+    except DatasetFormatError as exc:
+        raise EvalInputError(str(exc)) from None
     beside = {f.parent.name: f for f in sorted(p.parent.glob("clips/*/gt.json"))}
     clips = {c for c, _ in truth.frames}
     found = [c for c in sorted(clips) if c in beside]

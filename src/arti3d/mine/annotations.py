@@ -1,4 +1,4 @@
-"""Annotations made on clip mosaics -> the official ``cached_set_<split>.json`` (spec §7.2).
+"""Annotations made on clip mosaics -> the official ``cached_set_<split>.json`` (:mod:`arti3d.datasets.cached_set`).
 
 Input (our format; the paper's Hive CSVs are not public): a JSON list, or JSON lines, of clip records::
 
@@ -23,7 +23,6 @@ One record per keyframe holds all its boxes (the official generator repeated the
 
 from __future__ import annotations
 
-import datetime as _dt
 import hashlib
 import math
 import os
@@ -34,9 +33,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from arti3d import __version__
+from arti3d.datasets.cached_set import SPLITS, CachedSetAnnotation, CachedSetRecord, date_created, write_cached_set
 from arti3d.errors import InputError
-from arti3d.io.atomic import write_json_atomic
 from arti3d.io.documents import load_json_document, load_json_lines, read_text_document
 from arti3d.mine.manifest import Manifest
 
@@ -44,8 +42,6 @@ __all__ = ["SPLITS", "ImportConfig", "ImportReport", "MosaicBox", "assign_split"
            "frame_axis_to_mosaic", "frame_box_to_mosaic", "import_annotations", "mosaic_axis_to_frame",
            "mosaic_box_to_frame", "read_mosaic_annotations"]
 
-SPLITS = ("train", "val", "test")
-_CATEGORY = {"rotation": 0, "translation": 1}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -58,7 +54,8 @@ class ImportConfig:
         seed: seeds the split hash and the choice of negatives.
         negatives_per_shot: negative clips taken from each shot that has a positive clip.
         tile_slack: how far (mosaic fraction) a box may overhang its tile (official: 0.35 - 1/3).
-        date_created: ``info.date_created`` (dd/mm/YYYY HH:MM:SS); None: now, UTC.
+        date_created: ``info.date_created`` (dd/mm/YYYY HH:MM:SS); None: ``SOURCE_DATE_EPOCH`` when set, else
+            now, UTC (:func:`arti3d.datasets.cached_set.date_created`).
     """
 
     fractions: tuple[float, float, float] = (0.83, 0.06, 0.11)
@@ -172,7 +169,7 @@ def _parse_box(entry: Any, where: str) -> MosaicBox:
     if not isinstance(entry, dict) or "box" not in entry or "type" not in entry:
         raise InputError(f"{where}: a box needs 'box' and 'type'. Got {entry!r}")
     kind = {"rot": "rotation", "tran": "translation"}.get(str(entry["type"]), str(entry["type"]))
-    if kind not in _CATEGORY:
+    if kind not in ("rotation", "translation"):
         raise InputError(f"{where}: 'type' must be 'rotation' or 'translation'. Got {entry['type']!r}")
     values = [entry["box"]] + ([entry["axis"]] if entry.get("axis") is not None else [])
     for v in values:
@@ -202,9 +199,9 @@ def read_mosaic_annotations(path: str | os.PathLike[str]) -> dict[str, tuple[boo
 
 
 def _positive_records(clip: dict[str, Any], boxes: Sequence[MosaicBox], config: ImportConfig,
-                      skipped: list[str]) -> list[dict[str, Any]]:
+                      skipped: list[str]) -> list[CachedSetRecord]:
     width, height = int(clip["width"]), int(clip["height"])
-    per_tile: dict[int, list[dict[str, Any]]] = {}
+    per_tile: dict[int, list[CachedSetAnnotation]] = {}
     for box in boxes:
         tile = assign_tile(box.box, config.tile_slack)
         if tile is None:
@@ -215,17 +212,18 @@ def _positive_records(clip: dict[str, Any], boxes: Sequence[MosaicBox], config: 
             skipped.append(f"{clip['clip_id']}: box {list(box.box)} is empty inside its tile")
             continue
         axis = mosaic_axis_to_frame(box.axis, tile, width, height) if box.axis is not None else None
-        per_tile.setdefault(tile, []).append({
-            "bbox": pixel_box, "bbox_mode": 0, "category_id": _CATEGORY[box.kind],
-            "rot_axis": axis if box.kind == "rotation" else None,
-            "tran_axis": axis if box.kind == "translation" else None})
+        segment = None if axis is None else (axis[0], axis[1], axis[2], axis[3])
+        per_tile.setdefault(tile, []).append(CachedSetAnnotation(
+            kind=box.kind, box_xyxy_px=(pixel_box[0], pixel_box[1], pixel_box[2], pixel_box[3]),
+            rot_axis_px=segment if box.kind == "rotation" else None,
+            tran_axis_px=segment if box.kind == "translation" else None))
     keyframes = clip["keyframes"]
-    return [{"file_name": keyframes[tile], "height": height, "width": width, "annotations": annotations}
+    return [CachedSetRecord(file_name=keyframes[tile], width=width, height=height, annotations=tuple(annotations))
             for tile, annotations in sorted(per_tile.items())]
 
 
-def _negative_records(clip: dict[str, Any]) -> list[dict[str, Any]]:
-    return [{"file_name": name, "height": int(clip["height"]), "width": int(clip["width"]), "annotations": []}
+def _negative_records(clip: dict[str, Any]) -> list[CachedSetRecord]:
+    return [CachedSetRecord(file_name=name, width=int(clip["width"]), height=int(clip["height"]))
             for name in clip["keyframes"]]
 
 
@@ -262,7 +260,7 @@ def import_annotations(outdir: str | os.PathLike[str], annotations: str | os.Pat
     sources = {vid: str(r.get("source", vid)) for vid, r in manifest.completed().items()}
     labels = read_mosaic_annotations(annotations)
     skipped = [f"{c}: not a written clip of {manifest.path}" for c in sorted(labels) if c not in clips]
-    records: dict[str, tuple[list[dict[str, Any]], list[dict[str, Any]]]] = {s: ([], []) for s in SPLITS}
+    records: dict[str, tuple[list[CachedSetRecord], list[CachedSetRecord]]] = {s: ([], []) for s in SPLITS}
     for clip_id, (articulated, boxes) in sorted(labels.items()):
         if articulated and clip_id in clips:
             split = assign_split(sources.get(clips[clip_id]["video_id"], clips[clip_id]["video_id"]), cfg)
@@ -270,16 +268,14 @@ def import_annotations(outdir: str | os.PathLike[str], annotations: str | os.Pat
     for clip_id in _pick_negatives(clips, labels, cfg):
         split = assign_split(sources.get(clips[clip_id]["video_id"], clips[clip_id]["video_id"]), cfg)
         records[split][1].extend(_negative_records(clips[clip_id]))
-    date = cfg.date_created or _dt.datetime.now(_dt.UTC).strftime("%d/%m/%Y %H:%M:%S")
+    date = cfg.date_created or date_created()
+    description = ("arti3d mined clips; image sizes per record, axis and box are in absolute pixels of the keyframe; "
+                   "file_name relative to this file")
     files, counts = {}, {}
     for split, (positives, negatives) in records.items():
-        data = [{**r, "image_id": i} for i, r in enumerate(positives + negatives)]
-        doc = {"info": {"description": "arti3d mined clips; image sizes per record, axis and box are in absolute "
-                                       "pixels of the keyframe; file_name relative to this file",
-                        "git_hexsha": f"arti3d {__version__}", "date_created": date},
-               "categories": [{"id": 0, "name": "arti_rot"}, {"id": 1, "name": "arti_tran"}], "data": data}
-        path = write_json_atomic(out / f"cached_set_{split}.json", doc)
+        path = write_cached_set(out / f"cached_set_{split}.json", positives + negatives, description=description,
+                                date=date)
         files[split] = str(path)
         counts[split] = {"positive_frames": len(positives), "negative_frames": len(negatives),
-                         "boxes": sum(len(r["annotations"]) for r in positives)}
+                         "boxes": sum(len(r.annotations) for r in positives)}
     return ImportReport(files=files, counts=counts, skipped=tuple(skipped))

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 
+from arti3d.datasets.cached_set import keyframe_file_name, keyframe_offsets
 from arti3d.io.atomic import atomic_write, write_json_atomic
 from arti3d.mine.shots import Shot
 
@@ -74,7 +75,7 @@ class ClipConfig:
     @property
     def keyframe_offsets(self) -> tuple[int, ...]:
         """Clip frames shown to annotators (5, 15, ..., 85)."""
-        return tuple(range(self.keyframe_first, self.frames_per_clip, self.keyframe_step))
+        return keyframe_offsets(self.frames_per_clip, self.keyframe_step, self.keyframe_first)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -207,8 +208,8 @@ def make_mosaic(keyframes: Sequence[NDArray[np.uint8]]) -> NDArray[np.uint8]:
 
 
 def keyframe_name(clip_id: str, offset: int) -> str:
-    """``<clip id>_<offset>.jpg`` (spec §7.2 naming, JPEG)."""
-    return f"{clip_id}_{offset}.jpg"
+    """``<clip id>_<offset>.jpg`` (the ``cached_set`` key-frame naming, JPEG)."""
+    return keyframe_file_name(clip_id, offset, "jpg")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

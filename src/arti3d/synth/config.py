@@ -12,6 +12,8 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
+from arti3d.datasets.cached_set import keyframe_offsets
+
 __all__ = ["CATEGORIES", "FRAME_BYTES_PER_PX", "GENERATOR_VERSION", "MAX_FPS", "MAX_MEMORY_BYTES", "MAX_SIDE_PX",
            "RENDER_BYTES_PER_PX", "SynthConfig"]
 
@@ -121,8 +123,8 @@ class SynthConfig:
 
     @property
     def keyframes(self) -> tuple[int, ...]:
-        """Key-frame indices: 5, 15, ..., 85 for 90 frames (spec section 7.2)."""
-        return tuple(range(self.keyframe_step // 2, self.num_frames, self.keyframe_step))
+        """Key-frame indices: 5, 15, ..., 85 for 90 frames (:func:`arti3d.datasets.cached_set.keyframe_offsets`)."""
+        return keyframe_offsets(self.num_frames, self.keyframe_step)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""

@@ -6,7 +6,7 @@ its box (the mask's extent), the face's exact plane, and the 2D axis in the offi
 projected hinge for rotations (spec 2.1-2.2), a segment from the box centre along the projected motion
 direction for translations (spec 2.3). Per clip: one Track and one Articulation with the exact 3D axis
 in the camera of frame 0, the reference state being the closed part (opening 0). Also the official
-``cached_set`` records (spec 7.2) of the key frames.
+``cached_set`` records of the key frames.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.datasets.cached_set import CachedSetAnnotation, CachedSetRecord, keyframe_file_name
 from arti3d.geometry.axis2d import axis_line_in_image, encode_translation_axis, line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
 from arti3d.geometry.boxes import box_center, mask_to_box
@@ -207,26 +208,26 @@ def build_result(clip: SimulatedClip, fps: float, config: dict[str, Any]
 
 
 def official_records(result: VideoResult, axes: list[dict[str, Any]], clip_id: str,
-                     keyframes: tuple[int, ...]) -> list[dict[str, Any]]:
-    """Official ``cached_set`` records (spec 7.2) of the key frames, ``image_id`` still unset (-1).
+                     keyframes: tuple[int, ...]) -> list[CachedSetRecord]:
+    """The ``cached_set`` records (:mod:`arti3d.datasets.cached_set`) of the key frames, not yet numbered.
 
-    Extra keys on each annotation: ``normal`` (camera frame, unit, away from the camera),
-    ``plane_offset_m`` and ``segmentation`` (COCO RLE of the visible mask).
+    Each annotation also carries ``normal`` (camera frame, unit, away from the camera), ``plane_offset_m``
+    and ``segmentation`` (COCO RLE of the visible mask).
     """
     out = []
     position = {f: p for p, f in enumerate(result.video.frame_indices)}
     for k in keyframes:
         pos = position[k]
-        record: dict[str, Any] = {"file_name": f"keyframes/{clip_id}_{k}.jpg", "image_id": -1,
-                                  "height": result.video.height, "width": result.video.width, "annotations": []}
-        for det in result.detections[pos]:
-            record["annotations"].append({
-                "bbox": [float(v) for v in det.box_xyxy_px], "bbox_mode": 0,
-                "category_id": 0 if det.kind == "rotation" else 1,
-                "rot_axis": axes[pos].get("rot_axis"), "tran_axis": axes[pos].get("tran_axis"),
-                "normal": list(det.plane_normal or ()), "plane_offset_m": det.plane_offset_m,
-                "segmentation": None if det.mask is None else det.mask.to_dict(),
-            })
-        out.append(record)
+        anns = tuple(CachedSetAnnotation(kind=det.kind, box_xyxy_px=det.box_xyxy_px,
+                                         rot_axis_px=_segment(axes[pos].get("rot_axis")),
+                                         tran_axis_px=_segment(axes[pos].get("tran_axis")),
+                                         normal=det.plane_normal, plane_offset_m=det.plane_offset_m,
+                                         segmentation=det.mask)
+                     for det in result.detections[pos])
+        out.append(CachedSetRecord(file_name=f"keyframes/{keyframe_file_name(clip_id, k)}",
+                                   width=result.video.width, height=result.video.height, annotations=anns))
     return out
 
+
+def _segment(points: list[int] | None) -> tuple[float, float, float, float] | None:
+    return None if points is None else (points[0], points[1], points[2], points[3])

@@ -1,9 +1,9 @@
-"""Write synthetic clips and datasets to disk (layout of contract 3). Units: pixels, metres, seconds.
+"""Write synthetic clips and datasets to disk. Units: pixels, metres, seconds.
 
 ``DIR/clips/<clip_id>/frames/%06d.jpg``, ``clip.mp4`` (H.264), ``gt.json`` (a VideoResult, schema v1)
 and ``extra.npz`` (depth in metres, visible/amodal/person masks, per-frame camera motion);
-``DIR/keyframes/<clip_id>_<k>.jpg``; ``DIR/cached_set_<split>.json`` in the official format (spec 7.2)
-with file names relative to DIR. Clip ids follow the official clip naming
+``DIR/keyframes/<clip_id>_<k>.jpg``; ``DIR/cached_set_<split>.json`` in the official format
+(:mod:`arti3d.datasets.cached_set`) with file names relative to DIR. Clip ids follow the official clip naming
 ``<11 characters>_<shot>_<start frame>`` so tools that parse official names work unchanged.
 """
 
@@ -24,7 +24,8 @@ import cv2
 import numpy as np
 from tqdm.auto import tqdm
 
-from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_json_atomic
+from arti3d.datasets.cached_set import SPLITS, CachedSetRecord, date_created, write_cached_set
+from arti3d.io.atomic import atomic_write, write_bytes_atomic
 from arti3d.io.worker_pool import worker_pool
 from arti3d.synth.clip import SimulatedClip, SynthError, simulate_clip
 from arti3d.synth.config import GENERATOR_VERSION, SynthConfig
@@ -35,7 +36,8 @@ __all__ = ["SPLITS", "ClipSummary", "assign_splits", "clip_id_for", "clip_seed",
            "write_cached_sets"]
 
 _LOG = logging.getLogger(__name__)
-SPLITS = ("train", "val", "test")
+#: ``info.date_created`` of the cached_set files when ``SOURCE_DATE_EPOCH`` is not set: the Unix epoch.
+DATE_CREATED = datetime(1970, 1, 1, tzinfo=UTC)
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +48,7 @@ class ClipSummary:
     clip_id: str
     split: str
     positive: bool
-    records: tuple[dict[str, Any], ...]
+    records: tuple[CachedSetRecord, ...]
 
 
 def clip_seed(seed: int, index: int) -> int:
@@ -172,22 +174,17 @@ def _worker(args: tuple[SynthConfig, int, str, str, str]) -> ClipSummary | None:
 
 
 def write_cached_sets(outdir: str | os.PathLike[str], summaries: Sequence[ClipSummary]) -> list[Path]:
-    """Write ``cached_set_<split>.json`` for every split (positives first, then negatives; ids per split)."""
+    """Write ``cached_set_<split>.json`` for every split (positives first, then negatives; ids per split).
+
+    ``info.date_created`` is ``SOURCE_DATE_EPOCH`` when set, else :data:`DATE_CREATED` (a fixed date, so
+    that one seed gives the same bytes in every run)."""
     root = Path(outdir)
-    epoch = os.environ.get("SOURCE_DATE_EPOCH")
-    when = datetime.fromtimestamp(int(epoch), UTC) if epoch else datetime.now(UTC)
-    paths = []
-    for split in SPLITS:
-        chosen = [s for s in summaries if s.split == split]
-        recs = [r for s in chosen for r in s.records if r["annotations"]]
-        recs += [r for s in chosen for r in s.records if not r["annotations"]]
-        data = [dict(r, image_id=i) for i, r in enumerate(recs)]
-        doc = {"info": {"description": f"arti3d synthetic articulation set ({GENERATOR_VERSION}); axis and box are "
-                                       "in absolute pixels; file_name is relative to this file's folder",
-                        "git_hexsha": "", "date_created": when.strftime("%d/%m/%Y %H:%M:%S")},
-               "categories": [{"id": 0, "name": "arti_rot"}, {"id": 1, "name": "arti_tran"}], "data": data}
-        paths.append(write_json_atomic(root / f"cached_set_{split}.json", doc, indent=None))
-    return paths
+    date = date_created(DATE_CREATED)
+    description = (f"arti3d synthetic articulation set ({GENERATOR_VERSION}); axis and box are in absolute pixels; "
+                   "file_name is relative to this file's folder")
+    return [write_cached_set(root / f"cached_set_{split}.json",
+                             [r for s in summaries if s.split == split for r in s.records],
+                             description=description, date=date) for split in SPLITS]
 
 
 def generate_dataset(config: SynthConfig, outdir: str | os.PathLike[str], num_clips: int, seed: int, *,

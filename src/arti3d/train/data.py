@@ -2,6 +2,8 @@
 
 Pixels are those of the stored image; normals are camera-frame unit vectors; depth is metres.
 
+Both are read by :mod:`arti3d.datasets.cached_set`; this module only adapts its records.
+
 * Official JSON: boxes, classes, ``rot_axis`` / ``tran_axis`` segments (encoded relative to the GT box
   centre as spec 2.1); no masks, planes or depth. Several records with the same ``file_name`` (the
   official quirk, spec 7.2) are merged into one image. Its test-split ``normal`` has its own convention and
@@ -14,17 +16,18 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.errors import InputError, SchemaError
+from arti3d.datasets import cached_set as datasets
+from arti3d.datasets.cached_set import CATEGORY_IDS, CachedSetAnnotation, parse_keyframe_name
+from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_axis, encode_translation_axis
 from arti3d.geometry.boxes import box_center
 from arti3d.geometry.masks import Rle
@@ -32,7 +35,8 @@ from arti3d.geometry.masks import Rle
 __all__ = ["Annotation", "Sample", "load_image_rgb", "load_sample_extras", "read_cached_set"]
 
 _LOG = logging.getLogger(__name__)
-_KEYFRAME = re.compile(r"^(?P<clip>.+)_(?P<offset>\d+)$")
+#: Detector class label of each motion type (0 is the background): ``category_id`` + 1.
+LABELS = {kind: category + 1 for kind, category in CATEGORY_IDS.items()}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -50,6 +54,9 @@ class Annotation:
     """Unit plane normal, camera frame."""
     mask: Rle | None = None
     """Visible mask (the annotation's COCO-RLE ``segmentation``), if given."""
+    fg_target: float = 1.0
+    """Target probability of the part's class for the box classifier; the rest goes to background. 1 for a
+    part known to be articulating; lower for a part that may be closed and static (real DoorDetect photos)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -73,62 +80,44 @@ def _resolve(file_name: str, json_dir: Path, image_root: Path | None) -> Path:
     return p
 
 
-def _annotation(ann: dict[str, Any], where: str) -> Annotation:
-    try:
-        box = tuple(float(x) for x in ann["bbox"])
-        category = int(ann["category_id"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise SchemaError(f"{where}: bad annotation ({exc})") from exc
-    if len(box) != 4 or category not in (0, 1) or int(ann.get("bbox_mode", 0)) != 0:
-        raise SchemaError(f"{where}: expected bbox [x1, y1, x2, y2] (bbox_mode 0) and category_id 0/1. Got {ann}")
+def _annotation(ann: CachedSetAnnotation) -> Annotation:
+    box = cast(tuple[float, float, float, float], tuple(float(x) for x in ann.box_xyxy_px))
     center = box_center(box)[0]
     rot = tran = normal = None
-    seg = ann.get("rot_axis")
+    seg = ann.rot_axis_px
     if seg is not None and not (seg[0] == seg[2] and seg[1] == seg[3]):
         s, c, q = encode_axis(seg, center)
         rot = (s, c, 100.0 * q)
-    seg = ann.get("tran_axis")
+    seg = ann.tran_axis_px
     if seg is not None and not (seg[0] == seg[2] and seg[1] == seg[3]):
         tran = encode_translation_axis(seg, center)
-    if ann.get("normal") is not None and "plane_offset_m" in ann:
-        n = np.asarray(ann["normal"], dtype=np.float64)
-        if n.shape == (3,) and np.linalg.norm(n) > 0:
-            normal = tuple(float(x) for x in n / np.linalg.norm(n))
-    seg_rle = ann.get("segmentation")
-    mask = Rle.from_dict(seg_rle) if isinstance(seg_rle, dict) and isinstance(seg_rle.get("counts"), str) else None
-    return Annotation(box_xyxy_px=box, label=category + 1, rot_axis=rot, tran_axis=tran,  # type: ignore[arg-type]
-                      normal=normal, mask=mask)  # type: ignore[arg-type]
+    if ann.normal is not None and ann.plane_offset_m is not None:  # ours: camera frame; the authors' are ignored
+        n = np.asarray(ann.normal, dtype=np.float64)
+        if np.linalg.norm(n) > 0:
+            normal = cast(tuple[float, float, float], tuple(float(x) for x in n / np.linalg.norm(n)))
+    return Annotation(box_xyxy_px=box, label=LABELS[ann.kind], rot_axis=rot, tran_axis=tran, normal=normal,
+                      mask=ann.segmentation)
 
 
 def _clip_of(image_path: Path, json_dir: Path) -> tuple[Path | None, int | None]:
-    m = _KEYFRAME.match(image_path.stem)
-    if m is None:
+    key = parse_keyframe_name(image_path.name)
+    if key is None:
         return None, None
-    clip_dir = json_dir / "clips" / m.group("clip")
-    return (clip_dir, int(m.group("offset"))) if clip_dir.is_dir() else (None, int(m.group("offset")))
+    clip_dir = json_dir / "clips" / key[0]
+    return (clip_dir, key[1]) if clip_dir.is_dir() else (None, key[1])
 
 
 def read_cached_set(path: str | Path, *, image_root: str | Path | None = None, keep_negatives: bool = True,
                     max_images: int | None = None) -> list[Sample]:
-    """The images of a ``cached_set_<split>.json``, one :class:`Sample` per distinct ``file_name``."""
-    p = Path(path)
-    try:
-        summary = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise InputError(f"{p}: dataset JSON not found") from exc
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not valid JSON: {exc}") from exc
-    records = summary.get("data") if isinstance(summary, dict) else None
-    if not isinstance(records, list):
-        raise SchemaError(f"{p}: expected an object with a 'data' list (official cached_set format)")
+    """The images of a ``cached_set_<split>.json`` (:mod:`arti3d.datasets.cached_set`), one :class:`Sample`
+    per distinct ``file_name``, in the order of their first record."""
+    cached = datasets.read_cached_set(path)
+    p = cached.path
     root = Path(image_root) if image_root is not None else None
     merged: dict[Path, list[Annotation]] = {}
-    for i, rec in enumerate(records):
-        if "file_name" not in rec:
-            raise SchemaError(f"{p}: data[{i}] has no file_name")
-        image = _resolve(str(rec["file_name"]), p.parent, root)
-        anns = [_annotation(a, f"{p}: data[{i}].annotations[{j}]") for j, a in enumerate(rec.get("annotations", []))]
-        merged.setdefault(image, []).extend(anns)
+    for rec in cached.records:
+        image = _resolve(rec.file_name, p.parent, root)
+        merged.setdefault(image, []).extend(_annotation(a) for a in rec.annotations)
     samples = []
     for image, anns in merged.items():
         if not anns and not keep_negatives:

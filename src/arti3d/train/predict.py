@@ -2,18 +2,19 @@
 
 The detector runs on every key frame of the JSON; the detections of one clip are written as a
 :class:`arti3d.results.VideoResult` in ``OUT/<clip>/result.json`` with ``video.source = <clip>`` and
-``frame_index`` = the key frame's offset (contract 4), so ``arti3d eval --pred OUT --gt JSON`` scores them.
+``frame_index`` = the key frame's offset (how ``arti3d eval`` pairs predictions with ground truth), so
+``arti3d eval --pred OUT --gt JSON`` scores them.
 Frame pixels are the key frames' own; no tracking or temporal optimisation is involved.
 """
 
 from __future__ import annotations
 
-import re
 from collections import defaultdict
 from pathlib import Path
 
 from tqdm import tqdm
 
+from arti3d.datasets.cached_set import parse_keyframe_name
 from arti3d.detect.detector import Detector
 from arti3d.errors import InputError
 from arti3d.geometry.camera import Camera
@@ -22,19 +23,16 @@ from arti3d.train.data import load_image_rgb, read_cached_set
 
 __all__ = ["predict_keyframes"]
 
-_KEYFRAME = re.compile(r"^(?P<clip>.+)_(?P<offset>\d+)$")
-
-
 def predict_keyframes(detector: Detector, cached_set: str | Path, out_dir: str | Path, *,
                       progress: bool = True) -> list[Path]:
     """Run ``detector`` on the key frames of ``cached_set`` and write one result.json per clip."""
     samples = read_cached_set(cached_set, keep_negatives=True)
     by_clip: dict[str, list[tuple[int, Path]]] = defaultdict(list)
     for s in samples:
-        m = _KEYFRAME.match(s.image_path.stem)
-        if m is None:
-            raise InputError(f"{s.image_path}: key frame names must be <clip>_<offset> (spec 7.2)")
-        by_clip[m.group("clip")].append((int(m.group("offset")), s.image_path))
+        key = parse_keyframe_name(s.image_path.name)
+        if key is None:
+            raise InputError(f"{s.image_path}: key frame names must be <clip>_<offset>.<ext>")
+        by_clip[key[0]].append((key[1], s.image_path))
     written = []
     for clip, frames in tqdm(sorted(by_clip.items()), desc="predict", disable=not progress):
         frames.sort()
