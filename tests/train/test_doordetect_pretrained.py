@@ -14,6 +14,7 @@ import torch
 from arti3d.detect import PRESETS
 from arti3d.detect.mobilenet import SamePadConv2d, mobilenet_v2_features
 from arti3d.detect.model import build_model
+from arti3d.detect.weights import read_weights
 from arti3d.errors import InputError
 from arti3d.train import AugmentConfig, DataConfig, StageConfig, TrainConfig, train
 from arti3d.train.doordetect import (
@@ -175,7 +176,8 @@ def test_training_mixes_real_photos_and_synthetic_frames(tmp_path):
     toy = write_toy_dataset(tmp_path / "toy", num_images=2, width=128, height=96)
     root = _write_doordetect(tmp_path / "dd", {"a": ["0 0.5 0.5 0.5 0.8", "1 0.7 0.5 0.05 0.05"],
                                               "b": ["2 0.5 0.7 0.8 0.3", "1 0.5 0.7 0.05 0.05"]}, (128, 96))
-    cfg = TrainConfig(data=DataConfig(train_json=str(toy), doordetect_root=str(root), real_fraction=0.5),
+    cfg = TrainConfig(data=DataConfig(train_json=str(toy), doordetect_root=str(root), real_fraction=0.5,
+                                      real_fg_target=0.3),
                       out_dir=str(tmp_path / "run"), preset="mobile", batch_size=2,
                       detector={"input_max_size_px": [128, 96], "rpn_pre_nms_top_n_train": 100,
                                 "rpn_post_nms_top_n_train": 50, "roi_batch_size_per_image": 32},
@@ -202,3 +204,55 @@ def test_a_batch_mixing_images_with_and_without_depth_trains_depth_on_the_first_
     assert "loss_depth" in losses and torch.isfinite(losses["loss_depth"])
     only_first = model(images[:1], [with_depth])["loss_depth"]
     assert float(losses["loss_depth"]) == pytest.approx(float(only_first), rel=0.2)  # the zero target is ignored
+
+
+def test_soft_class_target_equals_cross_entropy_at_one_and_is_minimised_at_q():
+    from arti3d.detect.losses import box_losses
+
+    labels = torch.tensor([1, 0, 2])
+    logits = torch.randn(3, 3, generator=torch.Generator().manual_seed(0))
+    reg, targets = torch.zeros(3, 12), torch.zeros(3, 4)
+    plain, _ = box_losses(logits, reg, labels, targets)
+    soft, _ = box_losses(logits, reg, labels, targets, fg_target=torch.ones(3))
+    assert float(soft) == pytest.approx(float(plain), rel=1e-6)
+    # One foreground proposal with target 0.3: the loss is smallest where softmax gives the class 0.3.
+    p_cls = torch.linspace(0.05, 0.95, 19)
+    losses = []
+    for p in p_cls:
+        row = torch.log(torch.tensor([[1 - p, p, 1e-6]]))
+        losses.append(float(box_losses(row, torch.zeros(1, 12), torch.tensor([1]), torch.zeros(1, 4),
+                                       fg_target=torch.tensor([0.3]))[0]))
+    assert float(p_cls[int(np.argmin(losses))]) == pytest.approx(0.3, abs=0.03)
+
+
+def test_doordetect_fg_target_reaches_the_training_targets(tmp_path):
+    from arti3d.train.augment import make_example
+
+    root = _write_doordetect(tmp_path / "dd", {"a": ["0 0.5 0.5 0.5 0.8"]}, (128, 96))
+    sample = doordetect_samples(root, "train", fg_target=0.3)[0]
+    _, target = make_example(sample, PRESETS["mobile"], None, np.random.default_rng(0))
+    assert target["fg_target"].tolist() == pytest.approx([0.3])
+    plain = doordetect_samples(root, "train")[0]
+    assert "fg_target" not in make_example(plain, PRESETS["mobile"], None, np.random.default_rng(0))[1]
+
+
+def test_stop_at_step_ends_early_and_a_resumed_run_continues_the_same_schedule(tmp_path):
+    toy = write_toy_dataset(tmp_path / "toy", num_images=2, width=128, height=96)
+
+    def cfg(out, stop):
+        return TrainConfig(data=DataConfig(train_json=str(toy)), out_dir=str(out), preset="lite", batch_size=1,
+                           detector={"input_max_size_px": [128, 96], "rpn_pre_nms_top_n_train": 100,
+                                     "rpn_post_nms_top_n_train": 50, "roi_batch_size_per_image": 32},
+                           stages=(StageConfig(name="joint", steps=4, lr=1e-3),), warmup_steps=1,
+                           checkpoint_every=10, stop_at_step=stop,
+                           augment=AugmentConfig(hflip_prob=0.0, scale_min=1.0, color=0.0))
+
+    first = train(cfg(tmp_path / "a", 2), progress=False)
+    assert first.steps == 2 and first.weights_path.is_file()
+    ckpt = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=True)
+    assert (ckpt["stage"], ckpt["step"]) == (0, 2)
+    train(cfg(tmp_path / "a", None), progress=False)  # resumes at step 2, ends at 4
+    train(cfg(tmp_path / "b", None), progress=False)  # uninterrupted
+    a = read_weights(tmp_path / "a" / "model.pt")["model"]
+    b = read_weights(tmp_path / "b" / "model.pt")["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)

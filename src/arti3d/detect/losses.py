@@ -36,7 +36,7 @@ def _zero(pred: Tensor) -> Tensor:
 
 
 def box_losses(class_logits: Tensor, box_regression: Tensor, labels: Tensor, regression_targets: Tensor,
-               beta: float = 0.0) -> tuple[Tensor, Tensor]:
+               beta: float = 0.0, fg_target: Tensor | None = None) -> tuple[Tensor, Tensor]:
     """(classification, regression) losses of the box head.
 
     Args:
@@ -45,8 +45,16 @@ def box_losses(class_logits: Tensor, box_regression: Tensor, labels: Tensor, reg
         labels: (N,) int64 class per sampled proposal (0 background).
         regression_targets: (N, 4) encoded targets of the matched GT.
         beta: smooth-L1 beta (0 = L1).
+        fg_target: (N,) target probability of the label's class for foreground proposals (the rest of the
+            target goes to background); None = 1 everywhere, plain cross entropy.
     """
-    loss_cls = F.cross_entropy(class_logits.float(), labels)
+    if fg_target is None:
+        loss_cls = F.cross_entropy(class_logits.float(), labels)
+    else:
+        logp = F.log_softmax(class_logits.float(), dim=1)
+        q = torch.where(labels > 0, fg_target.to(logp.dtype), torch.ones_like(logp[:, 0]))
+        picked = logp.gather(1, labels[:, None])[:, 0]
+        loss_cls = -(q * picked + (1.0 - q) * logp[:, 0]).mean()
     pos = torch.nonzero(labels > 0).squeeze(1)
     deltas = box_regression.float().reshape(box_regression.shape[0], -1, 4)[pos, labels[pos]]
     if beta > 0:

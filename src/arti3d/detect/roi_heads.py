@@ -55,8 +55,14 @@ class ArtiRoIHeads(RoIHeads):
         if "box" in tasks:
             x = self.box_head(self.box_roi_pool(features, proposals))
             class_logits, box_regression = self.box_predictor(x)
+            fg_target = None
+            if any("fg_target" in t for t in targets):  # soft class targets of possibly static parts
+                fg_target = torch.cat([t["fg_target"][idx] if t.get("fg_target", idx[:0]).numel() else
+                                       torch.ones(idx.shape, device=idx.device) for t, idx in
+                                       zip(targets, matched_idxs, strict=True)])
             losses["loss_cls"], losses["loss_box_reg"] = L.box_losses(
-                class_logits, box_regression, torch.cat(labels), torch.cat(regression_targets), self.box_loss_beta)
+                class_logits, box_regression, torch.cat(labels), torch.cat(regression_targets), self.box_loss_beta,
+                fg_target)
         if not {"mask", "plane", "axis"} & set(tasks):
             return losses
         fg_props, fg_idx, fg_img = [], [], []

@@ -54,6 +54,8 @@ def _labels(sample: Sample, masks: list[NDArray[np.bool_] | None], size: tuple[i
         "tran_axis": np.zeros((n, 4), np.float32), "normals": np.zeros((n, 3), np.float32),
         "normal_valid": np.zeros(n, np.float32), "masks": np.zeros((n, h, w), np.uint8),
         "mask_valid": np.zeros(n, np.float32)}
+    if any(a.fg_target != 1.0 for a in sample.annotations):  # only then: plain cross entropy stays bit-exact
+        out["fg_target"] = np.array([a.fg_target for a in sample.annotations], np.float32)
     for k, ann in enumerate(sample.annotations):
         x1, y1, x2, y2 = ann.box_xyxy_px
         out["boxes"][k] = (w - x2 * sx, y1 * sy, w - x1 * sx, y2 * sy) if flip else (x1 * sx, y1 * sy, x2 * sx, y2 * sy)

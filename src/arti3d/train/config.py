@@ -76,10 +76,15 @@ class DataConfig:
     """Which DoorDetect id list to train on (never ``dev``, which is the benchmark)."""
     real_fraction: float = 0.5
     """Probability that a batch slot is a DoorDetect photo rather than a ``train_json`` image."""
+    real_fg_target: float = 1.0
+    """Class-target probability of DoorDetect parts (the rest is background): below 1 they teach "a part"
+    more than "an articulating part", since most are closed and static."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.real_fraction <= 1.0:
             raise ValueError(f"DataConfig.real_fraction must be in [0, 1]. Got {self.real_fraction}")
+        if not 0.0 < self.real_fg_target <= 1.0:
+            raise ValueError(f"DataConfig.real_fg_target must be in (0, 1]. Got {self.real_fg_target}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -150,12 +155,17 @@ class TrainConfig:
     """Steps between loss lines in the log."""
     half_weights: bool = False
     """Store the final weights as float16 (half the file size)."""
+    stop_at_step: int | None = None
+    """End the run after this many steps in all (checkpoint and final weights written) although the stages'
+    learning-rate schedules are longer: reproduces a run that was stopped early. None = run every stage."""
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
             raise ValueError(f"TrainConfig.batch_size must be >= 1. Got {self.batch_size}")
         if not self.stages:
             raise ValueError("TrainConfig.stages must not be empty")
+        if self.stop_at_step is not None and self.stop_at_step < 0:
+            raise ValueError(f"TrainConfig.stop_at_step must be >= 0. Got {self.stop_at_step}")
         if self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError("TrainConfig.checkpoint_every and log_every must be >= 1")
 

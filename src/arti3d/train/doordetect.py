@@ -22,6 +22,7 @@ The weak-label rule (its precision, checked by eye, is in ``src/arti3d/models/MO
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -180,9 +181,13 @@ def _image_size(path: Path) -> tuple[int, int]:
         raise InputError(f"{path}: cannot read image ({exc})") from exc
 
 
-def doordetect_samples(root: str | Path, split: str = "train", rule: WeakLabelRule = WeakLabelRule(),
-                       ) -> list[Sample]:
-    """One :class:`Sample` per photo of ``split`` with weak labels for each door / cabinet / fridge-door box."""
+def doordetect_samples(root: str | Path, split: str = "train", rule: WeakLabelRule = WeakLabelRule(), *,
+                       fg_target: float = 1.0) -> list[Sample]:
+    """One :class:`Sample` per photo of ``split`` with weak labels for each door / cabinet / fridge-door box.
+
+    ``fg_target`` is the class-target probability of every part (``Annotation.fg_target``): the photos show
+    parts that are mostly closed and static, so a value below 1 keeps "being articulated" (learned from the
+    synthetic clips, where static fronts are background) apart from "is a part"."""
     base = Path(root)
     samples = []
     for image_id in read_split_ids(base, split):
@@ -194,7 +199,8 @@ def doordetect_samples(root: str | Path, split: str = "train", rule: WeakLabelRu
         boxes = read_yolo_boxes(labels, *size)
         parts = [b for b in boxes if b.cls in PART_CLASSES]
         handles = [b for b in boxes if b.cls == HANDLE]
-        anns = tuple(weak_annotation(p, _handle_of(p, parts, handles), size, rule) for p in parts)
+        anns = tuple(dataclasses.replace(weak_annotation(p, _handle_of(p, parts, handles), size, rule),
+                                         fg_target=fg_target) for p in parts)
         if anns:
             samples.append(Sample(image_path=image, annotations=anns))
     if not samples:

@@ -156,7 +156,8 @@ def _train(cfg: TrainConfig, world: World, device: torch.device, *, resume: bool
                               keep_negatives=cfg.data.keep_negatives, max_images=cfg.data.max_images)
     _LOG.info("training %s on %d images from %s (process %d of %d)", dcfg.name, len(samples), cfg.data.train_json,
               world.rank + 1, world.size)
-    real = doordetect_samples(cfg.data.doordetect_root, cfg.data.doordetect_split) if cfg.data.doordetect_root else []
+    real = doordetect_samples(cfg.data.doordetect_root, cfg.data.doordetect_split,
+                              fg_target=cfg.data.real_fg_target) if cfg.data.doordetect_root else []
     torch.manual_seed(cfg.seed)
     model: ArtiRCNN = load_model(cfg.init_weights) if cfg.init_weights else build_model(dcfg)
     ckpt_path = out / CHECKPOINT
@@ -176,13 +177,18 @@ def _train(cfg: TrainConfig, world: World, device: torch.device, *, resume: bool
     t0 = time.perf_counter()
     summary: list[dict[str, float]] = []
     offset = sum(s.steps for s in cfg.stages[:start_stage])
+    total = sum(s.steps for s in cfg.stages)
+    stop = total if cfg.stop_at_step is None else min(cfg.stop_at_step, total)
     for stage_idx in range(start_stage, len(cfg.stages)):
         stage = cfg.stages[stage_idx]
+        if offset >= stop:
+            break
         first = start_step if stage_idx == start_stage else 0
-        summary.extend(_run_stage(model, stage, stage_idx, first, offset, (samples, real), cfg, dcfg, device,
-                                  opt_state if stage_idx == start_stage else None, progress, on_step, world))
+        summary.extend(_run_stage(model, stage, stage_idx, (first, min(stage.steps, stop - offset)), offset,
+                                  (samples, real), cfg, dcfg, device, opt_state if stage_idx == start_stage else None,
+                                  progress, on_step, world))
         offset += stage.steps
-    total = sum(s.steps for s in cfg.stages)
+    total = stop
     weights = out / FINAL
     if world.is_main:
         save_weights(model, weights, half=cfg.half_weights,
@@ -194,7 +200,7 @@ def _train(cfg: TrainConfig, world: World, device: torch.device, *, resume: bool
     return TrainResult(weights_path=weights, steps=total, wall_s=time.perf_counter() - t0, losses=tuple(summary))
 
 
-def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: int, offset: int,
+def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, steps: tuple[int, int], offset: int,
                pools: tuple[Sequence[Sample], Sequence[Sample]], cfg: TrainConfig, dcfg: DetectorConfig,
                device: torch.device,
                opt_state: dict[str, Any] | None, progress: bool,
@@ -202,11 +208,12 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
                ) -> list[dict[str, float]]:
     _apply_freeze(model, stage)
     net = wrap_model(model, world, device)
+    first_step, end_step = steps
     opt = _optimizer(model, cfg, stage.lr)
     if opt_state is not None and first_step > 0:
         opt.load_state_dict(opt_state)
     history: list[dict[str, float]] = []
-    bar = tqdm(range(first_step, stage.steps), desc=f"{stage.name}", disable=not progress, dynamic_ncols=True,
+    bar = tqdm(range(first_step, end_step), desc=f"{stage.name}", disable=not progress, dynamic_ncols=True,
                initial=first_step, total=stage.steps)
     ckpt_path = Path(cfg.out_dir) / CHECKPOINT
     started = time.perf_counter()
@@ -238,7 +245,7 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, first_step: 
             _LOG.info("%s step %d/%d lr %.2e %.0f s %s", stage.name, step + 1, stage.steps,
                       opt.param_groups[0]["lr"], time.perf_counter() - started,
                       " ".join(f"{k}={v:.4f}" for k, v in values.items()))
-        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == stage.steps:
+        if (step + 1) % cfg.checkpoint_every == 0 or step + 1 in (stage.steps, end_step):
             nxt = (stage_idx, step + 1) if step + 1 < stage.steps else (stage_idx + 1, 0)
             if world.is_main:
                 _save_checkpoint(ckpt_path, model, opt, nxt[0], nxt[1], cfg)
