@@ -20,11 +20,13 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
+import re
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -32,7 +34,6 @@ from numpy.typing import NDArray
 from tqdm.auto import tqdm
 
 from arti3d.articulate import ArticulationConfig, articulate_video
-from arti3d.detect import DEFAULT_MODEL, Detector
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS
 from arti3d.export.overlay_video import overlay_size
@@ -43,11 +44,51 @@ from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 
-__all__ = ["ALL_FORMATS", "RunConfig", "StageTimes", "analyze", "load_detector", "prepare_outdir"]
+if TYPE_CHECKING:  # torch is imported when a detector is first loaded, so that importing this module stays light
+    from arti3d.detect import Detector
+
+__all__ = ["ALL_FORMATS", "DEVICE_PATTERN", "RunConfig", "StageTimes", "analyze", "auto_threads", "load_detector",
+           "prepare_outdir", "usable_cores"]
 
 logger = logging.getLogger(__name__)
 
 ALL_FORMATS: tuple[str, ...] = tuple(WRITERS)
+
+#: Accepted ``device`` values: ``cpu``, ``cuda`` (the current GPU) or ``cuda:N`` (GPU number N).
+DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
+
+#: Most torch threads the automatic rule picks (the lite model gains little beyond this; see benchmarks/RESULTS.md).
+MAX_AUTO_THREADS = 8
+
+
+def usable_cores() -> int:
+    """CPU cores this process may use: its affinity mask, capped by a cgroup CPU quota (containers), >= 1."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    try:
+        quota, period = Path("/sys/fs/cgroup/cpu.max").read_text(encoding="ascii").split()[:2]
+        if quota != "max" and float(period) > 0:
+            cores = min(cores, math.ceil(float(quota) / float(period)))
+    except (OSError, ValueError):
+        pass
+    return max(1, cores)
+
+
+def auto_threads(workers: int = 1, cores: int | None = None) -> int:
+    """Torch threads per process when the user sets none: half the usable cores shared by ``workers``
+    processes, at least 1 and at most :data:`MAX_AUTO_THREADS`.
+
+    Why half: torch's worker threads spin while they wait for each other, so a thread that has to share its core
+    with another busy process (a second run, training, the video decoder, mediapipe) stalls every call. On the
+    2-core development machine under load 1 thread was 4-7x faster than 2, and only ~20 % slower when idle
+    (benchmarks/RESULTS.md); on 16 logical cores (8 physical) this gives torch's own choice, 8.
+    """
+    if workers < 1:
+        raise ValueError(f"auto_threads: workers must be >= 1. Got {workers}")
+    n = usable_cores() if cores is None else cores
+    return max(1, min(MAX_AUTO_THREADS, n // (2 * workers)))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -55,8 +96,9 @@ class RunConfig:
     """Settings of one ``arti3d run``.
 
     Attributes:
-        model: a shipped model name or a checkpoint path.
-        device: "cpu" or "cuda".
+        model: a shipped model name or a checkpoint path; None: the shipped default model
+            (``arti3d.detect.DEFAULT_MODEL``).
+        device: ``"cpu"``, ``"cuda"`` or ``"cuda:N"`` (see :data:`DEVICE_PATTERN`).
         stride: analyse every ``stride``-th frame.
         start: first frame index analysed.
         end: analyse frames with index < ``end`` (None: to the end).
@@ -67,14 +109,14 @@ class RunConfig:
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
         batch_size: frames per detector call.
-        threads: torch intra-op threads while detecting (None: torch's default). On the 2-core development
-            machine 1 thread ran the lite model ~3x faster than 2 (0.21 vs 0.60 s/frame, see
-            benchmarks/RESULTS.md); the previous setting is restored afterwards.
+        threads: torch intra-op threads while detecting; None: :func:`auto_threads` (half the usable cores, 1 on
+            2 cores, where 1 thread ran 4-7x faster than 2 under load; see benchmarks/RESULTS.md). The previous
+            setting is restored afterwards.
         articulation: the temporal optimisation's settings.
     """
 
-    model: str = DEFAULT_MODEL
-    device: Literal["cpu", "cuda"] = "cpu"
+    model: str | None = None
+    device: str = "cpu"
     stride: int = 1
     start: int = 0
     end: int | None = None
@@ -89,8 +131,8 @@ class RunConfig:
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
 
     def __post_init__(self) -> None:
-        if self.device not in ("cpu", "cuda"):
-            raise ValueError(f"RunConfig.device must be 'cpu' or 'cuda'. Got {self.device!r}")
+        if not isinstance(self.device, str) or DEVICE_PATTERN.fullmatch(self.device) is None:
+            raise ValueError(f"RunConfig.device must be 'cpu', 'cuda' or 'cuda:N'. Got {self.device!r}")
         if self.stride < 1:
             raise ValueError(f"RunConfig.stride must be >= 1. Got {self.stride}")
         if self.start < 0 or (self.end is not None and self.end <= self.start):
@@ -223,11 +265,11 @@ def _person_segmenter(enabled: bool) -> Any:
 
 @contextlib.contextmanager
 def _torch_threads(threads: int | None) -> Iterator[None]:
-    if threads is None:
-        yield
-        return
     import torch
 
+    if threads is None:
+        threads = auto_threads()
+        logger.info("torch threads: %d (automatic: %d usable cores)", threads, usable_cores())
     before = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
@@ -236,12 +278,17 @@ def _torch_threads(threads: int | None) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def load_detector(model: str, device: str = "cpu") -> Detector:
-    """:meth:`Detector.load`, with any malformed weights file reported as one :class:`InputError`.
+def load_detector(model: str | None, device: str = "cpu") -> Detector:
+    """:meth:`Detector.load` (``model`` None: the shipped default model), with any malformed weights file
+    reported as one :class:`InputError`.
 
     ``Detector.load`` checks the file's format tag; a file that carries the tag but not the layout (no
     ``config``, a state dict that is not a mapping of tensors...) would otherwise fail deep inside.
     """
+    from arti3d.detect import DEFAULT_MODEL, Detector
+
+    _check_device(device)
+    model = DEFAULT_MODEL if model is None else model
     try:
         return Detector.load(model, device=device)
     except (KeyError, AttributeError, TypeError, ValueError, IndexError) as exc:
@@ -250,11 +297,18 @@ def load_detector(model: str, device: str = "cpu") -> Detector:
 
 
 def _check_device(device: str) -> None:
-    if device == "cuda":
-        import torch
+    if device == "cpu":
+        return
+    if DEVICE_PATTERN.fullmatch(device) is None:
+        raise InputError(f"--device must be cpu, cuda or cuda:N. Got {device!r}")
+    import torch
 
-        if not torch.cuda.is_available():
-            raise InputError("--device cuda: CUDA is not available on this machine (use --device cpu)")
+    if not torch.cuda.is_available():
+        raise InputError(f"--device {device}: CUDA is not available on this machine (use --device cpu)")
+    number = int(device.partition(":")[2] or 0)
+    if number >= torch.cuda.device_count():
+        raise InputError(f"--device {device}: this machine has {torch.cuda.device_count()} CUDA device(s) "
+                         f"(cuda:0 to cuda:{torch.cuda.device_count() - 1})")
 
 
 # --------------------------------------------------------------------------------------------- main job
@@ -361,8 +415,11 @@ def _assemble(source: str | Path, info: Any, cfg: RunConfig, indices: Sequence[i
     if (w, h) != (info.width, info.height):
         dets = [[_scale_detection(d, sx, sy, w, h) for d in frame] for frame in dets]
         arts = [_scale_articulation(a, sx, sy) for a in arts]
+    from arti3d.detect import DEFAULT_MODEL
+
     config = asdict(cfg)
     config["formats"] = list(cfg.formats)
+    config["model"] = DEFAULT_MODEL if cfg.model is None else cfg.model
     return VideoResult(
         video=VideoInfo(source=str(source), width=w, height=h, fps=float(info.fps),
                         frame_indices=tuple(indices), timestamps_s=tuple(float(t) for t in stamps)),

@@ -6,7 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from arti3d.detect.official import convert_official_file
 from arti3d.errors import InputError
 from arti3d.io.output_folder import writable_location
 
@@ -31,6 +30,8 @@ def _check_paths(src: Path, dst: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Convert and report."""
+    from arti3d.detect.official import convert_official_file  # torch: imported only when converting
+
     _check_paths(Path(args.checkpoint), Path(args.out))
     try:
         path = convert_official_file(args.checkpoint, args.out, half=args.half)

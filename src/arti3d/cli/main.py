@@ -25,6 +25,8 @@ from collections.abc import Iterator, Sequence
 from types import FrameType, ModuleType
 from typing import NoReturn
 
+from tqdm.contrib.logging import logging_redirect_tqdm
+
 from arti3d import __version__
 from arti3d.cli import convert_official, selfcheck
 from arti3d.cli import demo as demo_cli
@@ -33,6 +35,7 @@ from arti3d.cli import mine as mine_cli
 from arti3d.cli import run as run_cli
 from arti3d.cli import synth as synth_cli
 from arti3d.cli import train as train_cli
+from arti3d.cli.flags import DefaultsHelpFormatter
 from arti3d.errors import Arti3dError
 
 #: The subcommands, in help order. Add a module here when its subcommand works.
@@ -57,12 +60,20 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser."""
-    parser = _Parser(prog="arti3d", description="3D articulation of planar parts in videos.")
+    parser = _Parser(prog="arti3d", description="3D articulation of planar parts in videos.",
+                     formatter_class=DefaultsHelpFormatter)
     parser.add_argument("--version", action="version", version=f"arti3d {__version__}")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="more log output, also after the command (-v: progress details and the messages of "
+                             "mediapipe/TFLite; -vv: debug)")
+    # -v is accepted after the subcommand too (`arti3d run -v ...`); the two counts add up
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", dest="verbose_after", action="count", default=0,
+                        help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in SUBCOMMANDS:
-        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP, parents=[common],
+                           formatter_class=DefaultsHelpFormatter)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
@@ -98,11 +109,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a bad flag (already reported on one line)
         return exc.code if isinstance(exc.code, int) else 2
-    level = logging.WARNING - 10 * min(args.verbose, 2)
+    verbosity = args.verbose + getattr(args, "verbose_after", 0)
+    level = logging.WARNING - 10 * min(verbosity, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     where = f"arti3d {args.command}"
     try:
-        with _sigterm_raises():
+        with _sigterm_raises(), logging_redirect_tqdm():  # log lines print above the progress bars, not through them
             return int(args._run(args))
     except Arti3dError as exc:
         sys.stderr.write(f"{where}: error: {_one_line(str(exc))}\n")

@@ -9,6 +9,7 @@ from typing import TextIO
 
 import numpy as np
 
+from arti3d.cli import flags
 from arti3d.errors import InputError
 from arti3d.pipeline import ALL_FORMATS, RunConfig, StageTimes, analyze
 from arti3d.results import VideoResult
@@ -20,29 +21,45 @@ HELP = "find the articulating parts in a video and write result.json, overlay.mp
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
     defaults = RunConfig()
-    parser.add_argument("input", help="video file (mp4/avi/mov/mkv/webm/gif), folder of images, or one image")
+    parser.add_argument("inputs", nargs="+", metavar="INPUT",
+                        help="video file (mp4/avi/mov/mkv/webm/gif), folder of images, or one image; several "
+                             "inputs, a folder of videos or a manifest.jsonl of `arti3d mine` run a batch: one "
+                             "folder per video in OUTDIR, plus OUTDIR/summary.csv and summary.jsonl")
     parser.add_argument("-o", "--out", required=True,
-                        help="output folder: new or empty, or arti3d's own outputs with --overwrite")
-    parser.add_argument("--model", default=defaults.model, help=f"model name or checkpoint path (default "
-                                                                f"{defaults.model})")
-    parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="compute device (default cpu)")
-    parser.add_argument("--stride", type=_positive_int, default=1, help="analyse every K-th frame (default 1)")
-    parser.add_argument("--start", type=int, default=0, help="first frame index (default 0)")
-    parser.add_argument("--end", type=int, default=None, help="stop before this frame index")
+                        help="output folder: new or empty, or arti3d's own outputs with --overwrite (a batch "
+                             "folder is resumed: finished videos are skipped)")
+    parser.add_argument("--model", default=defaults.model, metavar="NAME|PATH",
+                        help="shipped model name or checkpoint path (default: the shipped model, "
+                             "arti3d.detect.DEFAULT_MODEL, named in the summary)")
+    parser.add_argument("--device", type=flags.device, default=defaults.device, help=flags.DEVICE_HELP)
+    parser.add_argument("--stride", type=flags.positive_int, default=defaults.stride, metavar="K",
+                        help="analyse every K-th frame")
+    parser.add_argument("--start", type=flags.bounded_int(0), default=defaults.start, metavar="S",
+                        help="first frame index")
+    parser.add_argument("--end", type=flags.positive_int, default=defaults.end, metavar="E",
+                        help="stop before this frame index (default: the last frame)")
     cam = parser.add_mutually_exclusive_group()
-    cam.add_argument("--fov", type=_finite_float, default=None, metavar="DEG",
-                     help="horizontal field of view in degrees")
+    cam.add_argument("--fov", type=flags.bounded_float(0.0, 180.0, low_open=True), default=None, metavar="DEG",
+                     help="horizontal field of view in degrees (default: the ScanNet camera's, about 58.5 deg)")
     cam.add_argument("--intrinsics", type=intrinsics_arg, default=None, metavar="FX,FY,CX,CY",
-                     help="pinhole intrinsics in pixels (fx, fy > 0)")
-    parser.add_argument("--score-threshold", type=_finite_float, default=defaults.score_threshold,
-                        help=f"drop detections below this score (default {defaults.score_threshold})")
+                     help="pinhole intrinsics in pixels, fx, fy > 0 (default: from --fov)")
+    parser.add_argument("--score-threshold", type=flags.bounded_float(0.0, 1.0), default=defaults.score_threshold,
+                        metavar="T", help="drop detections scoring below T")
     parser.add_argument("--no-person-mask", action="store_true", help="do not segment people as occluders")
-    parser.add_argument("--formats", default=",".join(ALL_FORMATS),
-                        help=f"comma-separated outputs among {','.join(ALL_FORMATS)} (default all)")
-    parser.add_argument("--threads", type=_positive_int, default=None,
-                        help="torch threads for the detector (default: torch's; 1 is fastest on 2 cores)")
+    parser.add_argument("--formats", default=",".join(defaults.formats), metavar="LIST",
+                        help=f"comma-separated outputs among {','.join(ALL_FORMATS)}")
+    parser.add_argument("--threads", type=flags.positive_int, default=defaults.threads, metavar="N",
+                        help="torch threads per process while detecting (default: half the usable cores shared "
+                             "by the workers, 1 to 8; 1 on 2 cores, where it was 4-7x faster than 2 under load)")
+    batch = parser.add_mutually_exclusive_group()
+    batch.add_argument("--workers", type=flags.positive_int, default=1, metavar="N",
+                       help="batch: videos analysed in parallel processes, each loading the detector once")
+    batch.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="batch: run on a dask distributed cluster (e.g. tcp://10.0.0.5:8786) instead of local "
+                            "processes; its workers must see the inputs and OUTDIR")
     parser.add_argument("--overwrite", action="store_true",
-                        help="replace the outputs of an earlier run (a folder holding other files is refused)")
+                        help="replace the outputs of an earlier run, in a batch redo finished videos (a folder "
+                             "holding other files is refused)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
@@ -59,26 +76,6 @@ def intrinsics_arg(text: str) -> tuple[float, float, float, float]:
     return values  # type: ignore[return-value]
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number. Got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1. Got {value}")
-    return value
-
-
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number. Got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number. Got {text!r}")
-    return value
-
-
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """Fill a :class:`RunConfig` from parsed flags (ValueError -> InputError with the flag's message)."""
     formats = tuple(dict.fromkeys(f.strip() for f in args.formats.split(",") if f.strip()))
@@ -90,7 +87,11 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
                          formats=formats, threads=args.threads)
     except ValueError as exc:
-        raise InputError(str(exc)) from exc
+        raise flags.flag_error(exc, _FLAGS) from None
+
+
+#: RunConfig fields whose flag is not ``--field-name``.
+_FLAGS = {"RunConfig.start/end": "--start/--end", "hfov_deg": "--fov", "person_mask": "--no-person-mask"}
 
 
 def write_summary(result: VideoResult, times: StageTimes | None, out: TextIO) -> None:
@@ -117,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the pipeline and print the summary."""
     cfg = config_from_args(args)
     times = StageTimes()
-    result = analyze(args.input, args.out, cfg, overwrite=args.overwrite, progress=not args.no_progress, times=times)
+    result = analyze(args.inputs[0], args.out, cfg, overwrite=args.overwrite, progress=not args.no_progress,
+                     times=times)
     write_summary(result, times, sys.stdout)
     sys.stdout.write(f"outputs in {args.out}\n")
     return 0

@@ -9,7 +9,6 @@ from pathlib import Path
 
 from arti3d.errors import InputError
 from arti3d.io.documents import load_json_document, load_toml_document
-from arti3d.train import load_train_config, train
 
 NAME = "train"
 HELP = "train the articulation detector on a cached_set JSON (official or synthetic); resumes from out_dir"
@@ -37,6 +36,8 @@ def _check_config_file(path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Train and print where the weights went."""
+    from arti3d.train import load_train_config, train  # torch: imported only when training
+
     _check_config_file(Path(args.config))
     try:
         cfg = load_train_config(args.config)
