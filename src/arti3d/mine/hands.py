@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.mine.shots import Shot
-from arti3d.occluders import import_mediapipe_solutions
+from arti3d.occluders import import_mediapipe_solutions, native_logs_quiet
 
 __all__ = ["HandConfig", "HandCounter", "HandSample", "HandSampler", "MediapipeHands", "shot_hand_decision"]
 
@@ -64,18 +64,21 @@ class MediapipeHands:
     def __init__(self, config: HandConfig | None = None) -> None:
         cfg = config or HandConfig()
         solutions = import_mediapipe_solutions()
-        self._graph: Any = solutions.hands.Hands(static_image_mode=True, max_num_hands=4,
-                                                 model_complexity=cfg.model_complexity,
-                                                 min_detection_confidence=cfg.min_confidence)
+        with native_logs_quiet():  # mediapipe's C++ log lines, unless -v
+            self._graph: Any = solutions.hands.Hands(static_image_mode=True, max_num_hands=4,
+                                                     model_complexity=cfg.model_complexity,
+                                                     min_detection_confidence=cfg.min_confidence)
 
     def __call__(self, rgb: NDArray[np.uint8]) -> int:
         """Number of hands found in ``rgb``."""
-        result = self._graph.process(np.ascontiguousarray(rgb))
+        with native_logs_quiet():
+            result = self._graph.process(np.ascontiguousarray(rgb))
         return 0 if result.multi_hand_landmarks is None else len(result.multi_hand_landmarks)
 
     def close(self) -> None:
         """Free the mediapipe graph."""
-        self._graph.close()
+        with native_logs_quiet():
+            self._graph.close()
 
     def __enter__(self) -> MediapipeHands:
         return self
