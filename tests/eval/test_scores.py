@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from arti3d.eval.ea_score import ea_score, gt_segment, pred_segment, segment_angle_rad
 from arti3d.datasets.cached_set import parse_cached_set
+from arti3d.eval.ea_score import ea_score, gt_segment, pred_segment, segment_angle_rad
 from arti3d.eval.ground_truth import GtPart, gt_part_from_annotation
 from arti3d.eval.recognition import auroc, recognition
 from arti3d.eval.voc_ap import precision_recall, voc_ap

@@ -8,7 +8,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from arti3d.conventions import camera_to_gltf, camera_to_official, gltf_to_camera, official_to_camera
+from arti3d.conventions import (
+    camera_to_gltf,
+    camera_to_official,
+    gltf_to_camera,
+    official_annotation_normal_to_camera,
+    official_to_camera,
+)
 
 vecs = arrays(np.float64, (5, 3), elements=st.floats(-1e3, 1e3))
 
@@ -20,6 +26,14 @@ def test_official_axes_spelled_out() -> None:
     np.testing.assert_array_equal(official_to_camera([0, 0, 1]), [0, -1, 0])  # up -> -y
     # a fronto-parallel wall: (0, 1, 0) in S is (0, 0, 1) in the camera frame (spec 3.1)
     np.testing.assert_array_equal(camera_to_official([0, 0, 1]), [0, 1, 0])
+
+
+def test_official_annotated_normals_spelled_out() -> None:
+    # The authors' evaluator negates component 1 and keeps the length (no renormalisation).
+    np.testing.assert_array_equal(official_annotation_normal_to_camera([0.1, 0.2, 0.3]), [0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(official_annotation_normal_to_camera([[0, 2, 0]]), [[0, -2, 0]])
+    with pytest.raises(ValueError, match=r"normals must have shape \(\*, 3\). Got \(2,\)"):
+        official_annotation_normal_to_camera([0, 1])
 
 
 def test_gltf_axes_spelled_out() -> None:

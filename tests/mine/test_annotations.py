@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from arti3d.datasets.cached_set import cached_set_schema
 from arti3d.errors import InputError
 from arti3d.mine.annotations import (
     ImportConfig,
@@ -122,6 +124,8 @@ def test_import_writes_official_sets(tmp_path: Path) -> None:
     config = ImportConfig(split_sources={"test": ["uploader2"]}, date_created="01/02/2026 10:00:00")
     report = import_annotations(out, _annotations(tmp_path), config)
     docs = {s: json.loads(Path(p).read_text()) for s, p in report.files.items()}
+    for doc in docs.values():
+        jsonschema.validate(doc, cached_set_schema())  # the packaged schema of the format
     split_of_1 = assign_split("uploader1", config)
     assert split_of_1 != "test"
     records = {s: d["data"] for s, d in docs.items()}

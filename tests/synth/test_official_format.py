@@ -1,13 +1,17 @@
-"""The official cached_set files (spec 7.2), negatives, distractors, the video and determinism."""
+"""The official cached_set files, negatives, distractors, the video and determinism (also across processes)."""
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 
 import jsonschema
 import numpy as np
 import pytest
 
+from arti3d.datasets.cached_set import cached_set_schema
 from arti3d.results import VideoResult
 from arti3d.synth import generate_clip
 from arti3d.synth.clip import simulate_clip
@@ -15,37 +19,19 @@ from arti3d.synth.shapes import LABEL_DISTRACTOR
 
 from .conftest import small_config
 
-_AXIS = {"oneOf": [{"type": "null"}, {"type": "array", "items": {"type": "integer"}, "minItems": 4, "maxItems": 4}]}
-#: The official record layout (spec 7.2) plus our extra keys normal, plane_offset_m, segmentation.
-CACHED_SET_SCHEMA = {
-    "type": "object",
-    "required": ["info", "categories", "data"],
-    "properties": {
-        "info": {"type": "object", "required": ["description", "git_hexsha", "date_created"]},
-        "categories": {"const": [{"id": 0, "name": "arti_rot"}, {"id": 1, "name": "arti_tran"}]},
-        "data": {"type": "array", "items": {
-            "type": "object",
-            "required": ["file_name", "image_id", "height", "width", "annotations"],
-            "properties": {
-                "file_name": {"type": "string", "pattern": r"^keyframes/.+_\d+_\d+_\d+\.jpg$"},
-                "image_id": {"type": "integer", "minimum": 0},
-                "height": {"type": "integer"}, "width": {"type": "integer"},
-                "annotations": {"type": "array", "maxItems": 1, "items": {
-                    "type": "object",
-                    "required": ["bbox", "bbox_mode", "category_id", "rot_axis", "tran_axis", "normal",
-                                 "plane_offset_m"],
-                    "properties": {
-                        "bbox": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
-                        "bbox_mode": {"const": 0}, "category_id": {"enum": [0, 1]},
-                        "rot_axis": _AXIS, "tran_axis": _AXIS,
-                        "normal": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-                        "plane_offset_m": {"type": "number", "exclusiveMinimum": 0},
-                        "segmentation": {"type": "object", "required": ["size", "counts"]},
-                    },
-                }},
-            },
-        }},
-    },
+_INT_AXIS = {"oneOf": [{"type": "null"}, {"type": "array", "items": {"type": "integer"}}]}
+#: What our synthetic files add to the packaged schema: key-frame names, one part per record, integer axes
+#: and the 3D fields on every annotation.
+SYNTH_EXTRAS = {
+    "properties": {"data": {"items": {
+        "properties": {
+            "file_name": {"pattern": r"^keyframes/.+_\d+_\d+_\d+\.jpg$"},
+            "annotations": {"maxItems": 1, "items": {
+                "required": ["normal", "plane_offset_m"],
+                "properties": {"bbox_mode": {"const": 0}, "rot_axis": _INT_AXIS, "tran_axis": _INT_AXIS},
+            }},
+        },
+    }}},
 }
 
 
@@ -53,7 +39,8 @@ CACHED_SET_SCHEMA = {
 def test_cached_set_follows_official_layout(synth_dir, split):
     root, _ = synth_dir
     doc = json.loads((root / f"cached_set_{split}.json").read_text())
-    jsonschema.validate(doc, CACHED_SET_SCHEMA)
+    jsonschema.validate(doc, cached_set_schema())
+    jsonschema.validate(doc, SYNTH_EXTRAS)
     data = doc["data"]
     assert [r["image_id"] for r in data] == list(range(len(data)))
     labelled = [bool(r["annotations"]) for r in data]
@@ -195,3 +182,25 @@ def test_bad_texture_folder_is_an_input_error(tmp_path):
 
     with pytest.raises(InputError, match="not a folder"):
         simulate_clip(replace(small_config(("cabinet",), 0.0), textures_dir=str(tmp_path / "missing")), 1)
+
+
+def _synth_in_new_process(out, env_changes):
+    env = {k: v for k, v in os.environ.items() if k != "SOURCE_DATE_EPOCH"} | env_changes
+    args = ["synth", "--out", str(out), "--clips", "2", "--seed", "3", "--frames", "6", "--size", "96x72",
+            "--no-video", "--negatives", "0.5"]
+    code = "import sys; from arti3d.cli.main import main; sys.exit(main(sys.argv[1:]))"
+    subprocess.run([sys.executable, "-c", code, *args], env=env, check=True, capture_output=True, timeout=300)
+    return {p.relative_to(out).as_posix(): p.read_bytes() for p in sorted(out.rglob("*.json"))}
+
+
+def test_same_seed_gives_same_bytes_in_two_processes(tmp_path):
+    first = _synth_in_new_process(tmp_path / "a", {})
+    second = _synth_in_new_process(tmp_path / "b", {})
+    assert {"cached_set_train.json", "cached_set_val.json", "cached_set_test.json"} <= first.keys()
+    assert first == second  # cached_set_*.json (date_created included) and every gt.json
+    info = json.loads(first["cached_set_train.json"])["info"]
+    assert info["date_created"] == "01/01/1970 00:00:00"
+    dated = _synth_in_new_process(tmp_path / "c", {"SOURCE_DATE_EPOCH": "1767225600"})
+    assert json.loads(dated["cached_set_train.json"])["info"]["date_created"] == "01/01/2026 00:00:00"
+    assert {k: v for k, v in dated.items() if "cached_set" not in k} == \
+        {k: v for k, v in first.items() if "cached_set" not in k}
