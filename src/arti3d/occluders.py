@@ -123,6 +123,9 @@ class PersonSegmenter:
         selection = 0 if self.config.model == "general" else 1
         with native_logs_quiet():
             self._graph: Any = solutions.selfie_segmentation.SelfieSegmentation(model_selection=selection)
+            # the graph starts its calculators (and logs) on the first frame, from its own threads: run that
+            # frame now, while stderr is held back, not later between two quiet calls
+            self._graph.process(np.zeros((64, 64, 3), dtype=np.uint8))
 
     def __call__(self, rgb: NDArray[np.uint8]) -> NDArray[np.bool_]:
         """The person mask of one frame, at the frame's size."""

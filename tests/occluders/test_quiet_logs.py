@@ -37,9 +37,11 @@ def test_native_stderr_is_shown_with_verbose() -> None:
 def test_person_segmenter_prints_nothing() -> None:
     pytest.importorskip("mediapipe")
     code = textwrap.dedent("""
+        import time
         import numpy as np
         from arti3d.occluders import PersonSegmenter
         with PersonSegmenter() as seg:
+            time.sleep(1.0)  # the detector runs here in a real run: mediapipe's threads used to log meanwhile
             seg(np.zeros((120, 160, 3), np.uint8))
     """)
     err = _stderr(code)

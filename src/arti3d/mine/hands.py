@@ -68,6 +68,7 @@ class MediapipeHands:
             self._graph: Any = solutions.hands.Hands(static_image_mode=True, max_num_hands=4,
                                                      model_complexity=cfg.model_complexity,
                                                      min_detection_confidence=cfg.min_confidence)
+            self._graph.process(np.zeros((64, 64, 3), dtype=np.uint8))  # starts the graph (and its logging) now
 
     def __call__(self, rgb: NDArray[np.uint8]) -> int:
         """Number of hands found in ``rgb``."""
