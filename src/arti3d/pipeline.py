@@ -35,7 +35,7 @@ from tqdm.auto import tqdm
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.errors import Arti3dError, InputError
-from arti3d.export import WRITERS
+from arti3d.export import WRITERS, skip_reasons
 from arti3d.export.overlay_video import overlay_size
 from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
@@ -438,7 +438,11 @@ def _jsonable(value: Any) -> Any:
 
 
 def _write_outputs(result: VideoResult, out: Path, store: _JpegFrames, formats: Sequence[str], progress: bool) -> None:
+    skipped = skip_reasons(result, formats)
+    for reason in dict.fromkeys(skipped.values()):  # one line per reason: "glb, urdf skipped: ..."
+        names = [name for name, why in skipped.items() if why == reason]
+        logger.info("%s skipped: %s", ", ".join(names), reason)
     with staged_output(out) as tmp:
         provider = store.provider(result.video.width, result.video.height)
-        for name in tqdm(formats, desc="export", unit="file", disable=not progress):
+        for name in tqdm([f for f in formats if f not in skipped], desc="export", unit="file", disable=not progress):
             WRITERS[name](result, tmp, provider)

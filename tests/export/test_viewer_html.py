@@ -83,6 +83,13 @@ def test_viewer_is_offline_and_holds_the_data(tmp_path: Path) -> None:
     axis = gltf_to_camera(np.asarray(part["axis"]))
     np.testing.assert_allclose(r.articulations[0].axis.distance_to(axis), 0.0, atol=1e-5)
     assert (tmp_path / VIEWER_NAME).stat().st_size < 300_000
+    (curve,) = data["curves"]  # the angle over time, as in motion.png
+    art = r.articulations[0]
+    assert curve["kind"] == "rotation" and curve["unit"] == "deg" and curve["colour"] == "#0082c8"
+    np.testing.assert_allclose(curve["v"], art.angle_deg, atol=1e-5)
+    assert len(curve["t"]) == len(art.frames) and curve["t"][0] == 0.0
+    assert curve["moving"] is not None and curve["moving"][0] < curve["moving"][1]
+    assert "drawCurves" in text
 
 
 def test_viewer_caps_and_downscales_frames(tmp_path: Path, rng: np.random.Generator) -> None:
@@ -120,6 +127,6 @@ def test_viewer_for_result_without_articulation(tmp_path: Path) -> None:
     write_viewer(scene.result, tmp_path, scene.provider)
     text, parsed = _parse(tmp_path / VIEWER_NAME)
     data = json.loads(parsed.data_json)
-    assert data["parts"] == [] and len(data["frames"]) == len(scene.frames)
+    assert data["parts"] == [] and data["curves"] == [] and len(data["frames"]) == len(scene.frames)
     assert "No articulation was found" in data["message"]
     assert "</script" not in parsed.data_json

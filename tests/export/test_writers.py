@@ -8,13 +8,13 @@ from pathlib import Path
 import pytest
 import trimesh
 
-from arti3d.export import WRITERS
+from arti3d.export import WRITERS, skip_reasons
 from arti3d.results import VideoResult
 from tests.export.scenes import door_scene, negative_scene
 
 
 def test_writers_dict_and_signature() -> None:
-    assert list(WRITERS) == ["json", "overlay", "glb", "urdf", "html"]
+    assert list(WRITERS) == ["json", "overlay", "motion", "glb", "urdf", "html"]
     for writer in WRITERS.values():
         assert list(inspect.signature(writer).parameters) == ["result", "outdir", "frames"]
 
@@ -26,6 +26,7 @@ def test_all_writers_on_one_result(tmp_path: Path) -> None:
     assert names["json"] == ["result.json"]
     assert names["overlay"] == ["overlay.mp4"]
     assert names["glb"] == ["articulation.glb"]
+    assert names["motion"] == ["motion.png"]
     assert names["html"] == ["viewer.html"]
     assert names["urdf"] == ["articulation.urdf", "meshes/background_0.jpg", "meshes/base.mtl", "meshes/base.obj",
                              "meshes/frame_0.jpg", "meshes/part_7.mtl", "meshes/part_7.obj"]
@@ -38,7 +39,7 @@ def test_all_writers_on_one_result(tmp_path: Path) -> None:
     assert loaded.geometry["part_7"].visual.uv.shape == (len(loaded.geometry["part_7"].vertices), 2)
 
 
-@pytest.mark.parametrize("name", ["json", "glb", "urdf", "html"])
+@pytest.mark.parametrize("name", ["json", "motion", "glb", "urdf", "html"])
 def test_writers_are_deterministic(name: str, tmp_path: Path) -> None:
     scene = door_scene()
     a = WRITERS[name](scene.result, tmp_path / "a", scene.provider)
@@ -50,6 +51,14 @@ def test_writers_are_deterministic(name: str, tmp_path: Path) -> None:
 def test_writers_on_result_without_articulation(tmp_path: Path) -> None:
     scene = negative_scene()
     written = {name: fn(scene.result, tmp_path, scene.provider) for name, fn in WRITERS.items()}
-    assert written["glb"] == [] and written["urdf"] == []
+    assert written["glb"] == [] and written["urdf"] == [] and written["motion"] == []
+    assert skip_reasons(scene.result, list(WRITERS)) == {name: "no articulation was found"
+                                                          for name in ("motion", "glb", "urdf")}
     assert [p.name for p in written["json"] + written["overlay"] + written["html"]] == [
         "result.json", "overlay.mp4", "viewer.html"]
+
+
+def test_skip_reasons_of_a_result_with_an_articulation() -> None:
+    scene = door_scene()
+    assert skip_reasons(scene.result, list(WRITERS)) == {}
+    assert skip_reasons(scene.result, ["json"]) == {}

@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
+from pathlib import Path
 from typing import TextIO
-
-import numpy as np
 
 from arti3d.cli import flags
 from arti3d.errors import InputError
+from arti3d.export import skip_reasons
+from arti3d.export.descriptions import describe_axis, format_range
+from arti3d.io.output_folder import owned_files
 from arti3d.pipeline import ALL_FORMATS, RunConfig, StageTimes, analyze
 from arti3d.results import VideoResult
 
@@ -94,24 +97,39 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 _FLAGS = {"RunConfig.start/end": "--start/--end", "hfov_deg": "--fov", "person_mask": "--no-person-mask"}
 
 
+def _signed(x: float) -> str:
+    return f"{round(float(x), 2) + 0.0:+.2f}"  # + 0.0: never "-0.00"
+
+
 def write_summary(result: VideoResult, times: StageTimes | None, out: TextIO) -> None:
-    """The final table: one line per articulation."""
+    """The final table: one line per articulation (type, frames, first -> last value, axis in numbers and words)."""
     n = len(result.video.frame_indices)
     n_det = sum(len(f) for f in result.detections)
-    out.write(f"{result.video.source}: {n} frames analysed, {n_det} detections, {len(result.tracks)} tracks, "
-              f"{len(result.articulations)} articulations\n")
+    model = result.config.get("model") if isinstance(result.config, dict) else None
+    n_art = len(result.articulations)
+    out.write(f"{result.video.source}: {n} frames analysed{f' with {model}' if model else ''}, {n_det} detections, "
+              f"{len(result.tracks)} tracks, {n_art} articulation{'' if n_art == 1 else 's'}\n")
     if result.articulations:
-        out.write(f"{'#':>2} {'type':<11} {'frames':>11} {'range':>18} {'axis direction (camera)':>26} {'conf':>5}\n")
+        out.write(f"{'#':>2} {'type':<11} {'frames':<11} {'motion':<30} {'axis (camera: x right, y down, z fwd)':<40} "
+                  f"{'conf':>4}\n")
         for i, a in enumerate(result.articulations):
-            vals = np.asarray(a.values)
-            rng = (f"{vals.min():.1f}..{vals.max():.1f} deg" if a.kind == "rotation"
-                   else f"{vals.min():.3f}..{vals.max():.3f} m")
             d = a.axis.direction
-            out.write(f"{i:>2} {a.kind:<11} {a.frames[0]:>5}-{a.frames[-1]:<5} {rng:>18} "
-                      f"({d[0]:+.2f}, {d[1]:+.2f}, {d[2]:+.2f}){'':>6} {a.confidence:>5.2f}\n")
+            axis = f"({_signed(d[0])}, {_signed(d[1])}, {_signed(d[2])}) {describe_axis(a.kind, d)}"
+            out.write(f"{i:>2} {a.kind:<11} {f'{a.frames[0]}-{a.frames[-1]}':<11} {format_range(a):<30} "
+                      f"{axis:<40} {a.confidence:>4.2f}\n")
     if times is not None:
         parts = ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in times.as_dict().items())
         out.write(f"time: {parts}\n")
+
+
+def write_outputs_line(result: VideoResult, outdir: str | Path, formats: Sequence[str], out: TextIO) -> None:
+    """``outputs in DIR: files`` and, when some format did not apply, ``skipped: names (reason)``."""
+    folder = Path(outdir)
+    names = sorted({Path(f).parts[0] + ("/" if len(Path(f).parts) > 1 else "") for f in owned_files(folder)})
+    out.write(f"outputs in {folder}: {', '.join(names) if names else 'none'}\n")
+    skipped = skip_reasons(result, formats)
+    for reason in dict.fromkeys(skipped.values()):
+        out.write(f"skipped {', '.join(k for k, v in skipped.items() if v == reason)}: {reason}\n")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -121,5 +139,5 @@ def run(args: argparse.Namespace) -> int:
     result = analyze(args.inputs[0], args.out, cfg, overwrite=args.overwrite, progress=not args.no_progress,
                      times=times)
     write_summary(result, times, sys.stdout)
-    sys.stdout.write(f"outputs in {args.out}\n")
+    write_outputs_line(result, args.out, cfg.formats, sys.stdout)
     return 0

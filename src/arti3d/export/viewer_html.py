@@ -8,7 +8,9 @@ direction points to), the backdrop rectangle of the image and the camera's frust
 three-quarter view; drag to orbit, wheel to zoom, double-click for the three-quarter view again, and the
 "video view" button looks from the camera. A frame slider (and a play button) selects an analysed frame:
 beside the 3D view it shows that frame with the overlay of ``overlay.mp4`` and the angle (degrees) or
-displacement (metres). ``viewer.html#frame=K`` opens on embedded frame K.
+displacement (metres). ``viewer.html#frame=K`` opens on embedded frame K. Below them, each articulation's
+angle or displacement over time (the curves of ``motion.png``, :mod:`arti3d.export.motion_plot`), with its
+moving window shaded and a marker at the selected frame.
 
 To keep the file small, at most :data:`MAX_EMBEDDED_FRAMES` frames, evenly spread over the analysed ones,
 are embedded as JPEG data URIs, downscaled to :data:`MAX_SIDE_PX` pixels on the longer side. A result
@@ -29,6 +31,7 @@ import numpy as np
 
 from arti3d.conventions import camera_to_gltf
 from arti3d.export.frames import FrameProvider, export_times_s
+from arti3d.export.motion_plot import motion_series
 from arti3d.export.overlay_video import KIND_RGB, draw_overlay
 from arti3d.export.part_geometry import PartModel, backdrop_quad, build_part_model
 from arti3d.io.atomic import write_text_atomic
@@ -107,6 +110,12 @@ def viewer_data(result: VideoResult, frames: FrameProvider) -> dict[str, Any]:
                     "time_s": round(float(clock[p]), 6),
                     "image": _data_uri(draw_overlay(frames(p), result, p))} for p in positions],
         "backdrop": _pts(quad), "parts": [_part_data(result, p, positions) for p in parts], "message": message,
+        "curves": [{"track_id": c.track_id, "kind": c.kind, "unit": c.unit, "title": c.title,
+                    "colour": _hex(KIND_RGB[c.kind]),  # type: ignore[index]
+                    "t": [round(t, 6) for t in c.times_s], "v": [round(v, _DECIMALS) for v in c.values],
+                    "moving": None if c.moving_s is None else [round(c.moving_s[0], 6), round(c.moving_s[1], 6)]}
+                   for c in motion_series(result)],
+        "duration_s": round(float(clock[-1]) if len(clock) else 0.0, 6),
     }
 
 
@@ -144,6 +153,7 @@ canvas { background: #fff; border: 1px solid #ccc; cursor: grab; }
 <span id="frameinfo"></span></div>
 <div id="panes"><canvas id="view" width="560" height="420"></canvas>
 <div><img id="frame" alt="analysed frame"><div id="labels"></div></div></div>
+<div id="curves"></div>
 <p class="label">3D: metres, +Y up, camera at the origin looking along -Z. Drag to orbit, wheel to zoom,
 double-click for the three-quarter view.</p>
 <script type="application/json" id="arti3d-data">__DATA__</script>
@@ -220,6 +230,42 @@ function show() {
     div.textContent = "#" + p.track_id + " " + p.kind + ": " + p.labels[k]; box.appendChild(div);
   }
   draw();
+  drawCurves();
+}
+const curveCanvases = D.curves.map((c) => {
+  const holder = document.getElementById("curves");
+  const title = document.createElement("div"); title.className = "label"; title.style.color = c.colour;
+  title.textContent = c.title + (c.moving ? " (shaded: moving)" : ""); holder.appendChild(title);
+  const el = document.createElement("canvas"); el.width = 1052; el.height = 160; el.className = "curve";
+  holder.appendChild(el); return el;
+});
+function drawCurves() {
+  const k = Number(slider.value), fr = D.frames[k];
+  D.curves.forEach((c, i) => {
+    const el = curveCanvases[i], q = el.getContext("2d"), L = 60, R = el.width - 10, T = 10, B = el.height - 25;
+    const lo = Math.min(0, ...c.v), hi = Math.max(0, ...c.v);
+    const pad = 0.08 * Math.max(hi - lo, c.unit === "deg" ? 1 : 0.01);
+    const tmax = Math.max(D.duration_s, c.t[c.t.length - 1], 1e-3);
+    const X = (t) => L + (t / tmax) * (R - L), Y = (v) => B - (v - lo + pad) / (hi - lo + 2 * pad) * (B - T);
+    q.clearRect(0, 0, el.width, el.height);
+    if (c.moving) {
+      q.fillStyle = c.colour; q.globalAlpha = 0.15;
+      q.fillRect(X(c.moving[0]), T, X(c.moving[1]) - X(c.moving[0]), B - T); q.globalAlpha = 1;
+    }
+    q.strokeStyle = "#999"; q.lineWidth = 1; q.strokeRect(L, T, R - L, B - T);
+    q.beginPath(); q.moveTo(L, Y(0)); q.lineTo(R, Y(0)); q.stroke();
+    q.fillStyle = "#444"; q.font = "11px sans-serif";
+    q.fillText(hi.toFixed(c.unit === "deg" ? 1 : 3) + " " + c.unit, 2, Y(hi) + 4);
+    q.fillText(lo.toFixed(c.unit === "deg" ? 1 : 3) + " " + c.unit, 2, Y(lo) + 4);
+    q.fillText("0 s", L - 6, B + 15); q.fillText(tmax.toFixed(2) + " s", R - 40, B + 15);
+    q.strokeStyle = c.colour; q.lineWidth = 2; q.beginPath();
+    c.t.forEach((t, j) => { if (j === 0) q.moveTo(X(t), Y(c.v[j])); else q.lineTo(X(t), Y(c.v[j])); });
+    q.stroke();
+    if (fr) {
+      q.strokeStyle = "#222"; q.lineWidth = 1;
+      q.beginPath(); q.moveTo(X(fr.time_s), T); q.lineTo(X(fr.time_s), B); q.stroke();
+    }
+  });
 }
 slider.addEventListener("input", show);
 let drag = null;
