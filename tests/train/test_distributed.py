@@ -32,7 +32,6 @@ def test_world_from_env(monkeypatch):
         world_from_env()
 
 
-@pytest.mark.slow
 def test_torchrun_two_cpu_processes_train_one_model(tmp_path):
     toy = write_toy_dataset(tmp_path / "toy", num_images=4, width=128, height=96)
     config = {"data": {"train_json": str(toy)}, "out_dir": str(tmp_path / "run"), "preset": "lite",

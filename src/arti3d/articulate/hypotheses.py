@@ -135,9 +135,9 @@ def _assemble(kind: MotionType, position: int, plane: Plane, outline_px: NDArray
         return None
     centroid = outline_m.mean(axis=0)
     if source == "hinge":
-        axis = Axis3D(tuple(lifted.closest_point_to(centroid)), lifted.direction)  # type: ignore[arg-type]
+        axis = Axis3D(tuple(lifted.closest_point_to(centroid)), lifted.direction)
     elif source == "in_plane":
-        axis = Axis3D(tuple(centroid), lifted.direction)  # type: ignore[arg-type]
+        axis = Axis3D(tuple(centroid), lifted.direction)
     else:
         axis = Axis3D.from_point_direction(centroid, -plane.n)
     return Hypothesis(kind=kind, reference_position=position, plane=plane, axis=axis, outline_px=outline_px,

@@ -94,11 +94,11 @@ def _rescore(detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Tr
             explained.add((pos, j))
             if config.rewrite_explained_axes:
                 out[pos][j] = _rewrite(out[pos][j], art, index_in_art[frame])
-    for pos, frame in enumerate(out):
-        for j, det in enumerate(frame):
+    for pos, frame_dets in enumerate(out):
+        for j, det in enumerate(frame_dets):
             if (pos, j) not in explained:
-                frame[j] = dataclasses.replace(det, score=det.score * config.unexplained_score_factor)
-    return tuple(tuple(frame) for frame in out)
+                frame_dets[j] = dataclasses.replace(det, score=det.score * config.unexplained_score_factor)
+    return tuple(tuple(frame_dets) for frame_dets in out)
 
 
 def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Camera,

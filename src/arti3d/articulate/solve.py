@@ -203,7 +203,9 @@ def solve_track(obs: TrackObservations, camera: Camera, config: ArticulationConf
         return None
     for _ in range(config.consensus_iterations):
         normal = _consensus_normal(best, obs)
-        rebuilt = None if normal is None else rebuild_with_normal(best.hypothesis, normal, camera)
+        if normal is None:
+            break
+        rebuilt = rebuild_with_normal(best.hypothesis, normal, camera)
         if rebuilt is None:
             break
         moved = float(np.degrees(np.arccos(np.clip(normal @ best.hypothesis.plane.n, -1.0, 1.0))))

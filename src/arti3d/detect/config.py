@@ -11,12 +11,14 @@ import dataclasses
 from dataclasses import dataclass, fields
 from typing import Literal
 
+from arti3d.results import MotionType
+
 __all__ = ["PRESETS", "DetectorConfig", "NUM_CLASSES", "LABEL_TO_KIND"]
 
 #: Box classes including background: 0 background, 1 rotation, 2 translation (torchvision's convention).
 NUM_CLASSES = 3
 #: Box label -> FrameDetection.kind.
-LABEL_TO_KIND = {1: "rotation", 2: "translation"}
+LABEL_TO_KIND: dict[int, MotionType] = {1: "rotation", 2: "translation"}
 
 Backbone = Literal["resnet50", "resnet18", "resnet10", "mobilenet_v2"]
 Norm = Literal["frozen_bn", "bn", "gn"]

@@ -60,7 +60,7 @@ def resolve_weights(path_or_name: str | Path) -> Path:
     raise InputError(f"{path_or_name}: no such weights file nor shipped model (shipped: {names or 'none'})")
 
 
-def paste_mask(prob: torch.Tensor, box_xyxy_px: Sequence[float], height: int, width: int,
+def paste_mask(prob: torch.Tensor, box_xyxy_px: Sequence[float] | NDArray[np.float64], height: int, width: int,
                threshold: float = 0.5) -> NDArray[np.bool_]:
     """Paste an (M, M) probability map into an (height, width) bool mask inside ``box_xyxy_px`` (pixel edges).
 

@@ -91,7 +91,7 @@ class FixedStrideAnchorGenerator(AnchorGenerator):
         return [all_anchors for _ in image_list.image_sizes]
 
 
-def _msra(conv: nn.Module) -> None:
+def _msra(conv: nn.Conv2d) -> None:
     nn.init.kaiming_normal_(conv.weight, mode="fan_out", nonlinearity="relu")
     if conv.bias is not None:
         nn.init.zeros_(conv.bias)
@@ -172,6 +172,8 @@ class DepthHead(nn.Module):
     The official code resizes the p6 branch to 15x20 and the output to 480x640; here they are resized to
     p5's size and to the padded input size, which is the same thing at 640x480.
     """
+
+    conv1: nn.Sequential  # conv1..conv5 are set by name in __init__
 
     def __init__(self, in_channels: int, *, dim: int, out_dim: int) -> None:
         super().__init__()

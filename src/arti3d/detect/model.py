@@ -53,6 +53,10 @@ class ArtiRCNN(nn.Module):
         self.depth_head = depth_head
         self.reset_constants()
 
+    channel_order: torch.Tensor  # buffers made by reset_constants
+    pixel_mean: torch.Tensor
+    pixel_std: torch.Tensor
+
     def reset_constants(self, device: torch.device | str = "cpu") -> None:
         """(Re)create the tensors that are not in the state dict: normalisation constants, cell anchors."""
         cfg = self.cfg

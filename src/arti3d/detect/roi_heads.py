@@ -110,7 +110,7 @@ class ArtiRoIHeads(RoIHeads):
                         "rot_axis": r, "tran_axis": t})
         return out
 
-    def forward(self, features: list[Tensor], proposals: list[Tensor],  # type: ignore[override]
+    def forward(self, features: list[Tensor], proposals: list[Tensor],
                 image_shapes: list[tuple[int, int]], targets: list[dict[str, Tensor]] | None = None,
                 tasks: Collection[str] = ALL_TASKS) -> tuple[list[dict[str, Tensor]], dict[str, Tensor]]:
         """Training: ({}, losses); inference: (per-image dicts of boxes, scores, labels, mask_probs (N, M, M),

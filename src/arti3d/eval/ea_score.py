@@ -20,8 +20,9 @@ Two ways to turn an axis into a segment, one per protocol:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, cast
 
 from numpy.typing import ArrayLike
 
@@ -46,7 +47,7 @@ class EaScore:
 
 def segment_angle_rad(segment: ArrayLike) -> float:
     """The official line angle in [-pi/2, pi/2) of a segment (x1, y1, x2, y2)."""
-    x1, y1, x2, y2 = (float(v) for v in segment)  # type: ignore[union-attr]
+    x1, y1, x2, y2 = (float(v) for v in cast("Sequence[float]", segment))
     if x1 == x2:
         return -math.pi / 2
     return math.atan((y1 - y2) / (x1 - x2))
@@ -63,8 +64,8 @@ def ea_score(pred_segment_px: ArrayLike, gt_segment_px: ArrayLike, norm_px: floa
     >>> round(s.ea, 6), round(s.sa, 6), round(s.se, 6)
     (0.979215, 0.994696, 0.984436)
     """
-    px1, py1, px2, py2 = (float(v) for v in pred_segment_px)  # type: ignore[union-attr]
-    gx1, gy1, gx2, gy2 = (float(v) for v in gt_segment_px)  # type: ignore[union-attr]
+    px1, py1, px2, py2 = (float(v) for v in cast("Sequence[float]", pred_segment_px))
+    gx1, gy1, gx2, gy2 = (float(v) for v in cast("Sequence[float]", gt_segment_px))
     if px1 == px2 and py1 == py2:
         return EaScore(0.0, 0.0, 0.0)
     diff = abs(segment_angle_rad((px1, py1, px2, py2)) - segment_angle_rad((gx1, gy1, gx2, gy2)))

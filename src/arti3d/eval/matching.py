@@ -224,6 +224,8 @@ def _axis_hit(det: FrameDetection, part: GtPart, protocol: Protocol, width: int,
 
 
 def _axis_ea(det: FrameDetection, part: GtPart, protocol: Protocol, width: int, height: int) -> float:
+    if part.kind == "part":  # an untyped part carries no axis
+        return 0.0
     gt_seg = gt_segment(part, protocol, width, height)
     pred_seg = pred_segment(det, part.kind, protocol, width, height)
     if gt_seg is None or pred_seg is None:
@@ -381,9 +383,10 @@ def _summarise(out: _Outcomes, npos: dict[MotionType, int], part_npos: int) -> A
             if n > 0 and tp:
                 prec, rec = precision_recall(out.scores[kind], tp, n)
                 curves[kind][level] = (prec.tolist(), rec.tolist())
-    ea_mean = {k: (float(np.mean(out.box_tp_ea[k])) if out.box_tp_ea[k] else None) for k in MOTION_TYPES}
+    ea_mean: dict[str, float | None] = {k: (float(np.mean(out.box_tp_ea[k])) if out.box_tp_ea[k] else None)
+                                        for k in MOTION_TYPES}
     finite = {k: [x for x in out.box_tp_normal_deg[k] if math.isfinite(x)] for k in MOTION_TYPES}
-    normal_med = {k: (float(np.median(v)) if v else None) for k, v in finite.items()}
+    normal_med: dict[str, float | None] = {k: (float(np.median(v)) if v else None) for k, v in finite.items()}
     part_ap = voc_ap(out.scores[PART], out.tp[(PART, "bbox")], part_npos) if part_npos > 0 else None
     return ApResult(ap=ap, npos={k: int(npos.get(k, 0)) for k in MOTION_TYPES},
                     detections={k: len(out.scores[k]) for k in MOTION_TYPES}, curves=curves,

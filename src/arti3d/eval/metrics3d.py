@@ -129,7 +129,7 @@ def _errors(clip: str, gt: VideoResult, art: Articulation, pred: Articulation | 
             "displacement_rmse_m": None, "moving_iou": None}
     if pred is None:
         return ArticulationErrors(clip=clip, gt_track_id=art.track_id, kind=art.kind, pred_track_id=None,
-                                  pred_kind=None, **none)  # type: ignore[arg-type]
+                                  pred_kind=None, **none)
     values = dict(none, moving_iou=_moving_iou(art.moving_frames, pred.moving_frames))
     if pred.kind == art.kind:
         values["axis_direction_deg"] = art.axis.angle_to_deg(pred.axis)
@@ -141,7 +141,7 @@ def _errors(clip: str, gt: VideoResult, art: Articulation, pred: Articulation | 
         else:
             values["displacement_rmse_m"] = rmse
     return ArticulationErrors(clip=clip, gt_track_id=art.track_id, kind=art.kind, pred_track_id=pred.track_id,
-                              pred_kind=pred.kind, **values)  # type: ignore[arg-type]
+                              pred_kind=pred.kind, **values)
 
 
 def articulation_errors(clip: str, gt: VideoResult, pred: VideoResult) -> tuple[list[ArticulationErrors], int]:

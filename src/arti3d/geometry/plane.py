@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -107,8 +108,9 @@ class Plane:
     @classmethod
     def from_dict(cls, data: dict[str, object]) -> Plane:
         """Inverse of :meth:`to_dict`."""
-        normal = data["normal"]
-        return cls(tuple(float(x) for x in normal), float(data["offset_m"]))  # type: ignore[arg-type, union-attr]
+        normal = cast("list[float]", data["normal"])  # checked by __post_init__
+        offset = float(cast(float, data["offset_m"]))
+        return cls(cast("tuple[float, float, float]", tuple(float(x) for x in normal)), offset)
 
 
 def plane_offset_from_depth(depth_m: ArrayLike, mask: ArrayLike, normal: ArrayLike, camera: Camera) -> float | None:

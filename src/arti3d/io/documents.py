@@ -16,6 +16,7 @@ import os
 import sys
 import tomllib
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -118,7 +119,7 @@ def load_json_lines(path: str | os.PathLike[str], what: str = "JSON lines file",
     out = []
     for number, line in enumerate(text.splitlines(), start=1):
         if line.strip():
-            out.append(_parse(lambda line=line: _loads_json(line), f"{path}: line {number}", "JSON", max_depth))
+            out.append(_parse(partial(_loads_json, line), f"{path}: line {number}", "JSON", max_depth))
     return out
 
 

@@ -20,7 +20,7 @@ import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal, cast
 
 import av
 import numpy as np
@@ -175,7 +175,8 @@ class VideoReader:
         quarter = info.rotation_deg // 90
         width, height = (info.height, info.width) if quarter % 2 else (info.width, info.height)
         try:
-            rgb = frame.reformat(width=width, height=height, format="rgb24", interpolation="AREA").to_ndarray()
+            rgb = cast("NDArray[np.uint8]", frame.reformat(width=width, height=height, format="rgb24",
+                                                           interpolation="AREA").to_ndarray())
         except (av.error.FFmpegError, ValueError, NotImplementedError) as exc:
             raise InputError(f"{self._path}: unsupported pixel format {frame.format.name!r} "
                              f"({_reason(exc)})") from None
@@ -188,7 +189,8 @@ class VideoReader:
         with container:
             stream = container.streams.video[0]
             stream.thread_type = "AUTO"
-            origin = float(stream.start_time * stream.time_base) if stream.start_time is not None else None
+            base = stream.time_base
+            origin = float(stream.start_time * base) if stream.start_time is not None and base is not None else None
             fps = self._info.fps
             index = -1
             try:
@@ -294,8 +296,8 @@ def open_video(path: str | os.PathLike[str], *, stride: int = 1, start: int = 0,
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: no such file or folder")
-    options = dict(stride=stride, start=start, end=end, max_side_px=max_side_px,
-                   image_fps=float(image_fps or DEFAULT_IMAGE_FPS), allow_truncated=allow_truncated)
+    options: dict[str, Any] = dict(stride=stride, start=start, end=end, max_side_px=max_side_px,
+                                   image_fps=float(image_fps or DEFAULT_IMAGE_FPS), allow_truncated=allow_truncated)
     if p.is_dir() or p.suffix.lower() in IMAGE_SUFFIXES:
         files = list_images(p) if p.is_dir() else [p]
         info = _probe_images(p, files, max_side_px, image_fps)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, cast
 
 import cv2
 import numpy as np
@@ -138,7 +138,7 @@ class _Features:
 def _features(orb: cv2.ORB, grey: NDArray[np.uint8]) -> _Features:
     keypoints, descriptors = orb.detectAndCompute(grey, None)
     points = np.array([k.pt for k in keypoints], np.float32).reshape(-1, 2)
-    return _Features(grey=grey, keypoints=points, descriptors=descriptors)
+    return _Features(grey=grey, keypoints=points, descriptors=cast("NDArray[np.uint8] | None", descriptors))
 
 
 def match_step(a: _Features, b: _Features, config: ShotConfig, matcher: cv2.BFMatcher) -> StepResult:
@@ -192,7 +192,7 @@ class ShotDetector:
 
     def __init__(self, config: ShotConfig | None = None) -> None:
         self.config = config or ShotConfig()
-        self._orb = cv2.ORB_create(nfeatures=self.config.orb_features)
+        self._orb = cv2.ORB.create(nfeatures=self.config.orb_features)
         self._matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
         self._previous: _Features | None = None
         self._previous_s = 0.0
@@ -202,12 +202,12 @@ class ShotDetector:
         self.failed_steps = 0
 
     def _grey(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        grey = cast("NDArray[np.uint8]", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
         height, width = grey.shape
         scale = self.config.max_side_px / max(height, width)
         if scale < 1.0:
             size = (max(1, round(width * scale)), max(1, round(height * scale)))
-            grey = cv2.resize(grey, size, interpolation=cv2.INTER_AREA)
+            grey = cast("NDArray[np.uint8]", cv2.resize(grey, size, interpolation=cv2.INTER_AREA))
         return grey
 
     def update(self, index: int, time_s: float, rgb: NDArray[np.uint8]) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -120,7 +120,7 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
         weights = np.array([0.2126, 0.7152, 0.0722], np.float32)
         mat = np.float32(fx.saturation) * np.eye(3, dtype=np.float32) + \
             np.float32(1.0 - fx.saturation) * np.ones((3, 1), np.float32) * weights[None, :]
-        img = cv2.transform(img, mat)
+        img = cast("NDArray[np.floating[Any]]", cv2.transform(img, mat))
     if fx.vignette > 0:
         img *= _vignette(h, w, round(fx.vignette, 6))
     codes = np.clip(img + np.float32(0.5), 0, 4095).astype(np.uint16)
@@ -142,7 +142,7 @@ def apply_effects(linear: NDArray[np.float32], fx: Effects, rng: np.random.Gener
             x0, x1 = max(0, cols[0] - 2 * grow), min(w, cols[-1] + 2 * grow + 1)
             mask = object_blur[1][y0:y1, x0:x1].astype(np.uint8)
             soft = cv2.dilate(mask, np.ones((grow, grow), np.uint8)).astype(np.float32)
-            soft = cv2.blur(soft, (grow, grow))[..., None]
+            soft = cast("NDArray[np.float32]", cv2.blur(soft, (grow, grow)))[..., None]
             roi = out[y0:y1, x0:x1]
             moved = cv2.filter2D(roi, -1, kernel, borderType=cv2.BORDER_REFLECT).astype(np.float32)
             out = out.copy()

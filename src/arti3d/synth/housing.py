@@ -7,6 +7,8 @@ and, for drawers, the drawer box that moves with the front.
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -33,7 +35,7 @@ def _body(x0: float, y0: float, x1: float, y1: float, t: float, depth: float, ri
     """Carcass with an opening [x0+o, x1-o] x [y0+o, y1-o] at z = -t, cavity ``depth`` deep."""
     o, r = overlay, rim
     zf, zb = -t, -t - depth
-    kw = {"texture": tex, "label": LABEL_STATIC}
+    kw: dict[str, Any] = {"texture": tex, "label": LABEL_STATIC}
     ox0, oy0, ox1, oy1 = x0 + o, y0 + o, x1 - o, y1 - o
     out: list[Surface] = []
     out += _rect_xy(x0 - r, y0 - r, x1 + r, oy0, zf, **kw)
@@ -41,7 +43,7 @@ def _body(x0: float, y0: float, x1: float, y1: float, t: float, depth: float, ri
     out += _rect_xy(x0 - r, oy0, ox0, oy1, zf, **kw)
     out += _rect_xy(ox1, oy0, x1 + r, oy1, zf, **kw)
     out += box([x0 - r, y0 - r, zb], X, Y, (x1 - x0 + 2 * r, y1 - y0 + 2 * r, depth), **kw, faces="lrtd")
-    ikw = {"texture": inner_tex, "tint": inner_tint, "label": LABEL_STATIC}
+    ikw: dict[str, Any] = {"texture": inner_tex, "tint": inner_tint, "label": LABEL_STATIC}
     out += box([ox0, oy0, zb], X, Y, (ox1 - ox0, oy1 - oy0, depth), **ikw, faces="blrtd")
     for k in range(shelves):
         y = oy0 + (oy1 - oy0) * (k + 1) / (shelves + 1)
@@ -163,7 +165,7 @@ def _drawer(sampler: Sampler, bank: TextureBank, w: float, h: float, t: float, d
     static = _body(0.0, 0.0, w, h, t, depth + 0.03, rim, 0.012, body_tex, inner_tex, inner_tint * 0.8, 0)
     e = 0.025
     side_h = max(0.05, h - 2 * e - 0.02)
-    kw = {"texture": inner_tex, "tint": inner_tint, "label": LABEL_PART}
+    kw: dict[str, Any] = {"texture": inner_tex, "tint": inner_tint, "label": LABEL_PART}
     moving = box([e, e, -t - depth], X, Y, (w - 2 * e, side_h, depth), **kw, faces="blrd")
     moving += box([e + 0.012, e + 0.012, -t - depth + 0.012], X, Y, (w - 2 * e - 0.024, side_h - 0.012, depth - 0.024),
                   **kw, faces="blrd")
@@ -197,7 +199,7 @@ def frame_around(inner: tuple[float, float, float, float], outer: tuple[float, f
     """Four strips in the plane z covering ``outer`` minus ``inner`` (both (x0, y0, x1, y1), local frame)."""
     ix0, iy0, ix1, iy1 = inner
     ox0, oy0, ox1, oy1 = outer
-    kw = {"texture": texture, "tint": np.asarray(tint, dtype=np.float64), "label": label}
+    kw: dict[str, Any] = {"texture": texture, "tint": np.asarray(tint, dtype=np.float64), "label": label}
     out = _rect_xy(ox0, oy0, ox1, min(iy0, oy1), z, **kw)
     out += _rect_xy(ox0, max(iy1, oy0), ox1, oy1, z, **kw)
     out += _rect_xy(ox0, max(iy0, oy0), min(ix0, ox1), min(iy1, oy1), z, **kw)

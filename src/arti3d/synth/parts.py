@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -142,7 +143,7 @@ def panel_texture(bank: TextureBank, sampler: Sampler, material: str, style: str
         img = np.clip(base * (1 + 0.05 * bank.rng.standard_normal((hpx, wpx, 1))), 0, 255).astype(np.uint8)
     else:
         src = bank.texture(bank.material(material)).image
-        img = cv2.resize(np.tile(src, (2, 2, 1)), (wpx, hpx), interpolation=cv2.INTER_AREA)
+        img = cast("NDArray[np.uint8]", cv2.resize(np.tile(src, (2, 2, 1)), (wpx, hpx), interpolation=cv2.INTER_AREA))
     img = img.copy()
     m = max(3, int(0.12 * min(wpx, hpx)))
     if style == "shaker":
@@ -178,7 +179,7 @@ def _handle(kind: str, anchor: NDArray[np.float64], along: NDArray[np.float64], 
             tint: NDArray[np.float64]) -> list[Surface]:
     """Handle surfaces in front of the panel's outer face (z > 0), centred on ``anchor`` (z = 0)."""
     across = np.cross(Z, along)
-    kw = {"texture": tex, "tint": tint, "label": LABEL_PART, "gloss": 0.8}
+    kw: dict[str, Any] = {"texture": tex, "tint": tint, "label": LABEL_PART, "gloss": 0.8}
     if kind == "knob":
         s = 0.035
         return box(anchor - s / 2 * along - s / 2 * across, along, across, (s, s, 0.035), **kw, faces="flrtd")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import zipfile
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -90,7 +91,7 @@ def write_preview(outdir: str | os.PathLike[str], path: str | os.PathLike[str] |
                 bgr = cv2.imread(str(key))
             if bgr is None:
                 bgr = np.zeros((result.video.height, result.video.width, 3), np.uint8)
-            tile = draw_frame(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), result, extra, pos)
+            tile = draw_frame(cast("NDArray[np.uint8]", cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)), result, extra, pos)
             scale = _TILE_W / tile.shape[1]
             tiles.append(cv2.resize(tile, (_TILE_W, int(round(tile.shape[0] * scale))), interpolation=cv2.INTER_AREA))
         rows.append(np.concatenate(tiles, axis=1))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import cv2
 import numpy as np
@@ -95,7 +96,8 @@ class MipTexture:
         self.texture = texture
         levels = [np.ascontiguousarray(texture.image)]
         while min(levels[-1].shape[:2]) >= 16:
-            levels.append(cv2.pyrDown(levels[-1], borderType=cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REFLECT))
+            levels.append(cast("NDArray[np.uint8]", cv2.pyrDown(
+                levels[-1], borderType=cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REFLECT)))
         self.levels = levels
         self.border = cv2.BORDER_WRAP if texture.wrap else cv2.BORDER_REFLECT_101
         self.texel_m = texture.tile_m / texture.image.shape[1]
@@ -160,8 +162,8 @@ def _warp(tex: MipTexture, surface: Surface, camera: Camera, roi: tuple[int, int
     cols = np.stack([surface.u_axis * m, surface.v_axis * m, surface.origin], axis=1)
     hom = camera.K @ cols
     shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
-    return cv2.warpPerspective(img, shift @ hom, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
-                               borderMode=tex.border)
+    return cast("NDArray[np.uint8]", cv2.warpPerspective(img, shift @ hom, (x1 - x0, y1 - y0),
+                                                         flags=cv2.INTER_LINEAR, borderMode=tex.border))
 
 
 def _project(camera: Camera, pts: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -114,7 +114,7 @@ def _write_extra(path: Path, clip: SimulatedClip, depth_frames: Sequence[int]) -
     float32) of the frames ``depth_frames`` (frame indices); the intrinsic matrix ``K``."""
     position = {f: p for p, f in enumerate(clip.frame_indices.tolist())}
     idx = np.asarray(depth_frames, dtype=np.int64)
-    arrays = {"depth_m": clip.depth_m[[position[f] for f in depth_frames]], "depth_frames": idx,
+    arrays: dict[str, np.ndarray] = {"depth_m": clip.depth_m[[position[f] for f in depth_frames]], "depth_frames": idx,
               "frame_indices": clip.frame_indices, "visible": clip.visible, "amodal": clip.amodal,
               "person": clip.person, "T_cam_ref": clip.T_cam_ref, "K": clip.camera.K}
     with atomic_write(path, suffix=".npz") as tmp:
