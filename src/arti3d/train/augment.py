@@ -10,6 +10,8 @@ per-channel gains. Normals are handed to the model in its head frame (S-frame fo
 
 from __future__ import annotations
 
+from typing import cast
+
 import cv2
 import numpy as np
 import torch
@@ -69,8 +71,9 @@ def _labels(sample: Sample, masks: list[NDArray[np.bool_] | None], size: tuple[i
             nx, ny, nz = ann.normal
             out["normals"][k] = (-nx if flip else nx, ny, nz)
             out["normal_valid"][k] = 1.0
-        if masks[k] is not None:
-            m = cv2.resize(masks[k].astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
+        mask = masks[k]
+        if mask is not None:
+            m = cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST)
             out["masks"][k] = m[:, ::-1] if flip else m
             out["mask_valid"][k] = 1.0
     out["boxes"][:, [0, 2]] = np.clip(out["boxes"][:, [0, 2]], 0, w)
@@ -87,7 +90,8 @@ def make_example(sample: Sample, cfg: DetectorConfig, aug: AugmentConfig | None,
     scale = 1.0 if aug is None else float(rng.uniform(aug.scale_min, aug.scale_max))
     w, h = _network_size(w0, h0, cfg, scale)
     flip = aug is not None and rng.random() < aug.hflip_prob
-    image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if w < w0 else cv2.INTER_LINEAR)
+    image = cast("NDArray[np.uint8]", cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if w < w0
+                                                 else cv2.INTER_LINEAR))
     if aug is not None:
         image = jitter_colour(image, aug.color, rng)
     if flip:

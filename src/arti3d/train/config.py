@@ -184,7 +184,7 @@ def _build(cls: type, data: dict[str, Any], where: str) -> Any:
         hint = hints[key]
         if key == "stages":
             value = tuple(_build(StageConfig, v, f"{where}.stages[{i}]") for i, v in enumerate(value))
-        elif is_dataclass(hint):
+        elif isinstance(hint, type) and is_dataclass(hint):
             value = _build(hint, value, f"{where}.{key}")
         elif isinstance(value, list):
             value = tuple(value)

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -34,7 +34,7 @@ from arti3d.train.config import StageConfig, TrainConfig
 from arti3d.train.data import Sample, read_cached_set
 from arti3d.train.distributed import SINGLE, World, barrier, device_for, process_group, world_from_env, wrap_model
 from arti3d.train.doordetect import doordetect_samples
-from arti3d.train.pretrained import check_pretrained_fits, load_pretrained_backbone
+from arti3d.train.pretrained import PretrainedSource, check_pretrained_fits, load_pretrained_backbone
 
 __all__ = ["TrainResult", "detector_config", "train"]
 
@@ -59,7 +59,7 @@ def detector_config(cfg: TrainConfig) -> DetectorConfig:
     if cfg.preset not in PRESETS:
         raise InputError(f"preset must be one of {sorted(PRESETS)}. Got {cfg.preset!r}")
     try:
-        values = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.detector.items()}
+        values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.detector.items()}
         return dataclasses.replace(PRESETS[cfg.preset], **values)
     except (TypeError, ValueError) as exc:
         raise InputError(f"detector overrides: {exc}") from exc
@@ -84,7 +84,8 @@ def _set_train_mode(model: nn.Module, stage: StageConfig) -> None:
 
 
 def _optimizer(model: nn.Module, cfg: TrainConfig, lr: float) -> torch.optim.Optimizer:
-    decay, no_decay = [], []
+    decay: list[nn.Parameter] = []
+    no_decay: list[nn.Parameter] = []
     for name, p in model.named_parameters():
         if p.requires_grad:
             (no_decay if p.ndim <= 1 and not name.endswith("bias") else decay).append(p)
@@ -163,7 +164,7 @@ def _train(cfg: TrainConfig, world: World, device: torch.device, *, resume: bool
     ckpt_path = out / CHECKPOINT
     if cfg.pretrained and not cfg.init_weights and not (resume and ckpt_path.is_file()):
         check_pretrained_fits(cfg.pretrained, dcfg)
-        load_pretrained_backbone(model, cfg.pretrained)
+        load_pretrained_backbone(model, cast(PretrainedSource, cfg.pretrained))  # checked by check_pretrained_fits
     if cfg.init_weights and model.cfg != dcfg:
         _LOG.warning("init_weights config differs from preset %r; using the weights' architecture", cfg.preset)
         dcfg = model.cfg
@@ -237,8 +238,8 @@ def _run_stage(model: ArtiRCNN, stage: StageConfig, stage_idx: int, steps: tuple
         values = {k: float(v.detach()) for k, v in losses.items()}
         values["total"] = float(total.detach())
         history.append(values)
-        bar.set_postfix(total=f"{values['total']:.3f}", **{k.removeprefix("loss_"): f"{v:.3f}"
-                                                            for k, v in values.items() if k != "total"})
+        shown: dict[str, Any] = {k.removeprefix("loss_"): f"{v:.3f}" for k, v in values.items() if k != "total"}
+        bar.set_postfix(total=f"{values['total']:.3f}", **shown)
         if on_step is not None:
             on_step(global_step, values)
         if (step + 1) % cfg.log_every == 0 and world.is_main:

@@ -24,7 +24,7 @@ import logging
 import struct
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import torch
@@ -98,10 +98,12 @@ def _fields(buf: bytes) -> Iterator[tuple[int, int, int | bytes]]:
 
 def _tensor(buf: bytes) -> np.ndarray | None:
     """A float32 TensorProto (dtype 1) as an array; None for other dtypes."""
-    dtype, shape, content, floats = 0, [], b"", []
+    dtype, content = 0, b""
+    shape: list[int] = []
+    floats: list[float] = []
     for number, _, value in _fields(buf):
         if number == 1:
-            dtype = int(value)  # type: ignore[arg-type]
+            dtype = int(value)
         elif number == 2:
             for n2, _, dim in _fields(value):  # type: ignore[arg-type]
                 if n2 == 2:
@@ -234,7 +236,7 @@ def check_pretrained_fits(source: str, cfg: DetectorConfig) -> None:
 
 def load_pretrained_backbone(model: nn.Module, source: PretrainedSource) -> int:
     """Copy ``source``'s weights into ``model.backbone.body`` (strict on the bottom-up network); tensors copied."""
-    body = model.backbone.body
+    body = cast(nn.Module, cast(nn.Module, model.backbone).body)
     state = {k.removeprefix("features."): v for k, v in pretrained_state(source).items()}
     own = {k: v for k, v in body.state_dict().items() if not k.endswith("num_batches_tracked")}
     state = {k: v for k, v in state.items() if not k.endswith("num_batches_tracked")}
