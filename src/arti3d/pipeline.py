@@ -104,6 +104,9 @@ class RunConfig:
         end: analyse frames with index < ``end`` (None: to the end).
         hfov_deg: horizontal field of view in degrees; None with no ``intrinsics``: the default camera.
         intrinsics: (fx, fy, cx, cy) in the video's own pixels; overrides ``hfov_deg``.
+        image_fps: frame rate in frames per second of a folder of images (or one image), which has no clock of
+            its own: timestamps ``index / image_fps`` and ``video.fps``; None: 30, the paper's clip rate. Ignored
+            for videos.
         score_threshold: detections below this score are dropped before tracking.
         person_mask: segment people and ignore their pixels in the optimisation.
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
@@ -122,6 +125,7 @@ class RunConfig:
     end: int | None = None
     hfov_deg: float | None = None
     intrinsics: tuple[float, float, float, float] | None = None
+    image_fps: float | None = None
     score_threshold: float = 0.5
     person_mask: bool = True
     formats: tuple[str, ...] = ALL_FORMATS
@@ -142,6 +146,8 @@ class RunConfig:
                                             or not (self.intrinsics[0] > 0 and self.intrinsics[1] > 0)):
             raise ValueError(f"RunConfig.intrinsics must be four finite numbers (fx, fy, cx, cy) with fx, fy > 0 "
                              f"px. Got {self.intrinsics}")
+        if self.image_fps is not None and not (math.isfinite(self.image_fps) and 0 < self.image_fps <= 1000):
+            raise ValueError(f"RunConfig.image_fps must be in (0, 1000] frames per second. Got {self.image_fps}")
         if self.hfov_deg is not None and not 0 < self.hfov_deg < 180:
             raise ValueError(f"RunConfig.hfov_deg must be in (0, 180) degrees. Got {self.hfov_deg}")
         if not 0.0 <= self.score_threshold <= 1.0:
@@ -337,7 +343,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     out = prepare_outdir(outdir, overwrite, inputs=[source]) if outdir is not None else None
     _check_device(cfg.device)
     t0 = time.perf_counter()
-    reader = open_video(source, stride=cfg.stride, start=cfg.start, end=cfg.end, max_side_px=cfg.max_side_px)
+    reader = open_video(source, stride=cfg.stride, start=cfg.start, end=cfg.end, max_side_px=cfg.max_side_px,
+                        image_fps=cfg.image_fps)
     info = reader.info
     st.decode_s += time.perf_counter() - t0
     if out is not None and "overlay" in cfg.formats:

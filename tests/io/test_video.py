@@ -106,11 +106,31 @@ def test_image_folder_sorted_naturally(tmp_path: Path) -> None:
         Image.fromarray(numbered_frame(i, 40, 30)).save(folder / f"img{i}.png")
     (folder / "notes.txt").write_text("not an image")
     reader = open_video(folder, stride=1)
-    assert (reader.info.kind, reader.info.frame_count, reader.info.fps) == ("images", 4, 0.0)
+    assert (reader.info.kind, reader.info.frame_count, reader.info.fps) == ("images", 4, 30.0)  # the clock used
     frames = list(reader)
     assert [frame_number(f.rgb) for f in frames] == [1, 2, 3, 10]
     np.testing.assert_allclose([f.time_s for f in frames], np.arange(4) / 30.0)
     assert [f.time_s for f in open_video(folder, image_fps=10.0)] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert open_video(folder, image_fps=10.0).info.fps == 10.0
+
+
+@pytest.mark.parametrize("max_side_px", [None, 64])
+def test_image_folder_of_different_sizes_is_refused(tmp_path: Path, max_side_px: int | None) -> None:
+    # 200x100 and 160x80 both become 64x32 at max_side_px=64: the sizes must be compared before downscaling,
+    # or the second image would be reported in the first one's pixels
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    Image.fromarray(numbered_frame(1, 200, 100)).save(folder / "a.png")
+    Image.fromarray(numbered_frame(2, 160, 80)).save(folder / "b.png")
+    with pytest.raises(InputError, match=r"b\.png: 160x80 pixels, but the first image a\.png is 200x100.*one by one"):
+        open_video(folder, max_side_px=max_side_px)
+    for name in ("a.png", "b.png"):  # each image alone is fine, in its own pixels
+        assert open_video(folder / name).info.native_width == {"a.png": 200, "b.png": 160}[name]
+
+
+def test_single_image_reports_its_clock(tmp_path: Path) -> None:
+    Image.fromarray(numbered_frame(1, 40, 30)).save(tmp_path / "one.png")
+    assert open_video(tmp_path / "one.png").info.fps == 30.0
 
 
 def test_single_image_with_exif_rotation(tmp_path: Path) -> None:

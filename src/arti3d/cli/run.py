@@ -46,6 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="horizontal field of view in degrees (default: the ScanNet camera's, about 58.5 deg)")
     cam.add_argument("--intrinsics", type=intrinsics_arg, default=None, metavar="FX,FY,CX,CY",
                      help="pinhole intrinsics in pixels, fx, fy > 0 (default: from --fov)")
+    parser.add_argument("--fps", type=flags.bounded_float(0.0, 1000.0, low_open=True), default=defaults.image_fps,
+                        help="frame rate of a folder of images, which has no clock: timestamps index / FPS "
+                             "(default: 30, the paper's clip rate; videos keep their own timestamps)")
     parser.add_argument("--score-threshold", type=flags.bounded_float(0.0, 1.0), default=defaults.score_threshold,
                         metavar="T", help="drop detections scoring below T")
     parser.add_argument("--no-person-mask", action="store_true", help="do not segment people as occluders")
@@ -86,7 +89,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         raise InputError(f"--formats must name at least one of {','.join(ALL_FORMATS)}. Got {args.formats!r}")
     try:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
-                         hfov_deg=args.fov, intrinsics=args.intrinsics,
+                         hfov_deg=args.fov, intrinsics=args.intrinsics, image_fps=args.fps,
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
                          formats=formats, threads=args.threads)
     except ValueError as exc:
@@ -94,7 +97,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 
 #: RunConfig fields whose flag is not ``--field-name``.
-_FLAGS = {"RunConfig.start/end": "--start/--end", "hfov_deg": "--fov", "person_mask": "--no-person-mask"}
+_FLAGS = {"RunConfig.start/end": "--start/--end", "hfov_deg": "--fov", "person_mask": "--no-person-mask",
+          "image_fps": "--fps"}
 
 
 def _signed(x: float) -> str:

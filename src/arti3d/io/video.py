@@ -4,8 +4,12 @@ Frames are RGB uint8 ``(H, W, 3)`` in the pixel grid of ``arti3d.conventions`` (
 shown the way a player shows them: the container's rotation (display matrix) is applied, so phone videos stay
 portrait. ``index`` counts decoded frames from 0 in presentation order; ``time_s`` is the container's own
 presentation timestamp in seconds, relative to the stream's start (never an assumed frame rate). Image sources
-have no clock: their timestamps are ``index / image_fps`` (default 30 frames per second, the paper's clip rate),
-and their ``info.fps`` is 0.0 unless ``image_fps`` is given.
+have no clock: their timestamps are ``index / image_fps`` and their ``info.fps`` is that ``image_fps`` (default 30
+frames per second, the paper's clip rate), so the two always agree.
+
+A folder of images is the frames of one video: every image must have the same displayed size (EXIF orientation
+applied), checked from the headers when the folder is opened, so results are always in each image's own pixels.
+Images of different sizes are analysed one by one instead (``arti3d run a.jpg b.jpg -o OUT``: a batch).
 
 Sources: any video file PyAV decodes (mp4, avi, mov, mkv, webm, gif...), a folder of images (sorted naturally:
 ``2.png`` before ``10.png``), or one image. ``max_side_px`` downscales (area filter, aspect kept) during the
@@ -63,7 +67,8 @@ class SourceInfo:
         height: height in pixels of the frames the reader yields.
         native_width: displayed width before downscaling (rotation applied).
         native_height: displayed height before downscaling.
-        fps: the container's average frame rate in frames per second; 0.0 when unknown (images).
+        fps: the container's average frame rate in frames per second (0.0 when a video does not say); for
+            images the clock of their timestamps (``image_fps``, default 30).
         frame_count: number of frames in the whole source; for videos an estimate from the header.
         frame_count_exact: True when ``frame_count`` is the container's own frame count (mp4, avi), False
             when it was estimated from duration x fps (mkv, webm, gif).
@@ -250,13 +255,24 @@ def _probe_video(path: Path, max_side_px: int | None) -> SourceInfo:
     return info
 
 
+def _check_same_size(folder: Path, files: list[Path], size: tuple[int, int]) -> None:
+    for other in files[1:]:
+        w, h = image_header(other)[:2]
+        if (w, h) != size:
+            raise InputError(f"{other}: {w}x{h} pixels, but the first image {files[0].name} is {size[0]}x{size[1]}: "
+                             f"the images of a folder are the frames of one video and must share one size; to "
+                             f"analyse them one by one, pass the files (arti3d run {folder}/*{other.suffix} -o OUT)")
+
+
 def _probe_images(path: Path, files: list[Path], max_side_px: int | None, image_fps: float | None) -> SourceInfo:
     native_w, native_h, fmt, mode = image_header(files[0])
+    if path.is_dir():
+        _check_same_size(path, files, (native_w, native_h))
     probe = read_image(files[0], max_side_px=max_side_px)  # fails early on an undecodable first image
     fps = image_fps or DEFAULT_IMAGE_FPS
     kind: Literal["images", "image"] = "images" if path.is_dir() else "image"
     return SourceInfo(source=str(path), kind=kind, width=probe.shape[1], height=probe.shape[0],
-                      native_width=native_w, native_height=native_h, fps=float(image_fps or 0.0),
+                      native_width=native_w, native_height=native_h, fps=float(fps),
                       frame_count=len(files), frame_count_exact=True, duration_s=len(files) / fps, rotation_deg=0,
                       codec=fmt, pixel_format=mode)
 
@@ -272,15 +288,16 @@ def open_video(path: str | os.PathLike[str], *, stride: int = 1, start: int = 0,
         start: index of the first frame to yield.
         end: yield only frames with index < ``end`` (None: to the end).
         max_side_px: downscale so that max(H, W) <= this (aspect kept; never upscales).
-        image_fps: clock for image sources (timestamps ``index / image_fps``; default 30); ignored for videos.
+        image_fps: clock for image sources (timestamps ``index / image_fps`` and ``info.fps``; default 30);
+            ignored for videos.
         allow_truncated: when a video ends before the frame count its header announces, log a warning
             instead of raising :class:`InputError` (which happens after the decodable frames were yielded).
 
     The header and the first frame are read here, so a source that cannot be decoded fails now.
 
     Raises:
-        InputError: missing path, empty folder, not a video or image, truncated, no decodable frame,
-            unsupported pixel format.
+        InputError: missing path, empty folder, images of different sizes in a folder, not a video or image,
+            truncated, no decodable frame, unsupported pixel format.
         ValueError: stride, start, end or max_side_px out of range.
     """
     if stride < 1:
