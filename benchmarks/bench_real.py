@@ -41,6 +41,7 @@ from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips
 from arti3d.geometry.camera import Camera
 from arti3d.io.images import read_image
 from arti3d.io.video import open_video
+from arti3d.motion_evidence import MotionEvidenceConfig, rescore_frame
 from arti3d.results import FrameDetection, VideoInfo, VideoResult
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -58,17 +59,27 @@ def _result(source: Path, width: int, height: int, fps: float, indices: list[int
         config={"detector": model, "benchmark": "bench_real.py"})
 
 
-def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: str) -> int:
-    """Detect on the clip's annotated frames only; write out_dir/<clip>/result.json; return frames done."""
+def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: str,
+                 motion: MotionEvidenceConfig | None = None) -> int:
+    """Detect on the clip's annotated frames only; write out_dir/<clip>/result.json; return frames done.
+
+    With ``motion``, each frame's scores are rescored by the motion evidence against the frames ``gap_s``
+    before and after it (``arti3d.motion_evidence``, as ``arti3d run`` does)."""
     wanted = set(clip.frame_indices)
-    reader = open_video(clip.video_path, end=max(wanted) + 1)
+    reader = open_video(clip.video_path)
+    gap = 0 if motion is None else max(1, round(motion.gap_s * reader.info.fps)) if reader.info.fps > 0 else 1
+    extra = {i + d for i in wanted for d in (-gap, gap)} if motion is not None else set()
     if (reader.info.width, reader.info.height) != (clip.width, clip.height):
         raise SystemExit(f"{clip.video_path}: decodes at {reader.info.width}x{reader.info.height}, "
                          f"annotated at {clip.width}x{clip.height}")
-    frames = [f for f in reader if f.index in wanted]
+    decoded = {f.index: f for f in reader if f.index in wanted or f.index in extra}
+    frames = [decoded[i] for i in sorted(wanted) if i in decoded]
     if len(frames) != len(wanted):
         raise SystemExit(f"{clip.video_path}: decoded {len(frames)} of the {len(wanted)} annotated frames")
     dets = detector([f.rgb for f in frames], frame_indices=[f.index for f in frames])
+    if motion is not None:
+        dets = [rescore_frame(d, f.rgb, [decoded[f.index + k].rgb for k in (-gap, gap) if f.index + k in decoded],
+                              motion) for d, f in zip(dets, frames, strict=True)]
     _result(clip.video_path, clip.width, clip.height, reader.info.fps, [f.index for f in frames],
             [f.time_s for f in frames], dets, model).save(out_dir / clip.name / "result.json")
     return len(frames)
@@ -95,17 +106,25 @@ class ModelScores:
     seconds_per_image: float
 
 
-def score_model(model: str, out_root: Path, device: str) -> ModelScores:
-    """Predict with ``model`` into ``out_root`` and score both sets through arti3d.eval."""
+def score_model(model: str, out_root: Path, device: str, motion: MotionEvidenceConfig | None = None,
+                photos: EvalReport | None = None) -> ModelScores:
+    """Predict with ``model`` into ``out_root`` and score both sets through arti3d.eval (the photos only
+    when ``photos`` is None: motion rescoring needs a video, so its photo scores are the plain ones)."""
     detector = Detector.load(model, device)
     folder = out_root / re.sub(r"[^A-Za-z0-9._-]+", "_", Path(model).stem if Path(model).is_file() else model)
+    if motion is not None:
+        folder = folder.with_name(folder.name + "+motion")
     t0 = time.perf_counter()
-    n = sum(predict_clip(detector, clip, folder / "realvideo", model) for clip in read_realvideo_clips(REALVIDEO_JSON))
-    n += predict_photos(detector, folder / "doordetect", model)
+    n = sum(predict_clip(detector, clip, folder / "realvideo", model, motion)
+            for clip in read_realvideo_clips(REALVIDEO_JSON))
+    if photos is None:
+        n += predict_photos(detector, folder / "doordetect", model)
     seconds = (time.perf_counter() - t0) / max(n, 1)
     cfg = EvalConfig(protocol="strict")
-    return ModelScores(model=model, video=evaluate_paths(folder / "realvideo", REALVIDEO_JSON, cfg),
-                       photos=evaluate_paths(folder / "doordetect", DOORDETECT, cfg), seconds_per_image=seconds)
+    return ModelScores(model=model + (" + motion" if motion is not None else ""),
+                       video=evaluate_paths(folder / "realvideo", REALVIDEO_JSON, cfg),
+                       photos=photos or evaluate_paths(folder / "doordetect", DOORDETECT, cfg),
+                       seconds_per_image=seconds)
 
 
 def _pct(value: float | None) -> str:
@@ -136,6 +155,9 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--out", default=None, help="keep the result.json files here (default: a temporary folder)")
+    parser.add_argument("--motion", action="store_true",
+                        help="also score each model with its video scores rescored by motion evidence "
+                             "(arti3d.motion_evidence, as arti3d run does); s/image then includes the rescoring")
     args = parser.parse_args()
     if not (REALVIDEO_JSON.is_file() and (DOORDETECT / "dev.txt").is_file()):
         print(f"{SHARED}: realvideo_dev.json or doordetect/dev.txt is absent; nothing to benchmark")
@@ -144,7 +166,11 @@ def main() -> int:
     models = args.model or [DEFAULT_MODEL]
     with tempfile.TemporaryDirectory(prefix="arti3d-bench-real-") as tmp:
         out_root = Path(args.out) if args.out else Path(tmp)
-        scores = [score_model(m, out_root, args.device) for m in models]
+        scores = []
+        for m in models:
+            scores.append(score_model(m, out_root, args.device))
+            if args.motion:
+                scores.append(score_model(m, out_root, args.device, MotionEvidenceConfig(), scores[-1].photos))
     n_clips = len(scores[0].video.per_clip)
     print(f"realvideo_dev.json: {scores[0].video.coverage.frames} frames of {n_clips} videos "
           f"({scores[0].video.recognition.positives} positive, {scores[0].video.recognition.negatives} negative); "

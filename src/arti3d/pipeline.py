@@ -18,6 +18,7 @@ is replaced only when it holds nothing but arti3d's own outputs (:mod:`arti3d.io
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import os
@@ -42,6 +43,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
+from arti3d.motion_evidence import MotionEvidenceConfig, rescore_by_motion
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 
 if TYPE_CHECKING:  # torch is imported when a detector is first loaded, so that importing this module stays light
@@ -116,6 +118,10 @@ class RunConfig:
             2 cores, where 1 thread ran 4-7x faster than 2 under load; see benchmarks/RESULTS.md). The previous
             setting is restored afterwards.
         articulation: the temporal optimisation's settings.
+        motion: motion evidence that rescales each output detection's score (``arti3d.motion_evidence``: a
+            part that does not move between frames 0.1 s apart keeps a fraction of its score, so per-frame
+            scores say "being articulated here"); None keeps the detector's scores. Tracking and the 3D fit
+            use the detector's scores either way.
     """
 
     model: str | None = None
@@ -133,6 +139,7 @@ class RunConfig:
     batch_size: int = 4
     threads: int | None = None
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
+    motion: MotionEvidenceConfig | None = field(default_factory=MotionEvidenceConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.device, str) or DEVICE_PATTERN.fullmatch(self.device) is None:
@@ -359,6 +366,10 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     t0 = time.perf_counter()
     kept = [[d for d in frame if d.score >= cfg.score_threshold] for frame in detections]
     output = articulate_video(kept, work_cam, cfg.articulation, occluders=occluders, timestamps_s=stamps)
+    if cfg.motion is not None:
+        frame = store.provider(info.width, info.height)
+        output = dataclasses.replace(output, detections=tuple(
+            tuple(f) for f in rescore_by_motion(output.detections, frame, stamps, cfg.motion)))
     st.articulate_s += time.perf_counter() - t0
     result = _assemble(source, info, cfg, indices, stamps, output)
     if out is not None:
