@@ -27,6 +27,7 @@ import logging
 from fractions import Fraction
 from functools import cache
 from pathlib import Path
+from typing import cast
 
 import av
 import cv2
@@ -63,7 +64,7 @@ def pick_encoder() -> str:
     """The first H.264 encoder PyAV's FFmpeg can open, else ``"mpeg4"`` (with a warning)."""
     for name in H264_ENCODERS:
         try:
-            ctx = av.CodecContext.create(name, "w")
+            ctx = cast(av.VideoCodecContext, av.CodecContext.create(name, "w"))
             ctx.width, ctx.height, ctx.pix_fmt = 64, 64, "yuv420p"
             ctx.time_base = Fraction(1, 25)
             ctx.open()
@@ -184,8 +185,8 @@ def draw_overlay(rgb: NDArray[np.uint8], result: VideoResult, position: int) -> 
         if det.mask is None or (det.mask.height, det.mask.width) != (h, w):
             continue
         m = det.mask.decode()
-        colour = np.asarray(KIND_RGB[det.kind], dtype=np.float32)
-        img[m] = ((1.0 - MASK_ALPHA) * img[m] + MASK_ALPHA * colour).astype(np.uint8)
+        tint = np.asarray(KIND_RGB[det.kind], dtype=np.float32)
+        img[m] = ((1.0 - MASK_ALPHA) * img[m] + MASK_ALPHA * tint).astype(np.uint8)
     articulated = _articulated_detections(result, frame)
     for k, det in enumerate(dets):
         colour = KIND_RGB[det.kind]
@@ -222,7 +223,7 @@ def draw_overlay(rgb: NDArray[np.uint8], result: VideoResult, position: int) -> 
 @cache
 def _encoder_accepts(codec: str, width: int, height: int) -> bool:
     try:
-        ctx = av.CodecContext.create(codec, "w")
+        ctx = cast(av.VideoCodecContext, av.CodecContext.create(codec, "w"))
         ctx.width, ctx.height, ctx.pix_fmt = width, height, "yuv420p"
         ctx.time_base = Fraction(1, 25)
         ctx.open()
@@ -283,7 +284,7 @@ def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> l
     path = Path(outdir) / OVERLAY_NAME
     with atomic_write(path) as tmp:
         with av.open(str(tmp), "w", format="mp4") as container:
-            stream = container.add_stream(codec, rate=_frame_rate(result))
+            stream = cast(av.VideoStream, container.add_stream(codec, rate=_frame_rate(result)))
             stream.width, stream.height, stream.pix_fmt = enc_w, enc_h, "yuv420p"
             stream.codec_context.time_base = time_base
             stream.time_base = time_base
@@ -296,9 +297,10 @@ def write_overlay(result: VideoResult, outdir: Path, frames: FrameProvider) -> l
                     raise ValueError(f"frame provider gave shape {rgb.shape} at position {i}; expected {(h, w, 3)}")
                 img = draw_overlay(rgb, result, i)
                 if (enc_w, enc_h) != (even_w, even_h):
-                    img = cv2.resize(img, (enc_w, enc_h), interpolation=cv2.INTER_AREA)
+                    img = cast("NDArray[np.uint8]", cv2.resize(img, (enc_w, enc_h), interpolation=cv2.INTER_AREA))
                 elif (even_w, even_h) != (w, h):
-                    img = cv2.copyMakeBorder(img, 0, even_h - h, 0, even_w - w, cv2.BORDER_REPLICATE)
+                    img = cast("NDArray[np.uint8]", cv2.copyMakeBorder(img, 0, even_h - h, 0, even_w - w,
+                                                                       cv2.BORDER_REPLICATE))
                 vf = av.VideoFrame.from_ndarray(img, format="rgb24")
                 vf.pts, vf.time_base = pts, time_base
                 for packet in stream.encode(vf):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -218,7 +219,7 @@ def backdrop_image(parts: list[PartModel], frames: FrameProvider) -> tuple[int, 
         return position, rgb
     size = 2 * BACKDROP_CUT_MARGIN_PX + 1
     grown = cv2.dilate(cut.astype(np.uint8), np.ones((size, size), np.uint8))
-    return position, cv2.inpaint(rgb, grown, 5, cv2.INPAINT_TELEA)
+    return position, cast("NDArray[np.uint8]", cv2.inpaint(rgb, grown, 5, cv2.INPAINT_TELEA))
 
 
 def _signed_area(poly: NDArray[np.float64]) -> float:
