@@ -21,10 +21,13 @@ demo: $(STAMP)
 	$(BIN)/arti3d selfcheck
 	$(BIN)/arti3d demo --out demo_out
 
+# Lint: style (ruff), types (mypy, settings in pyproject.toml, zero errors), the layer contract (import-linter).
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/mypy
 	$(BIN)/lint-imports
 
+# The tests and the docstring examples of src/arti3d as doctests (pyproject.toml: testpaths, --doctest-modules).
 test: lint
 	$(BIN)/python -m pytest
 
