@@ -80,6 +80,19 @@ def test_detector_maps_back_to_frame_pixels(lite_model):
             assert abs(np.linalg.norm(d.plane_normal) - 1) < 1e-9
             assert d.rotation_axis[2] >= 0 and abs(math.hypot(*d.rotation_axis[:2]) - 1) < 1e-6
             assert d.kind in ("rotation", "translation")
+    # The boxes are the network's boxes mapped from its 224x134 input to the 500x300 frame (x 500/224, x 300/134),
+    # so they reach beyond the network size; without the mapping they would stay inside 224x134.
+    with torch.inference_mode(), det._autocast():
+        raw, _ = det.model([det._prepare(f, i) for i, f in enumerate(frames)])  # the same batch as above
+    scale = np.array([500 / 224, 300 / 134] * 2)
+    expected = np.clip(raw["boxes"].float().numpy().astype(np.float64) * scale, 0.0, [500, 300, 500, 300])
+    np.testing.assert_allclose([d.box_xyxy_px for d in result[0]], expected, atol=1e-3)
+    assert max(d.box_xyxy_px[2] for d in result[0]) > 224 or max(d.box_xyxy_px[3] for d in result[0]) > 134
+    for d in result[0]:  # each mask is pasted inside its own (mapped) box
+        ys, xs = np.nonzero(d.mask.decode())
+        if xs.size:
+            x1, y1, x2, y2 = d.box_xyxy_px
+            assert x1 - 1 <= xs.min() and xs.max() <= x2 + 1 and y1 - 1 <= ys.min() and ys.max() <= y2 + 1
 
 
 def test_plane_offset_from_the_depth_head_at_network_size(lite_model):

@@ -108,6 +108,9 @@ def test_plane_loss_divides_by_foreground_count():
     gt = torch.tensor([[0.0, 0.0, 2.0], [0.0, 1.0, 0.0]])
     assert float(L.plane_loss(pred, gt, torch.tensor([1.0, 1.0]))) == pytest.approx(2.0 / 2)
     assert float(L.plane_loss(pred, gt, torch.tensor([1.0, 0.0]))) == pytest.approx(0.0)
+    # One valid normal of two foreground proposals, off by L1 2: divided by 2 (foreground), not by 1 (valid).
+    wrong = torch.tensor([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    assert float(L.plane_loss(wrong, gt, torch.tensor([1.0, 0.0]))) == pytest.approx(2.0 / 2)
 
 
 def test_box_losses_l1_on_the_gt_class():

@@ -38,6 +38,16 @@ def test_from_fov_rejects_bad_fov(bad: float) -> None:
         Camera.from_fov(640, 480, bad)
 
 
+def test_from_matrix_reads_k_and_round_trips() -> None:
+    K = [[500.0, 0.0, 319.5], [0.0, 510.0, 239.0], [0.0, 0.0, 1.0]]
+    cam = Camera.from_matrix(K, 640, 480)
+    assert (cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height) == (500.0, 510.0, 319.5, 239.0, 640, 480)
+    np.testing.assert_array_equal(cam.K, K)
+    assert Camera.from_matrix(Camera.default(1920, 1080).K, 1920, 1080) == Camera.default(1920, 1080)
+    with pytest.raises(ValueError, match=r"K must have shape \(3, 3\). Got \(2, 3\)"):
+        Camera.from_matrix(np.eye(3)[:2], 640, 480)
+
+
 def test_invalid_values_raise() -> None:
     with pytest.raises(ValueError, match="fx"):
         Camera(fx=-1.0, fy=1.0, cx=0, cy=0, width=10, height=10)

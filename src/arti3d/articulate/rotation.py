@@ -12,19 +12,14 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.hypotheses import Hypothesis
-from arti3d.geometry.motion import rotate_about_axis, rotation_matrices
+from arti3d.geometry.motion import rotate_about_axis
 
-__all__ = ["rotated_outlines", "rotated_normals", "rotation_search_plan"]
+__all__ = ["rotated_outlines", "rotation_search_plan"]
 
 
 def rotated_outlines(hyp: Hypothesis, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
     """The hypothesis' 3D outline (V, 3) turned by each of N angles (N,): (N, V, 3) metres."""
     return rotate_about_axis(hyp.outline_m, hyp.axis.p, hyp.axis.d, np.asarray(angles_rad, dtype=np.float64))
-
-
-def rotated_normals(hyp: Hypothesis, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The plane normal turned by each angle: (N, 3)."""
-    return rotation_matrices(hyp.axis.d, np.asarray(angles_rad, dtype=np.float64)) @ hyp.plane.n
 
 
 def rotation_search_plan(config: ArticulationConfig) -> tuple[NDArray[np.float64], tuple[float, ...]]:

@@ -12,12 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["SCANNET_FOCAL_PX", "SCANNET_HEIGHT_PX", "SCANNET_WIDTH_PX", "Camera"]
+__all__ = ["SCANNET_FOCAL_PX", "SCANNET_WIDTH_PX", "Camera"]
 
 #: Focal length of the official ScanNet camera at 640x480 (spec section 0.4 / 3.2).
 SCANNET_FOCAL_PX = 571.623718
 SCANNET_WIDTH_PX = 640
-SCANNET_HEIGHT_PX = 480
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
