@@ -1,8 +1,10 @@
-"""``arti3d run INPUT -o OUTDIR``: the main job (see :func:`arti3d.pipeline.analyze`)."""
+"""``arti3d run INPUT... -o OUTDIR``: the main job on one video (:func:`arti3d.pipeline.analyze`) or on a batch
+(several inputs, a folder of videos, a mining manifest: :mod:`arti3d.batch`)."""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
 from collections.abc import Sequence
@@ -17,8 +19,11 @@ from arti3d.io.output_folder import owned_files
 from arti3d.pipeline import ALL_FORMATS, RunConfig, StageTimes, analyze
 from arti3d.results import VideoResult
 
+_LOG = logging.getLogger(__name__)
+
 NAME = "run"
-HELP = "find the articulating parts in a video and write result.json, overlay.mp4, glb, urdf, viewer.html"
+HELP = ("find the articulating parts in a video, or in each of many, and write result.json, overlay.mp4, motion.png, "
+        "glb, urdf, viewer.html")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -136,9 +141,44 @@ def write_outputs_line(result: VideoResult, outdir: str | Path, formats: Sequenc
         out.write(f"skipped {', '.join(k for k, v in skipped.items() if v == reason)}: {reason}\n")
 
 
+def _run_batch(args: argparse.Namespace, cfg: RunConfig) -> int:
+    from arti3d.batch import SUMMARY_CSV, SUMMARY_JSONL, VideoRow, expand_inputs, run_batch
+
+    items = expand_inputs(args.inputs)
+    out = sys.stdout
+    out.write(f"batch of {len(items)} video{'' if len(items) == 1 else 's'} into {args.out} "
+              f"({f'dask cluster {args.scheduler}' if args.scheduler else f'{args.workers} process(es)'})\n")
+    out.write(f"{'video':<28} {'status':<8} {'type':<11} {'frames':<9} {'motion':<28} {'conf':>4} {'s':>6}  "
+              "axis / error\n")
+
+    def show(row: VideoRow) -> None:
+        conf = "" if row.confidence is None else f"{row.confidence:.2f}"
+        secs = "" if row.seconds is None else f"{row.seconds:.0f}"
+        out.write(f"{row.video_id[:28]:<28} {row.status:<8} {row.type:<11} {row.frames:<9} {row.range[:28]:<28} "
+                  f"{conf:>4} {secs:>6}  {row.error or row.axis}\n")
+        out.flush()
+
+    try:
+        summary = run_batch(items, args.out, cfg, workers=args.workers, scheduler=args.scheduler,
+                            overwrite=args.overwrite, on_video=show)
+    except ImportError as exc:
+        raise InputError(f"--scheduler: {exc}") from None
+    counts = {s: sum(r.status == s for r in summary.rows) for s in ("done", "skipped", "failed")}
+    out.write(f"{counts['done']} done, {counts['skipped']} skipped (finished before), {counts['failed']} failed; "
+              f"summary: {Path(summary.outdir) / SUMMARY_CSV} and {SUMMARY_JSONL}\n")
+    return 1 if summary.rows and len(summary.failed) == len(summary.rows) else 0
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the pipeline and print the summary."""
+    """Run the pipeline on one video and print its summary, or a batch and print one line per video."""
+    from arti3d.batch import is_batch
+
     cfg = config_from_args(args)
+    if is_batch(args.inputs):
+        return _run_batch(args, cfg)
+    if args.workers != 1 or args.scheduler is not None:
+        _LOG.warning("--workers and --scheduler apply to batches (several inputs, a folder of videos, a manifest); "
+                     "one video runs in this process")
     times = StageTimes()
     result = analyze(args.inputs[0], args.out, cfg, overwrite=args.overwrite, progress=not args.no_progress,
                      times=times)

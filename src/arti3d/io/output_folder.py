@@ -3,7 +3,9 @@
 Every folder that ``arti3d run`` / ``arti3d demo`` fills holds a marker, :data:`MARKER_NAME`, listing each
 file arti3d wrote there (paths relative to the folder). Replacing such a folder (``--overwrite``) removes only
 the listed files; a folder holding anything else (an unlisted file, an empty folder of the user's, the input
-video) is refused with a one-line :class:`~arti3d.errors.InputError`.
+video) is refused with a one-line :class:`~arti3d.errors.InputError`. A sub-folder holding its own marker and
+nothing else is arti3d's too (a batch run's folder per video, the demo's ``real/``): it is accepted, and left
+as it is when the folder around it is replaced.
 
 Files are first written into a temporary sibling ``.<name>.tmp-<pid>-<random>`` (:func:`staged_output`).
 A new output folder is that temporary folder renamed, atomically; an existing one (empty, or arti3d's own)
@@ -28,8 +30,9 @@ from pathlib import Path
 from arti3d.errors import InputError
 from arti3d.io.atomic import write_json_atomic
 
-__all__ = ["MARKER_NAME", "add_outputs", "check_output_folder", "clean_leftovers", "foreign_entries",
-           "owned_files", "staged_output", "writable_location"]
+__all__ = ["MARKER_NAME", "add_outputs", "check_output_folder", "clean_inner_leftovers", "clean_leftovers",
+           "foreign_entries", "is_output_folder", "owned_files", "record_outputs", "staged_output",
+           "writable_location"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -72,10 +75,17 @@ def _files_below(folder: Path) -> list[str]:
     return sorted(out)
 
 
+def is_output_folder(folder: Path) -> bool:
+    """True when ``folder`` (not a symlink) holds arti3d's marker and nothing that arti3d did not write."""
+    return (not folder.is_symlink() and folder.is_dir() and bool(owned_files(folder))
+            and not foreign_entries(folder, limit=1))
+
+
 def foreign_entries(folder: Path, limit: int | None = None) -> list[str]:
     """Entries of ``folder`` that arti3d did not write: unlisted files, and folders holding none of its files
-    (folders end with ``/``). At most ``limit`` are returned; a folder without a marker is not walked (every
-    entry in it is foreign), so checking a large folder of the user's costs one listing."""
+    (folders end with ``/``) unless they are arti3d output folders themselves (:func:`is_output_folder`). At
+    most ``limit`` are returned; a folder without a marker is not walked (every entry in it is foreign), so
+    checking a large folder of the user's costs one listing."""
     owned = owned_files(folder)
     if not owned:
         names = sorted(e.name + ("/" if e.is_dir() and not e.is_symlink() else "") for e in folder.iterdir()
@@ -92,8 +102,9 @@ def foreign_entries(folder: Path, limit: int | None = None) -> list[str]:
         for d in list(dirs):
             rel = (base / d).as_posix()
             if rel not in implied and not (Path(root) / d).is_symlink():
-                foreign.append(rel + "/")
-                dirs.remove(d)  # everything below a foreign folder is foreign: no need to look inside
+                dirs.remove(d)  # below: arti3d's own folder, or foreign as a whole: no need to walk it here
+                if not is_output_folder(Path(root) / d):
+                    foreign.append(rel + "/")
         if limit is not None and len(foreign) >= limit:
             break
     return sorted(foreign)[:limit]
@@ -142,6 +153,20 @@ def clean_leftovers(out: Path) -> list[Path]:
         if not sibling.exists():
             _LOG.warning("removed %s, left by an interrupted run (process %d)", sibling, pid)
             removed.append(sibling)
+    return removed
+
+
+def clean_inner_leftovers(folder: Path) -> list[Path]:
+    """:func:`clean_leftovers` for every sub-folder of ``folder`` that a killed run was writing (a batch run's
+    folders per video); returns what was removed."""
+    removed: list[Path] = []
+    pattern = re.compile(r"\.(.+)\.(tmp|check)-\d+-.+")
+    try:
+        names = {m.group(1) for e in folder.iterdir() if (m := pattern.fullmatch(e.name)) is not None}
+    except OSError:
+        return removed
+    for name in sorted(names):
+        removed += clean_leftovers(folder / name)
     return removed
 
 
@@ -296,6 +321,19 @@ def staged_output(out: Path) -> Iterator[Path]:
         for folder in reversed(created):
             _remove_empty_dirs(folder, folder.parent)
         raise
+
+
+def record_outputs(out: Path, names: Iterable[str]) -> None:
+    """List more relative paths in the marker of the arti3d folder ``out`` (created when missing); call it
+    before writing those files, so that a crash in between leaves only listed (absent) files."""
+    new = set(names)
+    bad = [n for n in new if not _is_relative_name(n)]
+    if bad:
+        raise ValueError(f"record_outputs: {bad[0]!r} is not a relative path inside the folder")
+    out.mkdir(parents=True, exist_ok=True)
+    owned = owned_files(out)
+    if not new <= owned:
+        _write_marker(out, owned | new)
 
 
 def add_outputs(out: Path, files: dict[str, Path]) -> list[Path]:

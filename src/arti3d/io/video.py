@@ -33,12 +33,17 @@ from numpy.typing import NDArray
 from arti3d.errors import InputError
 from arti3d.io.images import IMAGE_SUFFIXES, fit_size, image_header, list_images, read_image
 
-__all__ = ["DEFAULT_IMAGE_FPS", "Frame", "SourceInfo", "VideoReader", "open_video"]
+__all__ = ["DEFAULT_IMAGE_FPS", "VIDEO_SUFFIXES", "Frame", "SourceInfo", "VideoReader", "open_video"]
 
 _log = logging.getLogger(__name__)
 
 #: Frame rate used for the timestamps of image folders and single images (they carry no clock).
 DEFAULT_IMAGE_FPS = 30.0
+
+#: File suffixes (lower case) taken for videos when a folder of videos is listed (any file PyAV reads can be
+#: given by name).
+VIDEO_SUFFIXES: frozenset[str] = frozenset({".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".gif", ".mpg", ".mpeg",
+                                            ".wmv", ".flv", ".3gp", ".ts", ".mts", ".ogv"})
 
 
 @dataclass(frozen=True, slots=True)

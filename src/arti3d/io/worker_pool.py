@@ -8,6 +8,9 @@ SIGTERM handling) cancels the pending tasks and terminates the running ones inst
 Workers ignore SIGINT (Ctrl-C reaches the whole process group: the parent stops them) and take the default
 action on SIGTERM. The parent holds SIGINT/SIGTERM while it starts a worker, so that an interruption never
 leaves a half-started worker printing a traceback.
+
+:func:`dask_results` runs the same kind of tasks on a dask distributed cluster instead (``--scheduler``), for
+``arti3d mine`` and ``arti3d run`` batches alike.
 """
 
 from __future__ import annotations
@@ -17,12 +20,15 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from multiprocessing.context import BaseContext
 from typing import Any
 
-__all__ = ["PARENT_POLL_S", "stop_workers", "worker_pool"]
+__all__ = ["DASK_INSTALL_HINT", "PARENT_POLL_S", "dask_results", "stop_workers", "worker_pool"]
+
+#: What to install for ``--scheduler``.
+DASK_INSTALL_HINT = "install the 'mine' extra: pip install 'arti3d[mine]'"
 
 #: How often a worker checks that its parent is alive (s).
 PARENT_POLL_S = 0.5
@@ -105,3 +111,21 @@ def worker_pool(workers: int, mp_context: BaseContext | None = None,
         stop_workers(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def dask_results(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], scheduler: str) -> Iterator[Any]:
+    """``fn(*task)`` for every task on the dask distributed cluster at ``scheduler`` (``tcp://host:8786``), yielded
+    as they finish. ``fn`` and the tasks must be picklable and ``fn`` should never raise (record failures).
+
+    Raises:
+        ImportError: dask distributed is not installed (the message names the extra).
+    """
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError as exc:
+        raise ImportError(f"dask distributed is not available ({exc}); {DASK_INSTALL_HINT}") from exc
+    with Client(scheduler) as client:
+        futures = [client.submit(fn, *t, pure=False) for t in tasks]
+        for _, result in dask_completed(futures, with_results=True):
+            yield result

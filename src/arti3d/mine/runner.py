@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from arti3d.errors import InputError
 from arti3d.io.video import open_video
-from arti3d.io.worker_pool import worker_pool
+from arti3d.io.worker_pool import dask_results, worker_pool
 from arti3d.mine.category import CategoryConfig, CategoryScorer, category_decision, detector_scorer
 from arti3d.mine.clips import ClipAssembler, ClipConfig, ClipFrames, ClipPlan, plan_clips, write_clip
 from arti3d.mine.hands import HandConfig, HandCounter, HandSampler, MediapipeHands, shot_hand_decision
@@ -96,24 +96,31 @@ class MiningSummary:
         return tuple(v for v in self.videos if v.status == "failed")
 
 
+def _safe_id(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", text).strip("-") or "video"
+
+
 def _stem_id(path: Path) -> str:
-    return re.sub(r"[^A-Za-z0-9_-]+", "-", path.name if path.is_dir() else path.stem).strip("-") or "video"
+    return _safe_id(path.name if path.is_dir() else path.stem)
 
 
 def _path_key(path: str | os.PathLike[str]) -> str:
     return str(Path(path).resolve())
 
 
-def assign_video_ids(paths: Sequence[Path], taken: Mapping[str, str] | None = None) -> dict[Path, str]:
+def assign_video_ids(paths: Sequence[Path], taken: Mapping[str, str] | None = None,
+                     names: Mapping[Path, str] | None = None) -> dict[Path, str]:
     """A unique, filesystem-safe id per input: its stem, plus a short hash of its path when stems collide.
 
     ``taken`` maps ids already used in the output folder to the resolved path of their video: a video found
     there keeps its id, and a stem used there by another video gets the hash too, so that a different video
-    of the same file name is never taken for one already mined.
+    of the same file name is never taken for one already mined. ``names`` gives some paths another name than
+    their stem (e.g. a mined clip's id for ``clips/<id>/clip.mp4``); it is made filesystem-safe the same way.
     """
     known = dict(taken or {})
     known_ids = {path: vid for vid, path in known.items()}
-    stems = {p: _stem_id(p) for p in paths}
+    given = dict(names or {})
+    stems = {p: _safe_id(given[p]) if p in given else _stem_id(p) for p in paths}
     counts: dict[str, int] = {}
     for stem in stems.values():
         counts[stem] = counts.get(stem, 0) + 1
@@ -319,16 +326,7 @@ def _run_pool(tasks: Sequence[tuple[Any, ...]], workers: int) -> Iterator[list[d
 
 
 def _run_dask(tasks: Sequence[tuple[Any, ...]], scheduler: str) -> Iterable[list[dict[str, Any]]]:
-    try:
-        from distributed import Client
-        from distributed import as_completed as dask_completed
-    except ImportError as exc:
-        raise ImportError(f"dask distributed is not available ({exc}); install the 'mine' extra: "
-                          "pip install 'arti3d[mine]'") from exc
-    with Client(scheduler) as client:
-        futures = [client.submit(_task, *t, pure=False) for t in tasks]
-        for _, result in dask_completed(futures, with_results=True):
-            yield result
+    return dask_results(_task, tasks, scheduler)
 
 
 def run_mining(videos: Sequence[str | os.PathLike[str]], outdir: str | os.PathLike[str],
