@@ -109,7 +109,8 @@ class RunConfig:
         image_fps: frame rate in frames per second of a folder of images (or one image), which has no clock of
             its own: timestamps ``index / image_fps`` and ``video.fps``; None: 30, the paper's clip rate. Ignored
             for videos.
-        score_threshold: detections below this score are dropped before tracking.
+        score_threshold: detections below this score are dropped before tracking: the run's one threshold,
+            whatever the model's own ``DetectorConfig.score_threshold`` (lowered for the run when higher).
         person_mask: segment people and ignore their pixels in the optimisation.
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
@@ -359,7 +360,10 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     det = detector if detector is not None else load_detector(cfg.model, cfg.device)
     segmenter = _person_segmenter(cfg.person_mask)
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
-    with _torch_threads(cfg.threads):
+    # The run's score threshold is applied once, below; an arti3d Detector whose own threshold is higher (the
+    # official preset's 0.7) is told to keep what the run asks for.
+    keep_scores = getattr(det, "keeping_scores_from", None)
+    with _torch_threads(cfg.threads), keep_scores(cfg.score_threshold) if keep_scores else contextlib.nullcontext():
         detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress)
     if not indices:
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")

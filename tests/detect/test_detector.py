@@ -19,7 +19,7 @@ from arti3d.errors import InputError
 from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
 
-SMALL = dataclasses.replace(PRESETS["lite"], input_max_size_px=(224, 224), score_thresh=0.0, detections_per_image=5)
+SMALL = dataclasses.replace(PRESETS["lite"], input_max_size_px=(224, 224), score_threshold=0.0, detections_per_image=5)
 
 
 @pytest.fixture(scope="module")
@@ -150,8 +150,8 @@ def test_rescale_line_round_trip(theta, p, sx, sy):
 
 def test_weights_round_trip_and_errors(tmp_path, lite_model):
     path = save_weights(lite_model, tmp_path / "lite.pt", meta={"note": "test"}, half=True)
-    det = Detector.load(path, score_thresh=0.3)
-    assert det.config.score_thresh == 0.3 and det.config.backbone == SMALL.backbone
+    det = Detector.load(path, score_threshold=0.3)
+    assert det.config.score_threshold == 0.3 and det.config.backbone == SMALL.backbone
     for key, value in lite_model.state_dict().items():
         loaded = det.model.state_dict()[key]
         if value.is_floating_point():
@@ -188,3 +188,16 @@ def test_config_validation_and_round_trip():
     with pytest.raises(ValueError, match="unknown keys"):
         DetectorConfig.from_dict({"fpn_chanels": 3})
     assert isinstance(DEFAULT_MODEL, str) and DEFAULT_MODEL
+
+
+def test_old_score_thresh_name_still_works(tmp_path, lite_model):
+    # A weights file of an earlier release stores the config key "score_thresh" (the shipped models do).
+    payload = torch.load(save_weights(lite_model, tmp_path / "new.pt"), weights_only=True)
+    payload["config"]["score_thresh"] = payload["config"].pop("score_threshold")
+    torch.save(payload, tmp_path / "old.pt")
+    assert Detector.load(tmp_path / "old.pt").config.score_threshold == SMALL.score_threshold
+    with pytest.warns(DeprecationWarning, match="score_threshold"):
+        det = Detector.load(tmp_path / "old.pt", score_thresh=0.25)
+    assert det.config.score_threshold == 0.25
+    with pytest.warns(DeprecationWarning, match="score_threshold"):
+        assert det.config.score_thresh == 0.25

@@ -119,7 +119,7 @@ def test_cli_conversion_is_deterministic(tmp_path, official_state):
     out = tmp_path / "official.pt"
     assert main(["convert-official", str(src), str(out), "--half"]) == 0
     # few proposals and 3 boxes: the official box / plane / axis heads are slow on CPU
-    overrides = {"score_thresh": 0.0, "detections_per_image": 3, "rpn_post_nms_top_n_test": 100}
+    overrides = {"score_threshold": 0.0, "detections_per_image": 3, "rpn_post_nms_top_n_test": 100}
     again = load_model(out, **overrides)
     direct = convert_official_state_dict({"model": half})
     for key, value in direct.state_dict().items():

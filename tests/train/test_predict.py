@@ -17,7 +17,7 @@ from tests.train.toydata import write_toy_dataset
 def test_predict_keyframes_writes_one_result_per_clip(tmp_path):
     toy = write_toy_dataset(tmp_path / "toy", num_images=3, width=128, height=96)
     torch.manual_seed(0)
-    config = dataclasses.replace(PRESETS["lite"], input_max_size_px=(128, 96), score_thresh=0.0,
+    config = dataclasses.replace(PRESETS["lite"], input_max_size_px=(128, 96), score_threshold=0.0,
                                  detections_per_image=3)
     detector = Detector(build_model(config).eval())
     written = predict_keyframes(detector, toy, tmp_path / "pred", progress=False)

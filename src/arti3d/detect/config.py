@@ -8,15 +8,18 @@ pixel values on the 0-255 scale for the normalisation constants. Spec sections r
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass, fields
-from typing import Literal
+from typing import Any, Literal
 
 from arti3d.results import MotionType
 
-__all__ = ["PRESETS", "DetectorConfig", "NUM_CLASSES", "LABEL_TO_KIND"]
+__all__ = ["PRESETS", "RENAMED_KEYS", "DetectorConfig", "NUM_CLASSES", "LABEL_TO_KIND", "renamed_keys"]
 
 #: Box classes including background: 0 background, 1 rotation, 2 translation (torchvision's convention).
 NUM_CLASSES = 3
+#: Config keys renamed since, old -> new: weights files, checkpoints and train.toml overrides may use the old ones.
+RENAMED_KEYS = {"score_thresh": "score_threshold"}
 #: Box label -> FrameDetection.kind.
 LABEL_TO_KIND: dict[int, MotionType] = {1: "rotation", 2: "translation"}
 
@@ -100,8 +103,9 @@ class DetectorConfig:
     """Channels of the last depth-head decoder block (spec 1.6: 64)."""
     plane_frame: Literal["official", "camera"] = "official"
     """Frame of the plane-normal head's output: the official S-frame or our camera frame."""
-    score_thresh: float = 0.7
-    """Detections with a lower class score are dropped (spec 1.1.2: 0.7)."""
+    score_threshold: float = 0.7
+    """Candidates with a class score at or below it are dropped inside the network, before masks and planes are
+    computed (the authors' 0.7). ``arti3d run`` sets it to the run's ``--score-threshold``."""
     nms_iou: float = 0.5
     """Per-class NMS IoU threshold at inference."""
     detections_per_image: int = 100
@@ -134,7 +138,7 @@ class DetectorConfig:
         w, h = self.input_max_size_px
         if w < 32 or h < 32:
             raise ValueError(f"DetectorConfig.input_max_size_px must be at least 32x32. Got {self.input_max_size_px}")
-        for name in ("score_thresh", "nms_iou", "rpn_nms_iou", "mask_threshold", "roi_positive_fraction"):
+        for name in ("score_threshold", "nms_iou", "rpn_nms_iou", "mask_threshold", "roi_positive_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"DetectorConfig.{name} must be in [0, 1]. Got {getattr(self, name)!r}")
         if not 0.0 < self.bn_eps < 1.0:
@@ -144,15 +148,29 @@ class DetectorConfig:
         if self.box_loss_beta < 0:
             raise ValueError(f"DetectorConfig.box_loss_beta must be >= 0. Got {self.box_loss_beta}")
 
+    @property
+    def score_thresh(self) -> float:
+        """Deprecated name of :attr:`score_threshold` (removed in the next release)."""
+        warnings.warn("DetectorConfig.score_thresh is deprecated; use score_threshold", DeprecationWarning,
+                      stacklevel=2)
+        return self.score_threshold
+
     @classmethod
     def from_dict(cls, data: dict[str, object]) -> DetectorConfig:
-        """Inverse of ``dataclasses.asdict``; lists become tuples, unknown keys are an error."""
+        """Inverse of ``dataclasses.asdict``; lists become tuples, unknown keys are an error. Keys renamed since
+        (:data:`RENAMED_KEYS`, as in weights files written before) are read under their new name."""
+        data = renamed_keys(data)
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"DetectorConfig: unknown keys {unknown}; valid keys are {sorted(known)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return cls(**values)  # type: ignore[arg-type]
+
+
+def renamed_keys(values: dict[str, Any]) -> dict[str, Any]:
+    """``values`` with the old names of :data:`RENAMED_KEYS` replaced by the new ones."""
+    return {RENAMED_KEYS.get(k, k): v for k, v in values.items()}
 
 
 #: The authors' architecture (spec 1.1.2-1.6), for the released checkpoint.
@@ -186,7 +204,7 @@ LITE = DetectorConfig(
     depth_dim=48,
     depth_out_dim=32,
     plane_frame="camera",
-    score_thresh=0.05,
+    score_threshold=0.05,
     box_loss_beta=0.0,
     autocast_cpu_bf16=True,
 )

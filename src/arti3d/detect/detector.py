@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -96,10 +97,28 @@ class Detector:
 
     @classmethod
     def load(cls, path_or_name: str | Path = DEFAULT_MODEL, device: str | torch.device = "cpu", *,
-             score_thresh: float | None = None) -> Detector:
-        """Load a weights file or a shipped model by name (``DEFAULT_MODEL``); optionally override the threshold."""
-        overrides = {} if score_thresh is None else {"score_thresh": float(score_thresh)}
+             score_threshold: float | None = None, score_thresh: float | None = None) -> Detector:
+        """Load a weights file or a shipped model by name (``DEFAULT_MODEL``); ``score_threshold`` replaces the
+        model's own (``DetectorConfig.score_threshold``). ``score_thresh`` is its deprecated name."""
+        if score_thresh is not None:
+            warnings.warn("Detector.load(score_thresh=...) is deprecated; use score_threshold=", DeprecationWarning,
+                          stacklevel=2)
+            score_threshold = score_thresh if score_threshold is None else score_threshold
+        overrides = {} if score_threshold is None else {"score_threshold": float(score_threshold)}
         return cls(load_model(resolve_weights(path_or_name), device, **overrides), device)
+
+    @contextlib.contextmanager
+    def keeping_scores_from(self, score_threshold: float) -> Iterator[None]:
+        """Inside the block the network keeps every candidate scoring above ``score_threshold`` when the
+        model's own ``config.score_threshold`` is higher (``arti3d run`` applies its ``--score-threshold`` to
+        what comes out; a model's higher threshold would hide the detections it asks for)."""
+        heads = self.model.roi_heads
+        before = heads.score_thresh
+        heads.score_thresh = min(float(before), float(score_threshold))
+        try:
+            yield
+        finally:
+            heads.score_thresh = before
 
     @property
     def config(self) -> DetectorConfig:

@@ -181,7 +181,7 @@ def build_model(cfg: DetectorConfig) -> ArtiRCNN:
         axis_head=AxisHead(c, num_conv=cfg.head_num_conv, conv_dim=cfg.head_conv_dim, pool_px=cfg.head_pool_px,
                            fc_dim=cfg.head_fc_dim),
         batch_size_per_image=cfg.roi_batch_size_per_image, positive_fraction=cfg.roi_positive_fraction,
-        score_thresh=cfg.score_thresh, nms_thresh=cfg.nms_iou, detections_per_img=cfg.detections_per_image,
+        score_thresh=cfg.score_threshold, nms_thresh=cfg.nms_iou, detections_per_img=cfg.detections_per_image,
         box_loss_beta=cfg.box_loss_beta)
     logits = roi_heads.mask_predictor.mask_fcn_logits
     nn.init.normal_(logits.weight, std=0.001)  # detectron2's mask predictor init (spec 1.5.2)

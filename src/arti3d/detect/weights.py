@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from arti3d.detect.config import DetectorConfig
+from arti3d.detect.config import DetectorConfig, renamed_keys
 from arti3d.detect.model import ArtiRCNN, model_from_state_dict
 from arti3d.errors import InputError
 from arti3d.io.atomic import atomic_write
@@ -54,12 +54,12 @@ def read_weights(path: str | Path) -> dict[str, Any]:
 
 
 def load_model(path: str | Path, device: str | torch.device = "cpu", **overrides: Any) -> ArtiRCNN:
-    """Build the model from a weights file (config fields can be overridden, e.g. ``score_thresh``)."""
+    """Build the model from a weights file (config fields can be overridden, e.g. ``score_threshold``)."""
     payload = read_weights(path)
     try:
         cfg = DetectorConfig.from_dict(payload["config"])
         if overrides:
-            cfg = dataclasses.replace(cfg, **overrides)
+            cfg = dataclasses.replace(cfg, **renamed_keys(overrides))
     except (TypeError, ValueError) as exc:
         raise InputError(f"{path}: bad detector config: {exc}") from exc
     state = {k: v.float() if v.is_floating_point() else v for k, v in payload["model"].items()}

@@ -24,7 +24,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from arti3d.detect.config import PRESETS, DetectorConfig
+from arti3d.detect.config import PRESETS, DetectorConfig, renamed_keys
 from arti3d.detect.model import ArtiRCNN, build_model
 from arti3d.detect.weights import load_model, save_weights
 from arti3d.errors import InputError
@@ -59,7 +59,8 @@ def detector_config(cfg: TrainConfig) -> DetectorConfig:
     if cfg.preset not in PRESETS:
         raise InputError(f"preset must be one of {sorted(PRESETS)}. Got {cfg.preset!r}")
     try:
-        values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.detector.items()}
+        values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                                  for k, v in renamed_keys(cfg.detector).items()}  # old key names still read
         return dataclasses.replace(PRESETS[cfg.preset], **values)
     except (TypeError, ValueError) as exc:
         raise InputError(f"detector overrides: {exc}") from exc
