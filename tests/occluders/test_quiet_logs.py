@@ -11,7 +11,7 @@ import pytest
 _NATIVE = textwrap.dedent("""
     import logging, os, sys
     logging.basicConfig(level=logging.{level})
-    from arti3d.occluders import native_logs_quiet
+    from arti3d.io.native_stderr import native_logs_quiet
     print("before", file=sys.stderr, flush=True)
     with native_logs_quiet():
         os.write(2, b"native line\\n")

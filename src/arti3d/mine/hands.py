@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.io.native_stderr import native_logs_quiet
 from arti3d.mine.shots import Shot
-from arti3d.occluders import import_mediapipe_solutions, native_logs_quiet
+from arti3d.occluders import import_mediapipe_solutions
 
 __all__ = ["HandConfig", "HandCounter", "HandSample", "HandSampler", "MediapipeHands", "shot_hand_decision"]
 

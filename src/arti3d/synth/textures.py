@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.errors import InputError
+from arti3d.io.native_stderr import native_logs_quiet
 
 __all__ = ["MATERIALS", "Texture", "TextureBank", "builtin_photo_names", "load_photo", "make_material",
            "user_photo_paths"]
@@ -207,7 +208,8 @@ def _package_image_dir(package: str) -> Path | None:
 
 @functools.cache
 def _read_photo(path: str) -> NDArray[np.uint8] | None:
-    img = cv2.imread(path, cv2.IMREAD_COLOR)
+    with native_logs_quiet():  # libpng warns on stderr about some sample photos' colour profiles
+        img = cv2.imread(path, cv2.IMREAD_COLOR)
     if img is None:
         return None
     scale = 512.0 / max(img.shape[:2])
