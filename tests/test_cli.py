@@ -37,3 +37,24 @@ def test_no_unimplemented_subcommands(capsys: pytest.CaptureFixture[str]) -> Non
         with pytest.raises(SystemExit) as info:
             sub.choices[module.NAME].parse_args(["--help"])
         assert info.value.code == 0 and f"arti3d {module.NAME}" in capsys.readouterr().out
+
+
+def test_flag_defaults_are_the_dataclass_defaults() -> None:
+    from arti3d.mine.annotations import ImportConfig
+    from arti3d.mine.category import CategoryConfig
+    from arti3d.mine.clips import ClipConfig
+    from arti3d.mine.hands import HandConfig
+    from arti3d.mine.shots import ShotConfig
+    from arti3d.synth import SynthConfig
+
+    mine = build_parser().parse_args(["mine", "-o", "out"])
+    shot = ShotConfig()
+    assert (mine.stride, mine.analysis_size, mine.max_speed, mine.max_drift, mine.min_shot_s) == (
+        shot.stride, shot.max_side_px, shot.max_speed_per_s, shot.max_drift, shot.min_shot_s)
+    assert (mine.hand_interval_s, mine.category_min_score, mine.clip_size) == (
+        HandConfig().interval_s, CategoryConfig().min_score, ClipConfig().max_side_px)
+    assert (mine.split_seed, mine.negatives_per_shot) == (ImportConfig().seed, ImportConfig().negatives_per_shot)
+    synth = build_parser().parse_args(["synth", "--out", "out"])
+    cfg = SynthConfig()
+    assert (synth.frames, synth.fps, synth.size, synth.negatives, synth.depth, synth.shake) == (
+        cfg.num_frames, cfg.fps, f"{cfg.width}x{cfg.height}", cfg.negative_fraction, cfg.depth_frames, cfg.shake)

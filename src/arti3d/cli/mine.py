@@ -9,6 +9,12 @@ from pathlib import Path
 from arti3d.errors import InputError
 from arti3d.io.documents import read_text_document
 from arti3d.io.output_folder import writable_location
+from arti3d.mine.annotations import ImportConfig
+from arti3d.mine.category import CategoryConfig
+from arti3d.mine.clips import ClipConfig
+from arti3d.mine.hands import HandConfig
+from arti3d.mine.runner import MineConfig
+from arti3d.mine.shots import ShotConfig
 
 NAME = "mine"
 HELP = ("mine videos into 3 s clips worth annotating (shots, hand filter, keyframes, mosaics, manifest); "
@@ -25,30 +31,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run on a dask distributed cluster (e.g. tcp://10.0.0.5:8786); workers must see OUTDIR")
     shots = parser.add_argument_group("shots")
-    shots.add_argument("--stride", type=int, default=3, help="analyse every N-th frame (default 3)")
-    shots.add_argument("--analysis-size", type=int, default=480, help="longer side in px for analysis (480)")
-    shots.add_argument("--max-speed", type=float, default=0.25,
-                       help="largest camera motion, image diagonals per second (0.25)")
-    shots.add_argument("--max-drift", type=float, default=0.12,
-                       help="largest motion from a shot's first frame, image diagonals (0.12)")
-    shots.add_argument("--min-shot-s", type=float, default=1.0, help="shorter shots are dropped (1.0 s)")
+    shot, hand, category, clip, imports = ShotConfig(), HandConfig(), CategoryConfig(), ClipConfig(), ImportConfig()
+    shots.add_argument("--stride", type=int, default=shot.stride, help="analyse every N-th frame")
+    shots.add_argument("--analysis-size", type=int, default=shot.max_side_px, help="longer side in px for analysis")
+    shots.add_argument("--max-speed", type=float, default=shot.max_speed_per_s,
+                       help="largest camera motion, image diagonals per second")
+    shots.add_argument("--max-drift", type=float, default=shot.max_drift,
+                       help="largest motion from a shot's first frame, image diagonals")
+    shots.add_argument("--min-shot-s", type=float, default=shot.min_shot_s, help="shorter shots are dropped (s)")
     filters = parser.add_argument_group("filters")
     filters.add_argument("--no-hands", action="store_true", help="keep shots without hands (no mediapipe needed)")
-    filters.add_argument("--hand-interval-s", type=float, default=1.0, help="hand sampling interval (1.0 s)")
+    filters.add_argument("--hand-interval-s", type=float, default=hand.interval_s, help="hand sampling interval (s)")
     filters.add_argument("--category-model", default=None, metavar="PATH",
                          help="articulation detector weights (or shipped name) scoring each clip's keyframes")
-    filters.add_argument("--category-min-score", type=float, default=0.3, help="keep clips scoring >= this (0.3)")
+    filters.add_argument("--category-min-score", type=float, default=category.min_score,
+                         help="keep clips scoring >= this")
     clips = parser.add_argument_group("clips")
-    clips.add_argument("--clip-size", type=int, default=640, help="longer side of written frames in px (640)")
+    clips.add_argument("--clip-size", type=int, default=clip.max_side_px, help="longer side of written frames in px")
     clips.add_argument("--no-clip-video", action="store_true", help="write keyframes and mosaics only")
     parser.add_argument("--shots", action="store_true", help="also list every shot found, with its decision")
-    clips.add_argument("--source", choices=("video", "folder"), default="video",
+    clips.add_argument("--source", choices=("video", "folder"), default=MineConfig().source,
                        help="a video's source (uploader) for splits: itself, or its folder's name")
     imp = parser.add_argument_group("annotation import (--annotations)")
     imp.add_argument("--annotations", type=Path, default=None, metavar="FILE",
                      help="mosaic annotations (JSON/JSON lines) -> OUTDIR/cached_set_<split>.json")
-    imp.add_argument("--split-seed", type=int, default=0, help="seed of the source split and negatives (0)")
-    imp.add_argument("--negatives-per-shot", type=int, default=1, help="negative clips per positive shot (1)")
+    imp.add_argument("--split-seed", type=int, default=imports.seed, help="seed of the source split and negatives")
+    imp.add_argument("--negatives-per-shot", type=int, default=imports.negatives_per_shot,
+                     help="negative clips per positive shot")
     imp.add_argument("--val-sources", type=Path, default=None, help="text file: one validation source a line")
     imp.add_argument("--test-sources", type=Path, default=None, help="text file: one test source a line")
     parser.add_argument("--charades", type=Path, default=None, metavar="CSV",

@@ -24,20 +24,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clips", type=int, default=10, help="number of clips to generate (default 10; 0 with "
                                                                "--preview only draws the contact sheet)")
     parser.add_argument("--seed", type=int, default=0, help="dataset seed (default 0); same seed, same ground truth")
-    parser.add_argument("--frames", type=int, default=90, help="frames per clip (default 90)")
-    parser.add_argument("--fps", type=float, default=30.0, help="frame rate in frames per second (default 30)")
-    parser.add_argument("--size", default="640x480", help="frame size WxH in pixels (default 640x480)")
+    defaults = SynthConfig()
+    parser.add_argument("--frames", type=int, default=defaults.num_frames, help="frames per clip")
+    parser.add_argument("--fps", type=float, default=defaults.fps, help="frame rate in frames per second")
+    parser.add_argument("--size", default=f"{defaults.width}x{defaults.height}", help="frame size WxH in pixels")
     parser.add_argument("--textures", default=None, help="folder of extra texture photos (jpg/png)")
     parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
-    parser.add_argument("--negatives", type=float, default=0.2, help="fraction of clips without articulation")
+    parser.add_argument("--negatives", type=float, default=defaults.negative_fraction,
+                        help="fraction of clips without articulation")
     parser.add_argument("--no-video", action="store_true", help="do not write clip.mp4")
     parser.add_argument("--no-frames", action="store_true", help="write only the key frames, not frames/*.jpg")
     parser.add_argument("--keyframes-only", action="store_true",
                         help="render only the key frames (5, 15, ..., 85): ~5x faster detector training data, "
                              "no video")
-    parser.add_argument("--depth", choices=("keyframes", "all"), default="keyframes",
-                        help="which frames' depth maps extra.npz holds (default keyframes)")
-    parser.add_argument("--shake", type=float, default=1.0, help="hand-held camera motion scale (0 = tripod)")
+    parser.add_argument("--depth", choices=("keyframes", "all"), default=defaults.depth_frames,
+                        help="which frames' depth maps extra.npz holds")
+    parser.add_argument("--shake", type=float, default=defaults.shake,
+                        help="hand-held camera motion scale (0 = tripod)")
     parser.add_argument("--preview", action="store_true", help="also write OUT/preview.png (a contact sheet)")
 
 
