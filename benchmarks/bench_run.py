@@ -1,7 +1,7 @@
 """Benchmark of ``arti3d run``: seconds per frame of each stage and end to end on a 90-frame 640x480 clip.
 
 The clip is generated with the synthetic-data generator (fixed seed, so every run sees the same video).
-Target (issue 7): the 90-frame clip end to end in <= 45 s with the lite model on 2 CPU cores.
+Target: the 90-frame clip end to end in <= 45 s with the lite model on 2 CPU cores.
 
     .venv/bin/python benchmarks/bench_run.py [--model NAME|PATH] [--frames 90] [--no-person-mask]
 """

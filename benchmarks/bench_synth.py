@@ -5,7 +5,7 @@ H.264 video, gt.json, extra.npz, key frames, cached_set files), once with 1 proc
 ``--workers`` processes, and prints frames per second of wall-clock time and per CPU-second of the
 worker processes (a load-independent figure: on a busy shared machine the wall clock understates
 the throughput). Also splits one clip's time into simulation (render + ground truth in memory) and
-writing. Target (issue 4): >= 15 frames/s at 640x480 on 2 cores.
+writing. Target: >= 15 frames/s at 640x480 on 2 cores.
 
     .venv/bin/python benchmarks/bench_synth.py --clips 4 --workers 2
 """

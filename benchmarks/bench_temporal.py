@@ -1,4 +1,4 @@
-"""Temporal optimisation speed: span rasteriser vs a naive per-angle full-frame rasteriser (issue 3).
+"""Temporal optimisation speed: span rasteriser vs a naive per-angle full-frame rasteriser.
 
 Builds a 90-frame 640x480 rotation track (door opening 70 degrees) and a translation track (drawer
 pulled 0.35 m) from known 3D motion, with the issue's corruptions (10 % mask noise, 20 % missing

@@ -1,4 +1,4 @@
-"""Temporal optimisation on tracks built from known 3D motion (issue 3 accuracy targets)."""
+"""Temporal optimisation on tracks built from known 3D motion (accuracy targets in each test's asserts)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Output folders of ``run`` and ``demo``: only arti3d's own files are ever replaced (issue 13, data loss)."""
+"""Output folders of ``run`` and ``demo``: only arti3d's own files are ever replaced (else a user's data is lost)."""
 
 from __future__ import annotations
 

@@ -54,7 +54,7 @@ def save_predictions(root: Path, results: dict[str, VideoResult]) -> Path:
 
 
 def save_synthetic(root: Path, results: dict[str, VideoResult]) -> Path:
-    """Write ground truth as ``root/clips/<clip>/gt.json`` (contract 3)."""
+    """Write ground truth as ``root/clips/<clip>/gt.json`` (the layout of ``arti3d synth``)."""
     for clip, result in results.items():
         result.save(root / "clips" / clip / "gt.json")
     return root

@@ -1,6 +1,6 @@
 """End to end with the SHIPPED model on a generated clip: the articulation is found, right type, axis < 15 deg.
 
-This is the check of issue 7 on the embedded default (the demo's clip, shortened to keep the suite fast).
+The shipped model must find the articulation of the demo's clip (shortened here to keep the suite fast).
 """
 
 from __future__ import annotations

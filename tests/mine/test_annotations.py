@@ -185,7 +185,7 @@ def test_split_fractions_are_respected() -> None:
 
 
 def test_evaluation_reads_the_imported_sets(tmp_path: Path) -> None:
-    # Contract 4: `arti3d eval --gt cached_set_<split>.json` must understand what the import writes.
+    # `arti3d eval --gt cached_set_<split>.json` must understand what the import writes.
     load_ground_truth = pytest.importorskip("arti3d.eval").load_ground_truth
     out = _mined_folder(tmp_path)
     report = import_annotations(out, _annotations(tmp_path), ImportConfig(split_sources={"test": ["uploader2"]}))

@@ -1,6 +1,6 @@
 """Temporal optimisation: tracks -> one 3D articulation each (paper 4.2, spec 5). Frame: camera, metres.
 
-Public API (contract 2): :func:`optimize`, :func:`articulate_video`, :class:`ArticulationOutput`,
+Public API: :func:`optimize`, :func:`articulate_video`, :class:`ArticulationOutput`,
 :class:`ArticulationConfig`.
 """
 

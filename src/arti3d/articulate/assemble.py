@@ -1,6 +1,6 @@
 """Turn an accepted solution into an :class:`arti3d.results.Articulation`. Frame: camera, metres; pixels.
 
-Conventions of the output (contract 2):
+Conventions of the output:
 
 * Inlier values are smoothed in time by a local weighted linear fit over +-``smoothing_window``
   inlier frames (IoU-weighted; linear motion is unchanged; the per-frame IoU reported is the fit's).

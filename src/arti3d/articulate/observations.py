@@ -1,6 +1,6 @@
 """A track's observed frames, cropped, with their times. Frame: pixels; time: seconds or frame indices.
 
-Positions are indices into the per-analysed-frame detection lists (contract 1). Frames inside a
+Positions are indices into the detection lists, one list per analysed frame (not frame indices). Frames inside a
 track's span that have no detection of the track are gap frames; their frame index is read from the
 other detections of that frame, or interpolated linearly between the neighbouring known indices
 (exact for a constant decoding stride).

@@ -108,7 +108,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     """Track the detections and explain each track by one 3D plane, axis and per-frame value.
 
     Args:
-        detections: one sequence per analysed frame (contract 1), masks at the camera's image size.
+        detections: one sequence per analysed frame (positions, not frame indices), masks at the camera's
+            image size.
         camera: intrinsics of the frames.
         config: settings; defaults to ``ArticulationConfig()``.
         occluders: optional per-frame bool (H, W) masks (or None) whose pixels are ignored in the IoU.

@@ -68,7 +68,7 @@ NormalFrame = Literal["auto", "official", "camera"]
 PartKind = Literal["rotation", "translation", "part"]
 GtFormat = Literal["cached_set", "synthetic", "realvideo", "doordetect"]
 
-#: File stems that do not name a clip; the folder holding the file names it instead (contract 4).
+#: File stems that do not name a clip; the folder holding the file names it instead.
 GENERIC_STEMS = frozenset({"clip", "result", "gt", "frames"})
 
 
@@ -168,7 +168,7 @@ class GroundTruth:
 
 
 def clip_name_of_result(result: VideoResult, path: Path, known: Collection[str] | None = None) -> str:
-    """Clip name of a result file (contract 4): the stem of ``video.source``, or, when that stem is generic
+    """Clip name of a result file: the stem of ``video.source``, or, when that stem is generic
     ("clip", "result", "gt", "frames"), the name of the folder holding the file. When that folder name is
     not among ``known`` clips but the folder holding the source is (``.../clips/<id>/clip.mp4``), the
     latter is used."""
@@ -306,7 +306,7 @@ def ground_truth_from_results(videos: dict[str, VideoResult], source: str = "<me
 
 
 def read_synthetic_gt(paths: list[Path], source: str, clip_names: list[str] | None = None) -> GroundTruth:
-    """Read synthetic ``gt.json`` files (``VideoResult``; contract 3) into one :class:`GroundTruth`.
+    """Read synthetic ``gt.json`` files (``VideoResult`` files of ``arti3d synth``) into one :class:`GroundTruth`.
 
     Args:
         paths: the gt.json files.
@@ -328,7 +328,7 @@ def read_synthetic_gt(paths: list[Path], source: str, clip_names: list[str] | No
 
 def load_ground_truth(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
     """Read ground truth from an official ``cached_set_<split>.json``, a synthetic dataset folder
-    (``DIR/clips/*/gt.json``), a single ``gt.json`` (contract 4), a realvideo dev-annotation JSON
+    (``DIR/clips/*/gt.json``), a single ``gt.json``, a realvideo dev-annotation JSON
     (top-level ``version``, ``coords`` and ``videos``; :mod:`arti3d.eval.realvideo`), or a DoorDetect
     folder (its ``dev`` split) or split file such as ``doordetect/dev.txt`` (:mod:`arti3d.eval.doordetect`).
 

@@ -1,4 +1,4 @@
-"""3D articulation metrics against ground truth with exact 3D axes (synthetic gt.json, contract 3).
+"""3D articulation metrics against ground truth with exact 3D axes (the gt.json files of ``arti3d synth``).
 
 Frame: OpenCV camera frame in metres; angles in degrees in the outputs (``arti3d.conventions``).
 The paper could not report these (its ground truth is 2D). Per ground-truth articulation:

@@ -1,4 +1,4 @@
-"""Predictions for evaluation: our ``result.json`` files, matched to the ground truth (contract 4).
+"""Predictions for evaluation: our ``result.json`` files, matched to the ground truth by clip name and frame.
 
 Frame: pixels of each video (boxes xyxy); normals in the OpenCV camera frame (``arti3d.conventions``).
 A prediction is matched to ground truth by clip name (the stem of ``video.source``, or the folder holding

@@ -1,4 +1,4 @@
-"""Exporters: ``VideoResult`` -> files in an output folder (contract 6). Frames and units: ``arti3d.conventions``.
+"""Exporters: ``VideoResult`` -> files in an output folder. Frames and units: ``arti3d.conventions``.
 
 :data:`WRITERS` is a plain dict from format name to writer; every writer has the signature
 ``write_x(result, outdir, frames) -> list[Path]`` (see :mod:`arti3d.export.frames`), writes each file

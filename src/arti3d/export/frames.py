@@ -1,4 +1,4 @@
-"""The exporters' calling convention (contract 6). Frame: the video's own pixels, RGB uint8.
+"""The exporters' calling convention, shared by every writer. Frame: the video's own pixels, RGB uint8.
 
 A :data:`FrameProvider` returns the RGB frame (H, W, 3) uint8 at POSITION ``i`` of
 ``VideoResult.video.frame_indices`` (not the frame index itself), at the video's own size. A :data:`Writer`

@@ -1,4 +1,4 @@
-"""Input/output helpers: atomic writes, images and video decoding (``open_video``, contract 5)."""
+"""Input/output helpers: atomic writes, images and video decoding (``open_video``)."""
 
 from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_json_atomic, write_text_atomic
 from arti3d.io.images import read_image

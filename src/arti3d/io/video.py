@@ -1,4 +1,4 @@
-"""Video input: every source as a stream of ``Frame(index, time_s, rgb)`` (contract 5).
+"""Video input: every source (video file, image folder, one image) as a stream of ``Frame(index, time_s, rgb)``.
 
 Frames are RGB uint8 ``(H, W, 3)`` in the pixel grid of ``arti3d.conventions`` (integer (u, v) = pixel centre),
 shown the way a player shows them: the container's rotation (display matrix) is applied, so phone videos stay

@@ -1,6 +1,6 @@
 """Greedy association of per-frame detections into tracks (spec section 5.1). Frame: pixels; time: positions.
 
-Detections come as one list per analysed frame (contract 1); "frame" below means a *position* in that
+Detections come as one list per analysed frame; "frame" below means a *position* in that
 sequence, so gaps and steps are counted in analysed frames. The returned :class:`arti3d.results.Track`
 records hold the detections' own ``frame_index`` values.
 """
@@ -101,7 +101,7 @@ def build_tracks(detections: Sequence[Sequence[FrameDetection]], config: Tracker
     """Chain detections into tracks by box IoU (spec section 5.1, paper section 4.2 "Tracking").
 
     Args:
-        detections: one sequence of detections per analysed frame (contract 1).
+        detections: one sequence of detections per analysed frame.
         config: thresholds and matching rule; defaults to :class:`TrackerConfig()`.
 
     Returns:

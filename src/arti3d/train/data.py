@@ -8,8 +8,9 @@ Both are read by :mod:`arti3d.datasets.cached_set`; this module only adapts its 
   centre as spec 2.1); no masks, planes or depth. Several records with the same ``file_name`` (the
   official quirk, spec 7.2) are merged into one image. Its test-split ``normal`` has its own convention and
   is ignored.
-* Our synthetic JSON (contract 3) adds ``normal`` (camera frame) and ``plane_offset_m`` per annotation; masks
-  come from the clip's ``gt.json`` (the detection at that frame) and depth from its ``extra.npz``.
+* Our synthetic JSON (``arti3d synth``: ``DIR/cached_set_<split>.json`` beside ``DIR/clips/<id>/``) adds
+  ``normal`` (camera frame) and ``plane_offset_m`` per annotation; masks come from the clip's ``gt.json``
+  (the detection at that frame) and depth from its ``extra.npz``.
 """
 
 from __future__ import annotations
