@@ -1,8 +1,8 @@
 """Detector configuration: one frozen dataclass and the two presets ``official`` and ``lite``.
 
 Units: pixels of the network input (after the aspect-keeping resize done by :class:`arti3d.detect.Detector`),
-pixel values on the 0-255 scale for the normalisation constants. Spec sections refer to
-``official-code-spec.md`` (the authors' detectron2 configuration, section 1.1).
+pixel values on the 0-255 scale for the normalisation constants. "spec N" is section N of
+``docs/official-code.md`` (the authors' detectron2 configuration: section 1.1).
 """
 
 from __future__ import annotations
