@@ -137,7 +137,7 @@ def _accuracy(camera: Camera, cfg: ArticulationConfig, seeds: int) -> None:
                 truth = scene.values[frames] - scene.values[frames[0]]
                 scale = 1.0 if scene.kind == "rotation" else 100.0
                 truth = np.degrees(truth) if scene.kind == "rotation" else truth
-                rmse.append(scale * float(np.sqrt(np.mean((np.asarray(art.values) - truth) ** 2))))
+                rmse.append(scale * float(np.sqrt(np.mean((np.asarray(art.values_deg_or_m) - truth) ** 2))))
                 axis.append(angle_between_deg(np.asarray(art.axis.direction), scene.axis_direction))
             print(f"  {name:<7}{label:<7} axis {min(axis):5.2f} / {np.median(axis):5.2f} / {max(axis):5.2f}"
                   f"   rmse {min(rmse):5.2f} / {np.median(rmse):5.2f} / {max(rmse):5.2f}")

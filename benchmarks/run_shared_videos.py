@@ -43,7 +43,7 @@ def main() -> None:
         secs = time.perf_counter() - t
         arts = []
         for a in res.articulations:
-            v = np.asarray(a.values)
+            v = np.asarray(a.values_deg_or_m)
             unit = "deg" if a.kind == "rotation" else "m"
             arts.append(f"{a.kind} {a.frames[0]}-{a.frames[-1]} {v.min():.2f}..{v.max():.2f} {unit} "
                         f"c={a.confidence:.2f}")

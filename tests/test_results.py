@@ -96,6 +96,13 @@ def test_articulation_needs_matching_values(rng: np.random.Generator) -> None:
         Articulation(**{**{f: getattr(art, f) for f in art.__slots__}, "kind": "translation"})  # type: ignore[arg-type]
 
 
+def test_values_say_their_unit_and_the_old_name_warns(rng: np.random.Generator) -> None:
+    art = _result(rng).articulations[0]
+    assert art.kind == "rotation" and art.values_deg_or_m == art.angle_deg
+    with pytest.warns(DeprecationWarning, match="values_deg_or_m"):
+        assert art.values == art.angle_deg
+
+
 def test_detection_derived_geometry(rng: np.random.Generator) -> None:
     det = _detection(0, rng)
     assert det.plane is not None and det.plane.offset_m == pytest.approx(1 / 3)

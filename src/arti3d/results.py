@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -316,9 +317,16 @@ class Articulation:
             raise ValueError(f"Articulation values must have one entry per frame ({n}). Got {len(values)}")
 
     @property
-    def values(self) -> tuple[float, ...]:
+    def values_deg_or_m(self) -> tuple[float, ...]:
         """Per-frame angle in degrees (rotation) or displacement in metres (translation)."""
         return cast(tuple[float, ...], self.angle_deg if self.kind == "rotation" else self.displacement_m)
+
+    @property
+    def values(self) -> tuple[float, ...]:
+        """Deprecated name of :attr:`values_deg_or_m` (removed in the next release)."""
+        warnings.warn("Articulation.values is deprecated; use values_deg_or_m (degrees or metres)",
+                      DeprecationWarning, stacklevel=2)
+        return self.values_deg_or_m
 
     @property
     def angles_rad(self) -> NDArray[np.float64]:

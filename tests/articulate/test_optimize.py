@@ -26,7 +26,7 @@ def _errors(scene: Scene, art: Articulation) -> tuple[float, float]:
     """(axis direction error in degrees, RMSE of the values in degrees or metres) against the truth."""
     frames = np.asarray(art.frames)
     truth = scene.values[frames] - scene.values[frames[0]]
-    values = np.asarray(art.values)
+    values = np.asarray(art.values_deg_or_m)
     if scene.kind == "rotation":
         truth = np.degrees(truth)
     rmse = float(np.sqrt(np.mean((values - truth) ** 2)))
@@ -52,7 +52,7 @@ def test_clean_masks_are_explained_to_a_degree_and_a_centimetre(name: str, camer
     else:
         assert rmse <= 0.01  # metres
     assert all(art.inliers) and not any(art.interpolated)
-    assert art.frames == tuple(range(90)) and art.values[0] == 0.0
+    assert art.frames == tuple(range(90)) and art.values_deg_or_m[0] == 0.0
 
 
 @pytest.mark.parametrize("name", ["door", "lid", "drawer"])
@@ -85,7 +85,7 @@ def test_two_parts_with_a_frame_stride_and_timestamps(camera: Camera) -> None:
     for art in out.articulations:
         assert art.frames == tuple(range(0, 120, 2))
         expected = (70.0, "deg/s") if art.kind == "rotation" else (0.35, "m/s")
-        assert art.values[-1] == pytest.approx(expected[0], rel=0.02)
+        assert art.values_deg_or_m[-1] == pytest.approx(expected[0], rel=0.02)
         assert art.fit.slope_unit == expected[1]
         assert art.fit.slope == pytest.approx(expected[0] / (59 / 15.0), rel=0.03)
 

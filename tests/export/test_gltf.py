@@ -103,7 +103,7 @@ def test_glb_animation_moves_part_by_the_articulation(exported: tuple[Scene, gl.
     if art.kind == "rotation":
         expected = rotate_about_axis(reference, art.axis.p, art.axis.d, art.angles_rad)
     else:
-        expected = translate_along(reference, art.axis.d, np.asarray(art.values))
+        expected = translate_along(reference, art.axis.d, np.asarray(art.values_deg_or_m))
     np.testing.assert_allclose(world, expected, atol=FLOAT32_ATOL_M)
     # Independent truth: in every frame (the gap frame too) the animated part outlines the real part.
     for k, corners in enumerate(scene.corners_m):

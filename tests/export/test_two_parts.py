@@ -44,7 +44,7 @@ def test_two_parts_in_glb_urdf_html_and_overlay(tmp_path: Path) -> None:
         art = scene.result.articulations[0]
         local = np.asarray([line.split()[1:4] for line in (tmp_path / f"meshes/part_{track_id}.obj").read_text()
                             .splitlines() if line.startswith("v ")], dtype=float)
-        values = art.angles_rad if art.kind == "rotation" else np.asarray(art.values)
+        values = art.angles_rad if art.kind == "rotation" else np.asarray(art.values_deg_or_m)
         for k in (0, 6, 11):
             robot.update_cfg({f"joint_{track_id}": float(values[k])})
             T = robot.get_transform(f"part_{track_id}", "base")  # noqa: N806

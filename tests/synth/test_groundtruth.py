@@ -143,7 +143,7 @@ def test_articulation_record_is_complete(synth_dir, name):
     assert art.frames == tuple(range(n)) and art.confidence == 1.0
     assert art.moving_frames is not None
     first, last = art.moving_frames
-    values = np.asarray(art.values)
+    values = np.asarray(art.values_deg_or_m)
     assert np.ptp(values) > 0 and values[first] != values[min(first + 1, n - 1)]
     # Outside the moving span the part rests (steps below 1e-9 rad or m do not count as motion).
     assert np.allclose(values[:first], values[first], atol=1e-6) and np.allclose(values[last:], values[last], atol=1e-6)

@@ -104,8 +104,8 @@ def _near_part_points(gt: VideoResult, art: Articulation) -> np.ndarray:
 
 
 def _series_rmse(gt: Articulation, pred: Articulation, sign: float) -> float | None:
-    pred_at = dict(zip(pred.frames, pred.values, strict=True))
-    common = [(g, pred_at[f]) for f, g in zip(gt.frames, gt.values, strict=True) if f in pred_at]
+    pred_at = dict(zip(pred.frames, pred.values_deg_or_m, strict=True))
+    common = [(g, pred_at[f]) for f, g in zip(gt.frames, gt.values_deg_or_m, strict=True) if f in pred_at]
     if len(common) < 2:
         return None
     g = np.array([c[0] for c in common])

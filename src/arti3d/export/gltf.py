@@ -199,7 +199,7 @@ def _add_part(sb: _SceneBuilder, result: VideoResult, part: PartModel, frames: F
                        rotation=values[0].tolist())
         path = gl.ROTATION
     else:
-        values = pivot[None] + np.asarray(art.values, dtype=np.float64)[:, None] * direction[None]
+        values = pivot[None] + np.asarray(art.values_deg_or_m, dtype=np.float64)[:, None] * direction[None]
         node = gl.Node(name=f"part_{art.track_id}", mesh=mesh, translation=values[0].tolist())
         path = gl.TRANSLATION
     part_node = sb.node(node)

@@ -148,8 +148,8 @@ def _text(img: NDArray[np.uint8], text: str, org: tuple[int, int], rgb: tuple[in
 
 def _value_text(art: Articulation, j: int) -> str:
     if art.kind == "rotation":
-        return f"#{art.track_id} rotation {art.values[j]:.1f} deg"
-    return f"#{art.track_id} translation {art.values[j]:.3f} m"
+        return f"#{art.track_id} rotation {art.values_deg_or_m[j]:.1f} deg"
+    return f"#{art.track_id} translation {art.values_deg_or_m[j]:.3f} m"
 
 
 def _articulated_detections(result: VideoResult, frame: int) -> dict[int, tuple[Articulation, int]]:

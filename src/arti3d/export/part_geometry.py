@@ -89,7 +89,7 @@ class PartModel:
             return np.stack([self.pivot_m + (lo - pad) * d, self.pivot_m + (hi + pad) * d])
         c = self.vertices_m.mean(axis=0)
         size = float(np.max(np.linalg.norm(self.vertices_m - c, axis=1)))
-        travel = float(np.ptp(np.asarray(art.values, dtype=np.float64)))
+        travel = float(np.ptp(np.asarray(art.values_deg_or_m, dtype=np.float64)))
         return np.stack([c, c + max(travel, 0.5 * size, 1e-3) * d])
 
     @property
@@ -103,7 +103,7 @@ def state_transforms(art: Articulation) -> NDArray[np.float64]:
     """(F, 4, 4) rigid transforms mapping the reference state to the state at each of ``art.frames``."""
     if art.kind == "rotation":
         return rotation_about_axis_4x4(art.axis.p, art.axis.d, art.angles_rad)
-    return translation_4x4(art.axis.d, np.asarray(art.values, dtype=np.float64))
+    return translation_4x4(art.axis.d, np.asarray(art.values_deg_or_m, dtype=np.float64))
 
 
 def transform_points(T: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:  # noqa: N803 - a 4x4 transform

@@ -108,7 +108,7 @@ def _link(robot: ET.Element, name: str, mesh: str) -> None:
 
 def _joint(robot: ET.Element, result: VideoResult, part: PartModel, child: str) -> None:
     art = part.articulation
-    values = art.angles_rad if art.kind == "rotation" else np.asarray(art.values, dtype=np.float64)
+    values = art.angles_rad if art.kind == "rotation" else np.asarray(art.values_deg_or_m, dtype=np.float64)
     times = animation_times_s(result, art.frames)
     speed = float(np.max(np.abs(np.diff(values)) / np.diff(times))) if len(values) > 1 else 0.0
     joint = ET.SubElement(robot, "joint", name=f"joint_{art.track_id}",

@@ -55,7 +55,7 @@ def draw_frame(rgb: NDArray[np.uint8], result: VideoResult, extra: dict[str, NDA
                 cv2.arrowedLine(img, (int(c[0]), int(c[1])), (int(end[0]), int(end[1])), (255, 0, 255), 2)
     if result.articulations:
         art = result.articulations[0]
-        value = art.values[pos]
+        value = art.values_deg_or_m[pos]
         caption += f"{art.kind} {value:.1f} deg" if art.kind == "rotation" else f"{art.kind} {value:.3f} m"
     else:
         caption += "negative"
