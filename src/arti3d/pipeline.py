@@ -328,7 +328,7 @@ def _check_device(device: str) -> None:
 # --------------------------------------------------------------------------------------------- main job
 def analyze(source: str | Path, outdir: str | Path | None = None, config: RunConfig | None = None, *,
             overwrite: bool = False, progress: bool = True, detector: Detector | None = None,
-            times: StageTimes | None = None) -> VideoResult:
+            times: StageTimes | None = None, source_name: str | None = None) -> VideoResult:
     """Find and describe the articulations in a video, a folder of images or one image.
 
     Args:
@@ -339,6 +339,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         progress: show tqdm progress bars.
         detector: an already loaded detector (else ``config.model`` is loaded).
         times: filled with the seconds spent per stage.
+        source_name: what ``video.source`` says (default: ``source`` as given), e.g. where a temporary input
+            is kept afterwards.
 
     Returns:
         The :class:`VideoResult`, in the video's own pixels.
@@ -375,7 +377,7 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         output = dataclasses.replace(output, detections=tuple(
             tuple(f) for f in rescore_by_motion(output.detections, frame, stamps, cfg.motion)))
     st.articulate_s += time.perf_counter() - t0
-    result = _assemble(source, info, cfg, indices, stamps, output)
+    result = _assemble(source if source_name is None else source_name, info, cfg, indices, stamps, output)
     if out is not None:
         t0 = time.perf_counter()
         _write_outputs(result, out, store, cfg.formats, progress)
