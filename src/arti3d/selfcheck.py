@@ -19,7 +19,7 @@ from arti3d.geometry.axis3d import Axis3D, lift_axis_to_plane
 from arti3d.geometry.boxes import box_center, mask_to_box
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, polygon_to_mask, rle_to_mask
-from arti3d.geometry.motion import rotate_about_axis, rotation_matrices
+from arti3d.geometry.motion import rotate_points, rotation_matrices
 from arti3d.geometry.plane import Plane, lift_mask_to_plane, plane_offset_from_depth
 
 __all__ = ["CheckRow", "run_selfcheck"]
@@ -47,7 +47,7 @@ def run_selfcheck(width: int = 640, height: int = 480, num_frames: int = 30) -> 
     hinge_dir = np.array([0.0, -1.0, 0.0])  # up in the camera frame; positive angles open towards the camera
     corners = np.array([[-0.4, -1.0, 2.5], [0.4, -1.0, 2.5], [0.4, 1.0, 2.5], [-0.4, 1.0, 2.5]])
     angles = np.radians(np.linspace(0.0, 60.0, num_frames))
-    moved = rotate_about_axis(corners, hinge_point, hinge_dir, angles)
+    moved = rotate_points(corners, hinge_point, hinge_dir, angles)
     rest_normal = np.array([0.0, 0.0, 1.0])
     normals = rotation_matrices(hinge_dir, angles) @ rest_normal
     errs: dict[str, float] = {k: 0.0 for k in ("lift", "offset", "axis_line", "axis_dir", "rle", "official",

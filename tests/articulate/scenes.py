@@ -19,7 +19,7 @@ from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_poi
 from arti3d.geometry.boxes import mask_to_box
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, polygon_to_mask
-from arti3d.geometry.motion import rotate_about_axis, rotation_matrices, translate_along
+from arti3d.geometry.motion import rotate_points, rotation_matrices, translate_points
 from arti3d.geometry.plane import Plane
 from arti3d.results import FrameDetection, MotionType
 
@@ -36,8 +36,8 @@ class Scene:
 
     def corners_at(self, value: float) -> NDArray[np.float64]:
         if self.kind == "rotation":
-            return rotate_about_axis(self.corners_m, self.axis_point_m, self.axis_direction, [value])[0]
-        return translate_along(self.corners_m, self.axis_direction, [value])[0]
+            return rotate_points(self.corners_m, self.axis_point_m, self.axis_direction, [value])[0]
+        return translate_points(self.corners_m, self.axis_direction, [value])[0]
 
 
 @dataclass

@@ -19,7 +19,7 @@ from arti3d.geometry.axis3d import Axis3D
 from arti3d.geometry.boxes import mask_to_box
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, polygon_to_mask
-from arti3d.geometry.motion import rotate_about_axis, translate_along
+from arti3d.geometry.motion import rotate_points, translate_points
 from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation, FitStats, FrameDetection, Track, VideoInfo, VideoResult
 
@@ -84,10 +84,10 @@ def _scene(kind: str, values: NDArray[np.float64], corners_ref: NDArray[np.float
     frame_indices = tuple(range(0, N_FRAMES * STRIDE, STRIDE))
     timestamps = tuple(1.5 + f / FPS for f in frame_indices)  # a clip that does not start at t = 0
     if kind == "rotation":
-        states = rotate_about_axis(corners_ref, axis.p, axis.d, np.radians(values))
-        normals = rotate_about_axis(plane_ref.n[None], np.zeros(3), axis.d, np.radians(values))[:, 0]
+        states = rotate_points(corners_ref, axis.p, axis.d, np.radians(values))
+        normals = rotate_points(plane_ref.n[None], np.zeros(3), axis.d, np.radians(values))[:, 0]
     else:
-        states = translate_along(corners_ref, axis.d, values)
+        states = translate_points(corners_ref, axis.d, values)
         normals = np.repeat(plane_ref.n[None], len(values), axis=0)
     dets: list[tuple[FrameDetection, ...]] = []
     frames = []

@@ -12,7 +12,7 @@ import pytest
 
 from arti3d.conventions import camera_to_gltf, gltf_to_camera
 from arti3d.export.gltf import GLB_NAME, write_glb
-from arti3d.geometry.motion import rotate_about_axis, translate_along
+from arti3d.geometry.motion import rotate_points, translate_points
 from tests.export.helpers import FLOAT32_ATOL_M, OUTLINE_TOL_PX, outline_error_px, quaternion_matrix
 from tests.export.scenes import Scene, door_scene, drawer_scene, negative_scene
 
@@ -101,9 +101,9 @@ def test_glb_animation_moves_part_by_the_articulation(exported: tuple[Scene, gl.
     ts = np.asarray(scene.result.video.timestamps_s)
     np.testing.assert_allclose(times, ts - ts[0], atol=1e-6)  # real timestamps from the first analysed frame
     if art.kind == "rotation":
-        expected = rotate_about_axis(reference, art.axis.p, art.axis.d, art.angles_rad)
+        expected = rotate_points(reference, art.axis.p, art.axis.d, art.angles_rad)
     else:
-        expected = translate_along(reference, art.axis.d, np.asarray(art.values_deg_or_m))
+        expected = translate_points(reference, art.axis.d, np.asarray(art.values_deg_or_m))
     np.testing.assert_allclose(world, expected, atol=FLOAT32_ATOL_M)
     # Independent truth: in every frame (the gap frame too) the animated part outlines the real part.
     for k, corners in enumerate(scene.corners_m):

@@ -11,7 +11,7 @@ import yourdfpy
 
 from arti3d.conventions import official_to_camera
 from arti3d.export.urdf import URDF_NAME, camera_to_urdf, write_urdf
-from arti3d.geometry.motion import rotate_about_axis, translate_along
+from arti3d.geometry.motion import rotate_points, translate_points
 from tests.export.helpers import OUTLINE_TOL_PX, outline_error_px
 from tests.export.scenes import Scene, door_scene, drawer_scene, negative_scene
 
@@ -74,9 +74,9 @@ def test_urdf_joint_moves_part_like_the_articulation(exported: tuple[Scene, list
     for k, corners in enumerate(scene.corners_m):
         moved = world_at(float(values[k]))
         if art.kind == "rotation":
-            expected = rotate_about_axis(reference, art.axis.p, art.axis.d, values[k])[0]
+            expected = rotate_points(reference, art.axis.p, art.axis.d, values[k])[0]
         else:
-            expected = translate_along(reference, art.axis.d, values[k])[0]
+            expected = translate_points(reference, art.axis.d, values[k])[0]
         np.testing.assert_allclose(moved, expected, atol=1e-9)
         assert outline_error_px(moved, corners, scene.result.camera) < OUTLINE_TOL_PX
 

@@ -23,7 +23,7 @@ from arti3d.geometry.axis3d import Axis3D
 from arti3d.geometry.boxes import mask_to_box
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, polygon_to_mask
-from arti3d.geometry.motion import rotate_about_axis
+from arti3d.geometry.motion import rotate_points
 from arti3d.geometry.plane import Plane
 from arti3d.pipeline import RunConfig, analyze
 from arti3d.results import FrameDetection, VideoResult, validate_result_dict
@@ -83,8 +83,8 @@ class DoorOnFrames:
         out = []
         for f in idx:
             angle = np.radians([1.5 * f])
-            corners = rotate_about_axis(closed, hinge.p, hinge.d, angle)[0]
-            normal = rotate_about_axis(np.array([[0.0, 0.0, 1.0]]), np.zeros(3), hinge.d, angle)[0, 0]
+            corners = rotate_points(closed, hinge.p, hinge.d, angle)[0]
+            normal = rotate_points(np.array([[0.0, 0.0, 1.0]]), np.zeros(3), hinge.d, angle)[0, 0]
             mask = polygon_to_mask(camera.project(corners), h, w)
             box = mask_to_box(mask)
             assert box is not None

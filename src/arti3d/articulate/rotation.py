@@ -12,14 +12,14 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.hypotheses import Hypothesis
-from arti3d.geometry.motion import rotate_about_axis
+from arti3d.geometry.motion import rotate_points
 
 __all__ = ["rotated_outlines", "rotation_search_plan"]
 
 
 def rotated_outlines(hyp: Hypothesis, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
     """The hypothesis' 3D outline (V, 3) turned by each of N angles (N,): (N, V, 3) metres."""
-    return rotate_about_axis(hyp.outline_m, hyp.axis.p, hyp.axis.d, np.asarray(angles_rad, dtype=np.float64))
+    return rotate_points(hyp.outline_m, hyp.axis.p, hyp.axis.d, np.asarray(angles_rad, dtype=np.float64))
 
 
 def rotation_search_plan(config: ArticulationConfig) -> tuple[NDArray[np.float64], tuple[float, ...]]:

@@ -12,14 +12,14 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.hypotheses import Hypothesis
-from arti3d.geometry.motion import translate_along
+from arti3d.geometry.motion import translate_points
 
 __all__ = ["translated_outlines", "translation_search_plan"]
 
 
 def translated_outlines(hyp: Hypothesis, displacements_m: NDArray[np.float64]) -> NDArray[np.float64]:
     """The hypothesis' 3D outline (V, 3) moved by each of N displacements (N,) metres: (N, V, 3)."""
-    return translate_along(hyp.outline_m, hyp.axis.d, np.asarray(displacements_m, dtype=np.float64))
+    return translate_points(hyp.outline_m, hyp.axis.d, np.asarray(displacements_m, dtype=np.float64))
 
 
 def translation_search_plan(config: ArticulationConfig) -> tuple[NDArray[np.float64], tuple[float, ...]]:

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from arti3d.export.frames import FrameProvider
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_polygons, polygon_to_mask
-from arti3d.geometry.motion import rotation_about_axis_4x4, translation_4x4
+from arti3d.geometry.motion import rotation_4x4, translation_4x4
 from arti3d.geometry.plane import Plane, lift_pixels_to_plane
 from arti3d.results import Articulation, FrameDetection, VideoResult
 
@@ -102,7 +102,7 @@ class PartModel:
 def state_transforms(art: Articulation) -> NDArray[np.float64]:
     """(F, 4, 4) rigid transforms mapping the reference state to the state at each of ``art.frames``."""
     if art.kind == "rotation":
-        return rotation_about_axis_4x4(art.axis.p, art.axis.d, art.angles_rad)
+        return rotation_4x4(art.axis.p, art.axis.d, art.angles_rad)
     return translation_4x4(art.axis.d, np.asarray(art.values_deg_or_m, dtype=np.float64))
 
 

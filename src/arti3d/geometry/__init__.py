@@ -12,11 +12,11 @@ from arti3d.geometry.boxes import box_area, box_center, box_iou, mask_to_box
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import Rle, mask_iou, mask_to_polygons, mask_to_rle, polygon_to_mask, rle_to_mask
 from arti3d.geometry.motion import (
-    rotate_about_axis,
-    rotation_about_axis,
-    rotation_about_axis_4x4,
+    rotate_points,
+    rotation_4x4,
     rotation_matrices,
-    translate_along,
+    rotation_rt,
+    translate_points,
     translation_4x4,
 )
 from arti3d.geometry.plane import Plane, lift_mask_to_plane, lift_pixels_to_plane, plane_offset_from_depth
@@ -44,11 +44,19 @@ __all__ = [
     "plane_offset_from_depth",
     "polygon_to_mask",
     "rle_to_mask",
-    "rotate_about_axis",
-    "rotation_about_axis",
-    "rotation_about_axis_4x4",
+    "rotate_points",
+    "rotation_rt",
+    "rotation_4x4",
     "rotation_matrices",
-    "translate_along",
+    "translate_points",
     "translation_4x4",
     "translation_direction_px",
 ]
+
+
+def __getattr__(name: str) -> object:
+    from arti3d.geometry import motion
+
+    if name in motion.DEPRECATED_NAMES:  # the old motion names, deprecated (arti3d.geometry.motion warns)
+        return getattr(motion, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.geometry.motion import rotation_about_axis
+from arti3d.geometry.motion import rotation_rt
 from arti3d.results import MotionType
 from arti3d.synth.housing import build_housing
 from arti3d.synth.render import Surface
@@ -114,7 +114,7 @@ class Part:
     def local_motion(self, value: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(R, t) of the panel in the local frame at opening ``value`` (radians or metres)."""
         if self.kind == "rotation":
-            rot, t = rotation_about_axis(self.axis_point_l, self.axis_dir_l, [value])
+            rot, t = rotation_rt(self.axis_point_l, self.axis_dir_l, [value])
             return rot[0], t[0]
         return np.eye(3), self.axis_dir_l * value
 
