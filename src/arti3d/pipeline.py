@@ -377,7 +377,7 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         output = dataclasses.replace(output, detections=tuple(
             tuple(f) for f in rescore_by_motion(output.detections, frame, stamps, cfg.motion)))
     st.articulate_s += time.perf_counter() - t0
-    result = _assemble(source if source_name is None else source_name, info, cfg, indices, stamps, output)
+    result = _video_result(source if source_name is None else source_name, info, cfg, indices, stamps, output)
     if out is not None:
         t0 = time.perf_counter()
         _write_outputs(result, out, store, cfg.formats, progress)
@@ -429,8 +429,8 @@ def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, s
     return detections, occluders, indices, stamps, store
 
 
-def _assemble(source: str | Path, info: Any, cfg: RunConfig, indices: Sequence[int], stamps: Sequence[float],
-              output: Any) -> VideoResult:
+def _video_result(source: str | Path, info: Any, cfg: RunConfig, indices: Sequence[int], stamps: Sequence[float],
+                  output: Any) -> VideoResult:
     sx = info.native_width / info.width
     sy = info.native_height / info.height
     w, h = info.native_width, info.native_height

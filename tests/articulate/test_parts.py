@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from arti3d.articulate.accept import linear_fit, summarise_fit
-from arti3d.articulate.assemble import local_linear_smooth, moving_span, project_line_px
+from arti3d.articulate.articulation import local_linear_smooth, moving_span, project_line_px
 from arti3d.articulate.config import ArticulationConfig
-from arti3d.articulate.fit import robust_local_trend
+from arti3d.articulate.motion_fit import linear_fit, summarise_fit
+from arti3d.articulate.search import robust_local_trend
 from arti3d.geometry.camera import Camera
 
 

@@ -63,7 +63,7 @@ class ArticulationConfig:
         continuity_window: a frame's value is compared with the robust (Theil-Sen) local trend of its
             inlier neighbours within this many observed frames on each side.
         max_jump_deg, max_jump_m: a frame further than this from that trend is searched again around
-            it (see ``arti3d.articulate.fit.enforce_continuity``); 0 disables the check.
+            it (see ``arti3d.articulate.search.enforce_continuity``); 0 disables the check.
         smoothing_window: the output values of inlier frames are smoothed by a local IoU-weighted linear
             fit over this many inlier frames on each side (0: raw per-frame values). Per-frame IoU
             maxima of noisy masks scatter by several degrees, most near fronto-parallel views.

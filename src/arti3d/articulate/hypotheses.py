@@ -124,7 +124,7 @@ def _axis_points_px(det: FrameDetection, kind: MotionType) -> NDArray[np.float64
     return np.stack([foot - half * direction, foot + half * direction])
 
 
-def _assemble(kind: MotionType, position: int, plane: Plane, outline_px: NDArray[np.float64],
+def _hypothesis(kind: MotionType, position: int, plane: Plane, outline_px: NDArray[np.float64],
               axis_px: NDArray[np.float64], source: DirectionSource, camera: Camera) -> Hypothesis | None:
     outline_m = lift_pixels_to_plane(outline_px, plane, camera)
     if not np.all(np.isfinite(outline_m)):
@@ -158,12 +158,12 @@ def build_hypotheses(det: FrameDetection, position: int, mask: NDArray[np.bool_]
     if plane is None or axis_px is None or outline is None:
         return []
     sources: tuple[DirectionSource, ...] = ("hinge",) if det.kind == "rotation" else ("in_plane", "normal")
-    out = [_assemble(det.kind, position, plane, outline, axis_px, s, camera) for s in sources]
+    out = [_hypothesis(det.kind, position, plane, outline, axis_px, s, camera) for s in sources]
     return [h for h in out if h is not None]
 
 
 def rebuild_with_normal(hyp: Hypothesis, normal: NDArray[np.float64], camera: Camera) -> Hypothesis | None:
     """The same hypothesis on a plane with a new ``normal`` through the old segment's centroid."""
     plane = Plane.from_point_normal(hyp.centroid_m, normal)
-    return _assemble(hyp.kind, hyp.reference_position, plane, hyp.outline_px, hyp.axis_px,
+    return _hypothesis(hyp.kind, hyp.reference_position, plane, hyp.outline_px, hyp.axis_px,
                      hyp.direction_source, camera)

@@ -7,7 +7,7 @@
 2. Lift each to one or two hypotheses (the outline of the pixel-wise median of the masks within
    ``reference_mask_window`` frames, on the plane whose normal is a local linear fit in time of the
    detected normals within ``reference_normal_window`` frames, evaluated at the reference frame),
-   fit the official grid on every ``ranking_frame_stride``-th observed frame, and score it (accept.py).
+   fit the official grid on every ``ranking_frame_stride``-th observed frame, and score it (motion_fit.py).
 3. Refine them in order of grid score, at most ``refine_top`` of them, until one is accepted.
    Each refined fit passes the continuity check (``fit.enforce_continuity``).
 4. Normal consensus: rotate every inlier frame's detected normal back to the reference state by its
@@ -27,12 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.articulate.accept import FitSummary, summarise_fit
 from arti3d.articulate.config import ArticulationConfig
-from arti3d.articulate.fit import FrameFit, IouEvaluator, enforce_continuity, grid_fit, refine_fit
 from arti3d.articulate.hypotheses import Hypothesis, build_hypotheses, rebuild_with_normal
+from arti3d.articulate.motion_fit import FitSummary, summarise_fit
 from arti3d.articulate.observations import TrackObservations
 from arti3d.articulate.rotation import rotation_search_plan
+from arti3d.articulate.search import FrameFit, IouEvaluator, enforce_continuity, grid_fit, refine_fit
 from arti3d.articulate.translation import translation_search_plan
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.motion import rotation_matrices

@@ -36,7 +36,7 @@ def _errors(scene: Scene, art: Articulation) -> tuple[float, float]:
 def _run(name: str, noise: Noise | None, camera: Camera, seed: int = 0) -> tuple[Scene, Articulation]:
     scene = SCENES[name]()
     dets, occluders = render(scene, camera, noise, seed=seed)
-    arts = optimize(dets, camera, occluders=occluders)
+    arts = articulate_video(dets, camera, occluders=occluders).articulations
     assert len(arts) == 1, f"{name}: expected one articulation"
     assert arts[0].kind == scene.kind
     return scene, arts[0]
@@ -69,7 +69,7 @@ def test_noisy_detections_stay_within_the_issue_bounds(name: str, camera: Camera
 def test_sliding_panel_moves_inside_its_plane(camera: Camera) -> None:
     scene = slide_scene()
     dets, _ = render(scene, camera, Noise(mask_area_frac=0.05, missing_frac=0.1, normal_deg=5.0), seed=1)
-    (art,) = optimize(dets, camera)
+    (art,) = articulate_video(dets, camera).articulations
     axis_err, rmse = _errors(scene, art)
     assert axis_err <= 2.0 and rmse <= 0.01
     assert abs(float(np.dot(art.axis.direction, art.plane.n))) < 0.05  # the in-plane hypothesis won
@@ -118,8 +118,8 @@ def test_track_of_random_boxes_is_rejected(camera: Camera, rng: np.random.Genera
 
 def test_same_input_and_seed_give_the_same_result(camera: Camera) -> None:
     dets, occluders = render(lid_scene(frames=40), camera, NOISY, seed=5)
-    first = [a.to_dict() for a in optimize(dets, camera, occluders=occluders)]
-    second = [a.to_dict() for a in optimize(dets, camera, occluders=occluders)]
+    first = [a.to_dict() for a in articulate_video(dets, camera, occluders=occluders).articulations]
+    second = [a.to_dict() for a in articulate_video(dets, camera, occluders=occluders).articulations]
     assert first and first == second
 
 
@@ -163,11 +163,11 @@ def test_rewritten_axes_agree_with_the_true_hinge(camera: Camera) -> None:
 def test_bad_inputs_raise_input_errors(camera: Camera) -> None:
     dets, _ = render(door_scene(frames=12), camera)
     with pytest.raises(InputError, match="occluders: expected one entry per analysed frame"):
-        optimize(dets, camera, occluders=[None])
+        articulate_video(dets, camera, occluders=[None])
     with pytest.raises(InputError, match="timestamps_s"):
-        optimize(dets, camera, timestamps_s=[0.0] * 12)
+        articulate_video(dets, camera, timestamps_s=[0.0] * 12)
     with pytest.raises(InputError, match=r"mask: size 480x640 does not match the camera's 240x320"):
-        optimize(dets, Camera.default(320, 240))
+        articulate_video(dets, Camera.default(320, 240))
 
 
 @pytest.mark.parametrize(("field", "value"), [("num_hypotheses", 0), ("inlier_iou", 1.5), ("min_r2", -0.1),
@@ -191,14 +191,16 @@ def test_detections_without_masks_or_planes_are_not_explained(camera: Camera) ->
     out = articulate_video(no_mask, camera)
     assert len(out.tracks) == 1 and out.articulations == ()
     no_plane = [[dataclasses.replace(d, plane_normal=None) for d in frame] for frame in dets]
-    assert optimize(no_plane, camera) == []
-    assert optimize([[] for _ in range(5)], camera) == []
+    assert articulate_video(no_plane, camera).articulations == ()
+    assert articulate_video([[] for _ in range(5)], camera).articulations == ()
+    with pytest.warns(DeprecationWarning, match="articulate_video"):
+        assert optimize(no_plane, camera) == []  # the deprecated shortcut: a list of the articulations
 
 
 def test_front_only_search_still_explains_a_door(camera: Camera) -> None:
     scene = door_scene(frames=40)
     dets, _ = render(scene, camera)
-    (art,) = optimize(dets, camera, ArticulationConfig(front_only=True))
+    (art,) = articulate_video(dets, camera, ArticulationConfig(front_only=True)).articulations
     axis_err, rmse = _errors(scene, art)
     assert axis_err <= 1.0 and rmse <= 1.0
 
@@ -208,7 +210,7 @@ def test_rest_open_rest_motion_and_its_moving_frames(camera: Camera) -> None:
     profile = np.clip((np.linspace(0.0, 1.0, 90) - 0.2) / 0.5, 0.0, 1.0)  # rest, open at constant speed, rest
     scene = Scene(base.kind, base.corners_m, base.axis_point_m, base.axis_direction, np.radians(70.0 * profile))
     dets, _ = render(scene, camera)
-    (art,) = optimize(dets, camera)
+    (art,) = articulate_video(dets, camera).articulations
     axis_err, rmse = _errors(scene, art)
     assert axis_err <= 1.0 and rmse <= 1.0  # the kinks are smoothed over +-8 frames
     moving = np.flatnonzero(np.diff(profile) > 0)
@@ -224,15 +226,15 @@ def test_open_then_close_needs_the_two_stroke_model(camera: Camera) -> None:
     profile_deg = np.where(t < 0.5, 120.0 * t, 60.0 - 90.0 * (t - 0.5))
     scene = Scene(base.kind, base.corners_m, base.axis_point_m, base.axis_direction, np.radians(profile_deg))
     dets, _ = render(scene, camera)
-    assert optimize(dets, camera, ArticulationConfig(motion_model="linear")) == []
-    (art,) = optimize(dets, camera, ArticulationConfig(motion_model="two_strokes"))
+    assert articulate_video(dets, camera, ArticulationConfig(motion_model="linear")).articulations == ()
+    (art,) = articulate_video(dets, camera, ArticulationConfig(motion_model="two_strokes")).articulations
     axis_err, rmse = _errors(scene, art)
     assert axis_err <= 1.0 and rmse <= 1.5
     assert art.fit.r2 > 0.9
 
 
 def test_two_stroke_fit_hand_computed() -> None:
-    from arti3d.articulate.accept import linear_fit, two_stroke_fit
+    from arti3d.articulate.motion_fit import linear_fit, two_stroke_fit
 
     times = np.arange(12, dtype=np.float64)
     values = np.where(times <= 6, times, 12.0 - times)  # up 6, down 5: a tent

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.articulate.assemble import build_articulation
+from arti3d.articulate.articulation import build_articulation
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
@@ -146,6 +147,8 @@ def optimize(detections: Sequence[Sequence[FrameDetection]], camera: Camera,
              config: ArticulationConfig | None = None, *,
              occluders: Sequence[NDArray[np.bool_] | None] | None = None,
              timestamps_s: Sequence[float] | None = None) -> list[Articulation]:
-    """The accepted articulations of :func:`articulate_video` (same arguments)."""
+    """Deprecated (removed in the next release): ``articulate_video(...).articulations`` as a list."""
+    warnings.warn("arti3d.articulate.optimize is deprecated; use articulate_video(...).articulations",
+                  DeprecationWarning, stacklevel=2)
     return list(articulate_video(detections, camera, config, occluders=occluders,
                                  timestamps_s=timestamps_s).articulations)
