@@ -23,7 +23,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import polygon_to_mask
 from arti3d.synth.textures import Texture
 
-__all__ = ["Frame", "Light", "MipTexture", "Surface", "clip_near", "render_surfaces", "shade", "transform"]
+__all__ = ["Light", "MipTexture", "RenderBuffers", "Surface", "clip_near", "render_surfaces", "shade", "transform"]
 
 Z_NEAR_M = 0.02
 
@@ -115,7 +115,7 @@ class MipTexture:
 
 
 @dataclass(slots=True)
-class Frame:
+class RenderBuffers:
     """Output of :func:`render_surfaces`.
 
     Attributes:
@@ -194,7 +194,7 @@ def _paint(albedo: NDArray[np.uint8], win: NDArray[np.bool_], roi: tuple[int, in
 
 
 def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera: Camera,
-                    exact_labels: frozenset[int] = frozenset(), textured: bool = True) -> Frame:
+                    exact_labels: frozenset[int] = frozenset(), textured: bool = True) -> RenderBuffers:
     """Z-buffer render of camera-frame surfaces with the pinhole ``camera``.
 
     Surfaces are drawn nearest first, and one whose nearest point lies behind everything already drawn
@@ -247,7 +247,7 @@ def render_surfaces(surfaces: list[Surface], textures: list[MipTexture], camera:
             _paint(albedo, win, roi, textures[s.texture], s, camera, d, n)
         if s.gloss > 0:
             glossy.append((i, roi))
-    return Frame(albedo=albedo, depth_m=depth, index=index, normals=normals, gloss=gloss, offsets=offsets,
+    return RenderBuffers(albedo=albedo, depth_m=depth, index=index, normals=normals, gloss=gloss, offsets=offsets,
                  glossy=glossy)
 
 
@@ -317,7 +317,7 @@ def _room_corner_factor(gx: NDArray[np.float32], gy: NDArray[np.float32], z: NDA
     return wall
 
 
-def _add_highlights(out: NDArray[np.float32], frame: Frame, light: Light, gx: NDArray[np.float32],
+def _add_highlights(out: NDArray[np.float32], frame: RenderBuffers, light: Light, gx: NDArray[np.float32],
                     gy: NDArray[np.float32], atten: NDArray[np.float32]) -> None:
     """Add each glossy surface's mirror highlight (r . L')^24 inside its box, on its own pixels."""
     lpos = light.position_m
@@ -335,7 +335,7 @@ def _add_highlights(out: NDArray[np.float32], frame: Frame, light: Light, gx: ND
         out[y0:y1, x0:x1] += spec[..., None]
 
 
-def shade(frame: Frame, camera: Camera, light: Light,
+def shade(frame: RenderBuffers, camera: Camera, light: Light,
           receivers: NDArray[np.bool_] | None = None) -> NDArray[np.float32]:
     """Lambert + mirror-highlight shading of a rendered frame: (H, W, 3) float32 linear RGB (about [0, 1]).
 
