@@ -22,10 +22,10 @@ def _synth(out: Path, *flags: str) -> list[str]:
     (["--size", "40000x40000"], "at most 4096 px"), (["--size", "0x0"], ">= 32"), (["--size", "33x48"], "even"),
     (["--size", "abc"], "--size"), (["--size", "640x480x3"], "--size"), (["--size", "9" * 5000 + "x480"], "--size"),
     (["--size", "4096x4096", "--frames", "90"], "GiB of memory"), (["--frames", str(10**9)], "GiB of memory"),
-    (["--frames", "1"], "num_frames"), (["--clips", "-1"], "--clips"), (["--clips", str(10**12)], "--clips"),
+    (["--frames", "1"], "--frames must be"), (["--clips", "-1"], "--clips"), (["--clips", str(10**12)], "--clips"),
     (["--workers", "0"], "--workers"), (["--workers", "100000"], "--workers"), (["--seed", "-1"], "--seed"),
-    (["--negatives", "2"], "negative_fraction"), (["--negatives", "nan"], "negative_fraction"),
-    (["--shake", "inf"], "shake"), (["--depth", "some"], "--depth"), (["--frames", "ten"], "--frames"),
+    (["--negatives", "2"], "--negatives must be"), (["--negatives", "nan"], "--negatives must be"),
+    (["--shake", "inf"], "--shake must be"), (["--depth", "some"], "--depth"), (["--frames", "ten"], "--frames"),
 ])
 def test_hostile_numbers_and_flags(flags: list[str], needle: str, tmp_path: Path,
                                    capsys: pytest.CaptureFixture[str]) -> None:

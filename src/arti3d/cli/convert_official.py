@@ -16,7 +16,10 @@ HELP = "convert the authors' detectron2 checkpoint (model_final.pth) into an art
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
     parser.add_argument("checkpoint", help="detectron2 checkpoint ({'model': state_dict} or a bare state dict)")
-    parser.add_argument("out", help="output weights file (.pt), loadable with Detector.load / --model")
+    parser.add_argument("out", nargs="?", default=None, metavar="OUT",
+                        help="output weights file (.pt), loadable with Detector.load / --model (or -o OUT)")
+    parser.add_argument("-o", "--out", dest="out_flag", default=None, metavar="OUT",
+                        help="output weights file, as the second argument")
     parser.add_argument("--half", action="store_true", help="store the weights as float16 (415 MB instead of 830 MB)")
 
 
@@ -30,6 +33,9 @@ def _check_paths(src: Path, dst: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Convert and report."""
+    if (args.out is None) == (args.out_flag is None):
+        raise InputError("give the output weights file once: as the second argument or as -o OUT")
+    args.out = args.out or args.out_flag
     from arti3d.detect.official import convert_official_file  # torch: imported only when converting
 
     _check_paths(Path(args.checkpoint), Path(args.out))

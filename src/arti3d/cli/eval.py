@@ -25,7 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", choices=PROTOCOLS, default="strict",
                         help="strict (default: every prediction counted) or official (the authors' evaluator, "
                              "quirks included, comparable with the paper)")
-    parser.add_argument("--out", default=None, help="folder for metrics.json, tables.txt and pr_<type>.png")
+    parser.add_argument("-o", "--out", default=None,
+                        help="folder for metrics.json, tables.txt and pr_<type>.png (default: print the tables only)")
     parser.add_argument("--gt-normals", choices=("auto", "official", "camera"), default="auto",
                         help="frame of the normals in a cached_set JSON (auto: camera when the annotations "
                              "carry plane_offset_m, as in our synthetic sets; else the authors' convention)")

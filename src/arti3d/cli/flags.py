@@ -97,19 +97,20 @@ def bounded_float(low: float, high: float, *, low_open: bool = False) -> Callabl
 
 
 _FIELD = re.compile(r"\b([A-Z][A-Za-z]*Config)\.([a-z_][a-z0-9_]*)")
+_NAME = re.compile(r"([A-Z][A-Za-z]*Config\.)?[a-z_][a-z0-9_]*")
 
 
 def flag_error(exc: Exception, flags: Mapping[str, str] | None = None) -> InputError:
     """An :class:`InputError` from a config's ``ValueError``, with ``SomeConfig.field`` replaced by its flag.
 
     ``flags`` maps a field name (``"hfov_deg"``) or a qualified one (``"ShotConfig.stride"``) to its flag
-    (``"--fov"``), or a phrase with a space or a slash to its flag (``"SynthConfig width/height"``: ``"--size"``); any
+    (``"--fov"``), or any other phrase of the message to its flag (``"SynthConfig width/height"``: ``"--size"``); any
     other field is named ``--field-name``.
     """
     names = dict(flags or {})
     text = str(exc)
     for phrase, name in names.items():  # whole phrases first, e.g. "SynthConfig width/height" -> "--size"
-        if " " in phrase or "/" in phrase:
+        if _NAME.fullmatch(phrase) is None:
             text = text.replace(phrase, name)
 
     def flag(match: re.Match[str]) -> str:

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from arti3d.cli.flags import flag_error, positive_int
 from arti3d.errors import InputError
 from arti3d.io.documents import read_text_document
 from arti3d.io.output_folder import writable_location
@@ -27,7 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="video files, image folders or images (with --charades: folders holding <id>.mp4)")
     parser.add_argument("-o", "--out", required=True, type=Path, metavar="OUTDIR", help="output folder")
     run = parser.add_mutually_exclusive_group()
-    run.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count; 1: serial)")
+    run.add_argument("--workers", type=positive_int, default=None,
+                     help="parallel processes (default: CPU count; 1: serial)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run on a dask distributed cluster (e.g. tcp://10.0.0.5:8786); workers must see OUTDIR")
     shots = parser.add_argument_group("shots")
@@ -64,6 +66,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Charades annotation CSV: cut the 3 s mini-clips of the 8 opening/closing actions")
 
 
+#: Config fields whose flag is not ``--field-name``.
+_FLAGS = {"ShotConfig.max_side_px": "--analysis-size", "max_speed_per_s": "--max-speed",
+          "interval_s": "--hand-interval-s", "CategoryConfig.min_score": "--category-min-score",
+          "ClipConfig.max_side_px": "--clip-size", "ImportConfig.seed": "--split-seed",
+          "CategoryConfig.model": "--category-model"}
+
+
 def _read_list(path: Path | None) -> list[str]:
     if path is None:
         return []
@@ -79,7 +88,7 @@ def _import(args: argparse.Namespace) -> int:
                               split_sources={"val": _read_list(args.val_sources),
                                              "test": _read_list(args.test_sources)})
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        raise flag_error(exc, _FLAGS) from None
     report = import_annotations(args.out, args.annotations, config)
     out = sys.stdout
     out.write(f"{'split':<6} {'positive frames':>15} {'negative frames':>15} {'boxes':>6}  file\n")
@@ -98,7 +107,7 @@ def _charades(args: argparse.Namespace) -> int:
     try:
         config = ClipConfig(max_side_px=args.clip_size, write_video=not args.no_clip_video)
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        raise flag_error(exc, _FLAGS) from None
     records = mine_charades(args.charades, [Path(v) for v in args.videos], args.out, config)
     written = sum(1 for r in records if r["decision"] == "written")
     sys.stdout.write(f"charades: {written} mini-clips written, {len(records) - written} dropped, into {args.out}\n")
@@ -133,7 +142,7 @@ def _mine(args: argparse.Namespace) -> int:
             category=CategoryConfig(model=args.category_model, min_score=args.category_min_score),
             clips=ClipConfig(max_side_px=args.clip_size, write_video=not args.no_clip_video), source=args.source)
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        raise flag_error(exc, _FLAGS) from None
     out = sys.stdout
     out.write(f"{'video':<32} {'status':<8} {'shots':>5} {'kept':>5} {'clips':>5}  error\n")
 

@@ -7,6 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
+from arti3d.cli.flags import flag_error
 from arti3d.errors import InputError
 from arti3d.io.output_folder import writable_location
 from arti3d.synth import SynthConfig, generate_dataset, write_preview
@@ -20,7 +21,8 @@ _LOG = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
-    parser.add_argument("--out", required=True, type=Path, help="output folder (clips/, keyframes/, cached_set_*.json)")
+    parser.add_argument("-o", "--out", required=True, type=Path,
+                        help="output folder (clips/, keyframes/, cached_set_*.json)")
     parser.add_argument("--clips", type=int, default=10, help="number of clips to generate (default 10; 0 with "
                                                                "--preview only draws the contact sheet)")
     parser.add_argument("--seed", type=int, default=0, help="dataset seed (default 0); same seed, same ground truth")
@@ -57,6 +59,11 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+#: SynthConfig fields (and phrases of its messages) whose flag is not ``--field-name``.
+_FLAGS = {"SynthConfig width/height": "--size", "SynthConfig:": "--size/--frames:", "num_frames": "--frames",
+          "negative_fraction": "--negatives", "textures_dir": "--textures", "depth_frames": "--depth"}
+
+
 def _check_flags(args: argparse.Namespace) -> None:
     if not 0 <= args.clips <= MAX_CLIPS:
         raise InputError(f"--clips must be in [0, {MAX_CLIPS}]. Got {args.clips}")
@@ -80,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
                              write_frames=not args.no_frames, shake=args.shake,
                              render_frames="keyframes" if args.keyframes_only else "all")
     except ValueError as exc:
-        raise InputError(str(exc)) from exc
+        raise flag_error(exc, _FLAGS) from None
     _check_flags(args)
     if args.clips:
         summaries = generate_dataset(config, args.out, args.clips, args.seed, workers=args.workers)

@@ -7,6 +7,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from arti3d.cli import flags
 from arti3d.errors import InputError
 from arti3d.io.documents import load_json_document, load_toml_document
 
@@ -18,7 +19,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
     parser.add_argument("--config", required=True, help="TrainConfig as TOML or JSON (see arti3d.train.config)")
     parser.add_argument("--no-resume", action="store_true", help="ignore out_dir/checkpoint.pt and start over")
-    parser.add_argument("--device", default=None, help="override the config's device (cpu, cuda, cuda:N)")
+    parser.add_argument("-o", "--out", default=None, metavar="DIR",
+                        help="output folder of checkpoints and weights (default: the config's out_dir)")
+    parser.add_argument("--device", type=flags.device, default=None,
+                        help=f"{flags.DEVICE_HELP} (default: the config's device)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -46,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.config}: not a valid training config ({reason})") from None
     if args.device is not None:
         cfg = dataclasses.replace(cfg, device=args.device)
+    if args.out is not None:
+        cfg = dataclasses.replace(cfg, out_dir=args.out)
     result = train(cfg, resume=not args.no_resume, progress=not args.no_progress)
     sys.stdout.write(f"trained {result.steps} steps in {result.wall_s:.0f} s; weights: {result.weights_path}\n")
     return 0
