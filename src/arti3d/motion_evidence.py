@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import cast
 
 import cv2
 import numpy as np
@@ -69,9 +70,10 @@ class MotionEvidenceConfig:
 def _grey(rgb: NDArray[np.uint8], side_px: int) -> NDArray[np.uint8]:
     h, w = rgb.shape[:2]
     s = min(1.0, side_px / max(h, w))
-    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    grey = cast("NDArray[np.uint8]", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
     if s < 1.0:
-        grey = cv2.resize(grey, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
+        grey = cast("NDArray[np.uint8]", cv2.resize(grey, (max(1, round(w * s)), max(1, round(h * s))),
+                                                    interpolation=cv2.INTER_AREA))
     return grey
 
 
@@ -79,7 +81,7 @@ def _homography(src: NDArray[np.uint8], dst: NDArray[np.uint8], cfg: MotionEvide
                 mask: NDArray[np.uint8] | None) -> NDArray[np.float64]:
     """Homography mapping ``src`` pixels onto ``dst`` from features where ``mask`` is set (identity when it
     cannot be fitted)."""
-    orb = cv2.ORB_create(nfeatures=cfg.orb_features)
+    orb = cv2.ORB.create(nfeatures=cfg.orb_features)
     k1, d1 = orb.detectAndCompute(src, mask)
     k2, d2 = orb.detectAndCompute(dst, mask)
     if d1 is None or d2 is None or len(k1) < cfg.min_inliers or len(k2) < cfg.min_inliers:
@@ -87,8 +89,8 @@ def _homography(src: NDArray[np.uint8], dst: NDArray[np.uint8], cfg: MotionEvide
     matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(d1, d2)
     if len(matches) < cfg.min_inliers:
         return np.eye(3)
-    p1 = np.float32([k1[m.queryIdx].pt for m in matches])
-    p2 = np.float32([k2[m.trainIdx].pt for m in matches])
+    p1 = np.asarray([k1[m.queryIdx].pt for m in matches], dtype=np.float32)
+    p2 = np.asarray([k2[m.trainIdx].pt for m in matches], dtype=np.float32)
     h, inliers = cv2.findHomography(p1, p2, cv2.RANSAC, 3.0)
     if h is None or inliers is None or int(inliers.sum()) < cfg.min_inliers:
         return np.eye(3)
@@ -123,7 +125,7 @@ def residual_map(frame_rgb: NDArray[np.uint8], neighbour_rgb: NDArray[np.uint8],
     size = (a.shape[1], a.shape[0])
     warped = cv2.warpPerspective(b, hom, size, flags=cv2.INTER_LINEAR)
     valid = cv2.warpPerspective(np.ones_like(b), hom, size, flags=cv2.INTER_NEAREST) > 0
-    diff = cv2.blur(cv2.absdiff(a, warped).astype(np.float32), (cfg.blur_px, cfg.blur_px))
+    diff = cast("NDArray[np.float32]", cv2.blur(cv2.absdiff(a, warped).astype(np.float32), (cfg.blur_px, cfg.blur_px)))
     diff[~valid] = np.nan
     return diff
 

@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import cv2
 import numpy as np
@@ -253,10 +253,10 @@ class _JpegFrames:
         """A FrameProvider giving RGB frames at ``width`` x ``height``."""
 
         def frame(i: int) -> NDArray[np.uint8]:
-            bgr = cv2.imdecode(np.frombuffer(self._jpegs[i], np.uint8), cv2.IMREAD_COLOR)
-            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+            bgr = cast("NDArray[np.uint8]", cv2.imdecode(np.frombuffer(self._jpegs[i], np.uint8), cv2.IMREAD_COLOR))
+            rgb = cast("NDArray[np.uint8]", cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
             if rgb.shape[1] != width or rgb.shape[0] != height:
-                rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_LINEAR)
+                rgb = cast("NDArray[np.uint8]", cv2.resize(rgb, (width, height), interpolation=cv2.INTER_LINEAR))
             return rgb
 
         return frame

@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="more log output, also after the command (-v: progress details and the messages of "
                              "mediapipe/TFLite; -vv: debug)")
     # -v is accepted after the subcommand too (`arti3d run -v ...`); the two counts add up
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("-v", "--verbose", dest="verbose_after", action="count", default=0,
                         help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -9,7 +9,7 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import TextIO, cast
 
 from arti3d.cli import flags
 from arti3d.errors import InputError
@@ -84,7 +84,7 @@ def intrinsics_arg(text: str) -> tuple[float, float, float, float]:
         raise argparse.ArgumentTypeError(f"must be four finite numbers fx,fy,cx,cy in pixels. Got {text!r}")
     if values[0] <= 0 or values[1] <= 0:
         raise argparse.ArgumentTypeError(f"focal lengths fx and fy must be positive pixels. Got {text!r}")
-    return values  # type: ignore[return-value]
+    return cast(tuple[float, float, float, float], values)
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:

@@ -138,8 +138,8 @@ def _panel(series: MotionSeries, duration_s: float) -> NDArray[np.uint8]:
     for i in range(len(pts) - 1):
         if not (interp[i] and interp[i + 1]):
             cv2.line(img, tuple(int(c) for c in pts[i]), tuple(int(c) for c in pts[i + 1]), colour, 2, cv2.LINE_AA)
-    for i in np.flatnonzero(interp):
-        cv2.circle(img, tuple(int(c) for c in pts[i]), 2, colour, -1, cv2.LINE_AA)
+    for k in np.flatnonzero(interp):
+        cv2.circle(img, tuple(int(c) for c in pts[k]), 2, colour, -1, cv2.LINE_AA)
     _text(img, series.title[:100], (x0, 22), 0.5, (0, 0, 0))
     _text(img, "time (s)" + ("; shaded: moving" if series.moving_s is not None else ""), (x1 - 200, y0 + 38))
     _text(img, "angle (deg)" if series.unit == "deg" else "displacement (m)", (x0 + 6, y1 + 16))
