@@ -25,6 +25,11 @@ __all__ = ["Arti3dError", "Articulation", "Camera", "Detector", "FrameDetection"
            "VideoResult", "__version__", "analyze"]
 
 
+def __dir__() -> list[str]:
+    """The public API only (``dir(arti3d)`` lists no ``Any``, ``TYPE_CHECKING`` or ``annotations``)."""
+    return sorted(__all__)
+
+
 def __getattr__(name: str) -> Any:
     if name in ("analyze", "RunConfig"):
         from arti3d import pipeline

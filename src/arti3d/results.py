@@ -116,6 +116,16 @@ class FrameDetection:
             raise ValueError(f"FrameDetection.score must be in [0, 1]. Got {self.score}")
 
     @property
+    def type(self) -> MotionType:
+        """:attr:`kind` under its result.json name (``"type"``)."""
+        return self.kind
+
+    @property
+    def mask_rle(self) -> Rle | None:
+        """:attr:`mask` under its result.json name (``"mask_rle"``)."""
+        return self.mask
+
+    @property
     def center_px(self) -> NDArray[np.float64]:
         """Box centre ((x1 + x2) / 2, (y1 + y2) / 2)."""
         return box_center(self.box_xyxy_px)[0]
@@ -201,6 +211,11 @@ class Track:
             raise ValueError("Track.frames and Track.detection_indices must have the same length")
         if any(b <= a for a, b in zip(self.frames, self.frames[1:], strict=False)):
             raise ValueError(f"Track.frames must be strictly increasing. Got {self.frames}")
+
+    @property
+    def type(self) -> MotionType:
+        """:attr:`kind` under its result.json name (``"type"``)."""
+        return self.kind
 
     @property
     def span(self) -> tuple[int, int]:
@@ -315,6 +330,11 @@ class Articulation:
                                  f"Got {len(getattr(self, name))}")
         if len(values) != n:
             raise ValueError(f"Articulation values must have one entry per frame ({n}). Got {len(values)}")
+
+    @property
+    def type(self) -> MotionType:
+        """:attr:`kind` under its result.json name (``"type"``)."""
+        return self.kind
 
     @property
     def values_deg_or_m(self) -> tuple[float, ...]:
