@@ -10,7 +10,6 @@ from typing import TextIO
 
 from arti3d.cli import flags
 from arti3d.cli.run import write_outputs_line, write_summary
-from arti3d.demo.synthetic import DEMO_SEED
 
 NAME = "demo"
 HELP = ("run the shipped model on a generated clip (exact 3D ground truth) and on 3 s of real footage (our "
@@ -22,6 +21,8 @@ MAX_DEMO_FRAMES = 900
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
+    from arti3d.demo.synthetic import DEMO_SEED
+
     parser.add_argument("-o", "--out", default="demo_out",
                         help="output folder: the generated clip's outputs, the real clip's in OUT/real/ (an "
                              "earlier demo's or run's outputs are replaced, a folder holding other files is refused)")

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from arti3d.errors import InputError
-from arti3d.eval import PROTOCOLS, EvalConfig, EvalInputError, evaluate_paths, format_tables, write_report
 from arti3d.io.documents import load_json_document
 from arti3d.io.output_folder import writable_location
 
@@ -18,6 +17,8 @@ HELP = ("evaluate result.json predictions against a cached_set_<split>.json or a
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
+    from arti3d.eval import PROTOCOLS
+
     parser.add_argument("--pred", required=True, help="a result.json, or a folder searched recursively for them")
     parser.add_argument("--gt", required=True,
                         help="official cached_set_<split>.json, a synthetic dataset folder (clips/*/gt.json), "
@@ -35,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _check_gt_file(path: Path) -> None:
     """A ground-truth file is parsed once with the hardened reader first, so that hostile JSON (a 5000-digit
     integer, deep nesting, binary bytes) is one error line naming it."""
+    from arti3d.eval import EvalInputError
+
     if path.is_file() or (path.exists() and not path.is_dir()):
         try:
             load_json_document(path, "ground-truth file")
@@ -43,6 +46,8 @@ def _check_gt_file(path: Path) -> None:
 
 
 def _check_out(path: Path) -> None:
+    from arti3d.eval import EvalInputError
+
     if path.exists() and not path.is_dir():
         raise EvalInputError(f"{path}: --out exists and is not a folder")
     writable_location(path)
@@ -50,6 +55,8 @@ def _check_out(path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate, print the tables, and write the files when --out is given."""
+    from arti3d.eval import EvalConfig, EvalInputError, evaluate_paths, format_tables, write_report
+
     if args.out is not None:
         _check_out(Path(args.out))  # before the evaluation, which may take a while
     _check_gt_file(Path(args.gt))

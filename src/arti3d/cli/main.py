@@ -58,8 +58,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser: every subcommand's flags (``command`` None), or only ``command``'s (the others, or all
+    for an unknown or empty ``command``, are listed with their help line but built without their flags, so that
+    ``arti3d --help`` and each command import only what they need)."""
     parser = _Parser(prog="arti3d", description="3D articulation of planar parts in videos.",
                      formatter_class=DefaultsHelpFormatter)
     parser.add_argument("--version", action="version", version=f"arti3d {__version__}")
@@ -74,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
     for module in SUBCOMMANDS:
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP, parents=[common],
                            formatter_class=DefaultsHelpFormatter)
-        module.add_arguments(p)
+        if command is None or command == module.NAME:
+            module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
 
@@ -102,11 +105,18 @@ def _one_line(text: str, limit: int = 600) -> str:
     return message if len(message) <= limit else message[: limit - 3] + "..."
 
 
+def _command(argv: Sequence[str]) -> str:
+    """The subcommand named in ``argv``: its first argument that is not an option (the top-level options take no
+    value); "" when there is none."""
+    return next((a for a in argv if not a.startswith("-")), "")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (see the module docstring)."""
-    parser = build_parser()
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_command(args_list))  # only the named command's flags (none for `arti3d --help`)
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(args_list)
     except SystemExit as exc:  # --help, --version, or a bad flag (already reported on one line)
         return exc.code if isinstance(exc.code, int) else 2
     verbosity = args.verbose + getattr(args, "verbose_after", 0)

@@ -9,15 +9,14 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO, cast
+from typing import TYPE_CHECKING, TextIO, cast
 
 from arti3d.cli import flags
 from arti3d.errors import InputError
-from arti3d.export import skip_reasons
-from arti3d.export.descriptions import describe_axis, format_range
-from arti3d.io.output_folder import owned_files
-from arti3d.pipeline import ALL_FORMATS, RunConfig, StageTimes, analyze
-from arti3d.results import VideoResult
+
+if TYPE_CHECKING:  # the library is imported when this command's parser is built, not by `arti3d --help`
+    from arti3d.pipeline import RunConfig, StageTimes
+    from arti3d.results import VideoResult
 
 _LOG = logging.getLogger(__name__)
 
@@ -28,6 +27,8 @@ HELP = ("find the articulating parts in a video, or in each of many, and write r
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
+    from arti3d.pipeline import ALL_FORMATS, RunConfig
+
     defaults = RunConfig()
     parser.add_argument("inputs", nargs="+", metavar="INPUT",
                         help="video file (mp4/avi/mov/mkv/webm/gif), folder of images, or one image; several "
@@ -89,6 +90,8 @@ def intrinsics_arg(text: str) -> tuple[float, float, float, float]:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """Fill a :class:`RunConfig` from parsed flags (ValueError -> InputError with the flag's message)."""
+    from arti3d.pipeline import ALL_FORMATS, RunConfig
+
     formats = tuple(dict.fromkeys(f.strip() for f in args.formats.split(",") if f.strip()))
     if not formats:
         raise InputError(f"--formats must name at least one of {','.join(ALL_FORMATS)}. Got {args.formats!r}")
@@ -112,6 +115,8 @@ def _signed(x: float) -> str:
 
 def write_summary(result: VideoResult, times: StageTimes | None, out: TextIO) -> None:
     """The final table: one line per articulation (type, frames, first -> last value, axis in numbers and words)."""
+    from arti3d.export.descriptions import describe_axis, format_range
+
     n = len(result.video.frame_indices)
     n_det = sum(len(f) for f in result.detections)
     model = result.config.get("model") if isinstance(result.config, dict) else None
@@ -133,6 +138,9 @@ def write_summary(result: VideoResult, times: StageTimes | None, out: TextIO) ->
 
 def write_outputs_line(result: VideoResult, outdir: str | Path, formats: Sequence[str], out: TextIO) -> None:
     """``outputs in DIR: files`` and, when some format did not apply, ``skipped: names (reason)``."""
+    from arti3d.export import skip_reasons
+    from arti3d.io.output_folder import owned_files
+
     folder = Path(outdir)
     names = sorted({Path(f).parts[0] + ("/" if len(Path(f).parts) > 1 else "") for f in owned_files(folder)})
     out.write(f"outputs in {folder}: {', '.join(names) if names else 'none'}\n")
@@ -179,6 +187,8 @@ def run(args: argparse.Namespace) -> int:
     if args.workers != 1 or args.scheduler is not None:
         _LOG.warning("--workers and --scheduler apply to batches (several inputs, a folder of videos, a manifest); "
                      "one video runs in this process")
+    from arti3d.pipeline import StageTimes, analyze
+
     times = StageTimes()
     result = analyze(args.inputs[0], args.out, cfg, overwrite=args.overwrite, progress=not args.no_progress,
                      times=times)

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from arti3d.selfcheck import run_selfcheck
-
 NAME = "selfcheck"
 HELP = "check the geometry core on a generated swinging door and print the round-trip errors"
 
@@ -19,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the table; exit 1 if any check is out of tolerance."""
+    from arti3d.selfcheck import run_selfcheck
+
     try:
         width, height = (int(x) for x in args.size.lower().split("x"))
     except ValueError:

@@ -10,8 +10,6 @@ from pathlib import Path
 from arti3d.cli.flags import flag_error
 from arti3d.errors import InputError
 from arti3d.io.output_folder import writable_location
-from arti3d.synth import SynthConfig, generate_dataset, write_preview
-from arti3d.synth.textures import user_photo_paths
 
 NAME = "synth"
 HELP = "generate synthetic videos of people opening/closing doors, drawers, laptops... with exact 3D ground truth"
@@ -21,6 +19,8 @@ _LOG = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
+    from arti3d.synth import SynthConfig
+
     parser.add_argument("-o", "--out", required=True, type=Path,
                         help="output folder (clips/, keyframes/, cached_set_*.json)")
     parser.add_argument("--clips", type=int, default=10, help="number of clips to generate (default 10; 0 with "
@@ -65,6 +65,8 @@ _FLAGS = {"SynthConfig width/height": "--size", "SynthConfig:": "--size/--frames
 
 
 def _check_flags(args: argparse.Namespace) -> None:
+    from arti3d.synth.textures import user_photo_paths
+
     if not 0 <= args.clips <= MAX_CLIPS:
         raise InputError(f"--clips must be in [0, {MAX_CLIPS}]. Got {args.clips}")
     if not 1 <= args.workers <= MAX_WORKERS:
@@ -79,6 +81,8 @@ def _check_flags(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Generate the clips, then the contact sheet if asked."""
+    from arti3d.synth import SynthConfig, generate_dataset, write_preview
+
     width, height = _size(args.size)
     try:
         config = SynthConfig(width=width, height=height, num_frames=args.frames, fps=args.fps,
