@@ -31,7 +31,7 @@ import math
 from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 from arti3d.conventions import official_annotation_normal_to_camera
 from arti3d.datasets import cached_set as datasets
@@ -221,13 +221,13 @@ def gt_part_from_annotation(ann: CachedSetAnnotation, camera_normals: bool) -> G
     """A ground-truth part from a ``cached_set`` annotation; its ``normal`` is converted with
     :func:`~arti3d.conventions.official_annotation_normal_to_camera` unless ``camera_normals``. Both axes
     are read whatever the kind, as the authors' evaluator does."""
-    box = tuple(float(v) for v in ann.box_xyxy_px)
-    axes = _encoded_axes(box, _segment(ann.rot_axis_px), _segment(ann.tran_axis_px))  # type: ignore[arg-type]
-    normal = None
+    box = cast(Box, tuple(float(v) for v in ann.box_xyxy_px))
+    axes = _encoded_axes(box, _segment(ann.rot_axis_px), _segment(ann.tran_axis_px))
+    normal: Vec3 | None = None
     if ann.normal is not None:
-        g = tuple(float(v) for v in ann.normal)
-        normal = g if camera_normals else tuple(official_annotation_normal_to_camera(g).tolist())
-    return GtPart(kind=ann.kind, box_xyxy_px=box, normal=normal, **axes)  # type: ignore[arg-type]
+        g = cast(Vec3, tuple(float(v) for v in ann.normal))
+        normal = g if camera_normals else cast(Vec3, tuple(official_annotation_normal_to_camera(g).tolist()))
+    return GtPart(kind=ann.kind, box_xyxy_px=box, normal=normal, **axes)
 
 
 def read_cached_set(path: str | Path, normal_frame: NormalFrame = "auto") -> GroundTruth:
