@@ -9,12 +9,13 @@ Target: the 90-frame clip end to end in <= 45 s with the lite model on 2 CPU cor
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
 
 from arti3d.detect import DEFAULT_MODEL, Detector
-from arti3d.pipeline import RunConfig, StageTimes, analyze
+from arti3d.pipeline import RunConfig, StageTimes, analyze, auto_threads, usable_cores
 from arti3d.synth import SynthConfig, generate_clip
 
 
@@ -24,7 +25,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=90)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--no-person-mask", action="store_true")
-    parser.add_argument("--threads", type=int, default=None, help="torch threads while detecting")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads while detecting (default: the automatic rule, pipeline.auto_threads)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -41,7 +43,8 @@ def main() -> None:
         total_s = time.perf_counter() - t
     n = len(result.video.frame_indices)
     print(f"arti3d run on a {n}-frame 640x480 synthetic clip (seed {args.seed}), model {args.model}, "
-          f"threads {args.threads or 'torch default'}")
+          f"threads {args.threads or f'automatic ({auto_threads()} of {usable_cores()} cores)'}, "
+          f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'stage':<12} {'total s':>9} {'s/frame':>9}")
     print(f"{'load model':<12} {load_s:>9.2f} {'':>9}")
     for name, secs in times.as_dict().items():
