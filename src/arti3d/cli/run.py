@@ -122,15 +122,16 @@ def write_summary(result: VideoResult, times: StageTimes | None, out: TextIO) ->
     model = result.config.get("model") if isinstance(result.config, dict) else None
     n_art = len(result.articulations)
     out.write(f"{result.video.source}: {n} frames analysed{f' with {model}' if model else ''}, {n_det} detections, "
-              f"{len(result.tracks)} tracks, {n_art} articulation{'' if n_art == 1 else 's'}\n")
+              f"{len(result.tracks)} track{'' if len(result.tracks) == 1 else 's'}, "
+              f"{n_art} articulation{'' if n_art == 1 else 's'}\n")
     if result.articulations:
-        out.write(f"{'#':>2} {'type':<11} {'frames':<11} {'motion':<30} {'axis (camera: x right, y down, z fwd)':<40} "
+        out.write(f"{'#':>2} {'type':<11} {'frames':<11} {'motion':<38} {'axis (camera: x right, y down, z fwd)':<52} "
                   f"{'conf':>4}\n")
         for i, a in enumerate(result.articulations):
             d = a.axis.direction
             axis = f"({_signed(d[0])}, {_signed(d[1])}, {_signed(d[2])}) {describe_axis(a.kind, d)}"
-            out.write(f"{i:>2} {a.kind:<11} {f'{a.frames[0]}-{a.frames[-1]}':<11} {format_range(a):<30} "
-                      f"{axis:<40} {a.confidence:>4.2f}\n")
+            out.write(f"{i:>2} {a.kind:<11} {f'{a.frames[0]}-{a.frames[-1]}':<11} {format_range(a):<38} "
+                      f"{axis:<52} {a.confidence:>4.2f}\n")
     if times is not None:
         parts = ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in times.as_dict().items())
         out.write(f"time: {parts}\n")
