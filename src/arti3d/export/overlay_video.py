@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.errors import Arti3dError
+from arti3d.export.descriptions import format_value
 from arti3d.export.frames import STILLS_FPS, FrameProvider, export_times_s
 from arti3d.geometry.camera import Camera
 from arti3d.io.atomic import atomic_write
@@ -148,8 +149,8 @@ def _text(img: NDArray[np.uint8], text: str, org: tuple[int, int], rgb: tuple[in
 
 def _value_text(art: Articulation, j: int) -> str:
     if art.kind == "rotation":
-        return f"#{art.track_id} rotation {art.values_deg_or_m[j]:.1f} deg"
-    return f"#{art.track_id} translation {art.values_deg_or_m[j]:.3f} m"
+        return f"#{art.track_id} rotation {format_value(art.values_deg_or_m[j], 'deg')}"
+    return f"#{art.track_id} translation {format_value(art.values_deg_or_m[j], 'm')}"
 
 
 def _articulated_detections(result: VideoResult, frame: int) -> dict[int, tuple[Articulation, int]]:

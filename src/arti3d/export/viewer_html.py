@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from arti3d.conventions import camera_to_gltf
+from arti3d.export.descriptions import format_value
 from arti3d.export.frames import FrameProvider, export_times_s
 from arti3d.export.motion_plot import motion_series
 from arti3d.export.overlay_video import KIND_RGB, draw_overlay
@@ -81,7 +82,7 @@ def _part_data(result: VideoResult, part: PartModel, positions: list[int]) -> di
         j = int(np.clip(np.searchsorted(frames, f, side="right") - 1, 0, len(frames) - 1))
         polygons.append(_pts(part.vertices_at(j)))
         inside = frames[0] <= f <= frames[-1]
-        value = f"{art.values_deg_or_m[j]:.1f} deg" if art.kind == "rotation" else f"{art.values_deg_or_m[j]:.3f} m"
+        value = format_value(art.values_deg_or_m[j], "deg" if art.kind == "rotation" else "m")  # never -0.0
         labels.append(value if inside else "outside the track")
     return {"track_id": art.track_id, "kind": art.kind, "colour": _hex(KIND_RGB[art.kind]),
             "axis": _pts(part.axis_segment_m()), "pivot": _pts(part.pivot_m[None])[0],
