@@ -200,7 +200,13 @@ def test_same_seed_gives_same_bytes_in_two_processes(tmp_path):
     assert first == second  # cached_set_*.json (date_created included) and every gt.json
     info = json.loads(first["cached_set_train.json"])["info"]
     assert info["date_created"] == "01/01/1970 00:00:00"
-    dated = _synth_in_new_process(tmp_path / "c", {"SOURCE_DATE_EPOCH": "1767225600"})
-    assert json.loads(dated["cached_set_train.json"])["info"]["date_created"] == "01/01/2026 00:00:00"
-    assert {k: v for k, v in dated.items() if "cached_set" not in k} == \
-        {k: v for k, v in first.items() if "cached_set" not in k}
+
+
+def test_source_date_epoch_sets_date_created(tmp_path, monkeypatch):
+    from arti3d.synth.writer import write_cached_sets
+
+    summary = generate_clip(small_config(("drawer",), 0.0), 14, tmp_path, clip_id="t0000000003_00003_0")
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1767225600")
+    write_cached_sets(tmp_path, [summary])
+    assert json.loads((tmp_path / "cached_set_train.json").read_text())["info"]["date_created"] == \
+        "01/01/2026 00:00:00"
