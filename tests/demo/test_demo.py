@@ -27,7 +27,7 @@ from arti3d.eval.metrics3d import ANGLE_THRESHOLDS_DEG, DISTANCE_THRESHOLDS_M, A
 from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips
 from arti3d.results import VideoResult
 from arti3d.synth import generate_clip
-from tests.badinput.conftest import model_path  # noqa: F401 - a fixture
+from tests.badinput.conftest import NoDetections, model_path  # noqa: F401 - a fixture
 from tests.export.scenes import door_scene
 
 
@@ -139,7 +139,10 @@ def test_shipped_annotation_is_derived_from_the_dev_set(shared_data: Path) -> No
 
 
 def test_cli_demo_prints_both_verdicts(tmp_path: Path, model_path: Path,  # noqa: F811
-                                       capsys: pytest.CaptureFixture[str]) -> None:
+                                       capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    import arti3d.pipeline
+
+    monkeypatch.setattr(arti3d.pipeline, "load_detector", lambda model, device="cpu": NoDetections())  # fast
     out = tmp_path / "demo_out"
     code = main(["demo", "-o", str(out), "--frames", "3", "--model", str(model_path), "--no-progress"])
     text = capsys.readouterr().out
