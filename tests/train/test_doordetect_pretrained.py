@@ -203,7 +203,8 @@ def test_a_batch_mixing_images_with_and_without_depth_trains_depth_on_the_first_
     losses = model(images, [with_depth, dict(base)])
     assert "loss_depth" in losses and torch.isfinite(losses["loss_depth"])
     only_first = model(images[:1], [with_depth])["loss_depth"]
-    assert float(losses["loss_depth"]) == pytest.approx(float(only_first), rel=0.2)  # the zero target is ignored
+    # The image without depth keeps an all-zero target, which the loss ignores.
+    assert float(losses["loss_depth"].detach()) == pytest.approx(float(only_first.detach()), rel=0.2)
 
 
 def test_soft_class_target_equals_cross_entropy_at_one_and_is_minimised_at_q():
