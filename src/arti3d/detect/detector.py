@@ -44,7 +44,7 @@ from arti3d.results import FrameDetection
 __all__ = ["DEFAULT_MODEL", "MODELS_DIR", "Detector", "paste_mask", "rescale_line", "resolve_weights"]
 
 #: The shipped model's name: ``src/arti3d/models/<DEFAULT_MODEL>.pt``.
-DEFAULT_MODEL = "lite-synth-v1"
+DEFAULT_MODEL = "lite-real-v2"
 #: Folder of the shipped weights.
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 
