@@ -111,6 +111,8 @@ class RunConfig:
             for videos.
         score_threshold: detections below this score are dropped before tracking: the run's one threshold,
             whatever the model's own ``DetectorConfig.score_threshold`` (lowered for the run when higher).
+            None: the threshold the model's training calibrated it for (``Detector.run_score_threshold``,
+            0.3 for lite-real-v2, whose static real parts were trained towards 0.3), else 0.5.
         person_mask: segment people and ignore their pixels in the optimisation.
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
@@ -133,7 +135,7 @@ class RunConfig:
     hfov_deg: float | None = None
     intrinsics: tuple[float, float, float, float] | None = None
     image_fps: float | None = None
-    score_threshold: float = 0.5
+    score_threshold: float | None = None
     person_mask: bool = True
     formats: tuple[str, ...] = ALL_FORMATS
     max_side_px: int = 1280
@@ -158,7 +160,7 @@ class RunConfig:
             raise ValueError(f"RunConfig.image_fps must be in (0, 1000] frames per second. Got {self.image_fps}")
         if self.hfov_deg is not None and not 0 < self.hfov_deg < 180:
             raise ValueError(f"RunConfig.hfov_deg must be in (0, 180) degrees. Got {self.hfov_deg}")
-        if not 0.0 <= self.score_threshold <= 1.0:
+        if self.score_threshold is not None and not 0.0 <= self.score_threshold <= 1.0:
             raise ValueError(f"RunConfig.score_threshold must be in [0, 1]. Got {self.score_threshold}")
         unknown = [f for f in self.formats if f not in WRITERS]
         if unknown:
@@ -364,13 +366,16 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
     # The run's score threshold is applied once, below; an arti3d Detector whose own threshold is higher (the
     # official preset's 0.7) is told to keep what the run asks for.
+    threshold = cfg.score_threshold if cfg.score_threshold is not None else (
+        getattr(det, "run_score_threshold", None) or 0.5)
+    cfg = dataclasses.replace(cfg, score_threshold=threshold)  # result.json records the value used
     keep_scores = getattr(det, "keeping_scores_from", None)
-    with _torch_threads(cfg.threads), keep_scores(cfg.score_threshold) if keep_scores else contextlib.nullcontext():
+    with _torch_threads(cfg.threads), keep_scores(threshold) if keep_scores else contextlib.nullcontext():
         detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress)
     if not indices:
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
     t0 = time.perf_counter()
-    kept = [[d for d in frame if d.score >= cfg.score_threshold] for frame in detections]
+    kept = [[d for d in frame if d.score >= threshold] for frame in detections]
     output = articulate_video(kept, work_cam, cfg.articulation, occluders=occluders, timestamps_s=stamps)
     if cfg.motion is not None:
         frame = store.provider(info.width, info.height)

@@ -201,3 +201,12 @@ def test_old_score_thresh_name_still_works(tmp_path, lite_model):
     assert det.config.score_threshold == 0.25
     with pytest.warns(DeprecationWarning, match="score_threshold"):
         assert det.config.score_thresh == 0.25
+
+
+def test_shipped_models_carry_their_run_threshold():
+    """lite-real-v2 was trained with soft 0.3 targets for static real parts: runs track from 0.3 by default."""
+    from arti3d.pipeline import RunConfig
+
+    assert Detector.load("lite-real-v2").run_score_threshold == pytest.approx(0.3)
+    assert Detector.load("lite-synth-v1").run_score_threshold is None
+    assert RunConfig().score_threshold is None

@@ -56,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="frame rate of a folder of images, which has no clock: timestamps index / FPS "
                              "(default: 30, the paper's clip rate; videos keep their own timestamps)")
     parser.add_argument("--score-threshold", type=flags.bounded_float(0.0, 1.0), default=defaults.score_threshold,
-                        metavar="T", help="drop detections scoring below T")
+                        metavar="T", help="drop detections scoring below T (default: the threshold the model was "
+                                          "calibrated for, 0.3 for lite-real-v2, else 0.5)")
     parser.add_argument("--no-person-mask", action="store_true", help="do not segment people as occluders")
     parser.add_argument("--formats", default=",".join(defaults.formats), metavar="LIST",
                         help=f"comma-separated outputs among {','.join(ALL_FORMATS)}")

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from arti3d.conventions import official_to_camera
 from arti3d.detect.config import LABEL_TO_KIND, DetectorConfig
 from arti3d.detect.model import ArtiRCNN
-from arti3d.detect.weights import load_model
+from arti3d.detect.weights import load_model, read_weights
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
@@ -91,9 +91,12 @@ class Detector:
         device: torch device.
     """
 
-    def __init__(self, model: ArtiRCNN, device: str | torch.device = "cpu") -> None:
+    def __init__(self, model: ArtiRCNN, device: str | torch.device = "cpu", *,
+                 run_score_threshold: float | None = None) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
+        self.run_score_threshold = run_score_threshold
+        """The tracking threshold its training calibrated its scores for (weights ``meta``), or None."""
 
     @classmethod
     def load(cls, path_or_name: str | Path = DEFAULT_MODEL, device: str | torch.device = "cpu", *,
@@ -105,7 +108,10 @@ class Detector:
                           stacklevel=2)
             score_threshold = score_thresh if score_threshold is None else score_threshold
         overrides = {} if score_threshold is None else {"score_threshold": float(score_threshold)}
-        return cls(load_model(resolve_weights(path_or_name), device, **overrides), device)
+        path = resolve_weights(path_or_name)
+        run_threshold = read_weights(path).get("meta", {}).get("run_score_threshold")
+        return cls(load_model(path, device, **overrides), device,
+                   run_score_threshold=None if run_threshold is None else float(run_threshold))
 
     @contextlib.contextmanager
     def keeping_scores_from(self, score_threshold: float) -> Iterator[None]:
