@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from arti3d.conventions import official_to_camera
 from arti3d.detect.config import LABEL_TO_KIND, DetectorConfig
 from arti3d.detect.model import ArtiRCNN
-from arti3d.detect.weights import load_model, read_weights
+from arti3d.detect.weights import model_from_payload, read_weights
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
@@ -109,8 +109,9 @@ class Detector:
             score_threshold = score_thresh if score_threshold is None else score_threshold
         overrides = {} if score_threshold is None else {"score_threshold": float(score_threshold)}
         path = resolve_weights(path_or_name)
-        run_threshold = read_weights(path).get("meta", {}).get("run_score_threshold")
-        return cls(load_model(path, device, **overrides), device,
+        payload = read_weights(path)  # read once: the model and its meta
+        run_threshold = payload.get("meta", {}).get("run_score_threshold")
+        return cls(model_from_payload(payload, path, device, **overrides), device,
                    run_score_threshold=None if run_threshold is None else float(run_threshold))
 
     @contextlib.contextmanager

@@ -19,7 +19,7 @@ from arti3d.detect.model import ArtiRCNN, model_from_state_dict
 from arti3d.errors import InputError
 from arti3d.io.atomic import atomic_write
 
-__all__ = ["WEIGHTS_FORMAT", "load_model", "read_weights", "save_weights"]
+__all__ = ["WEIGHTS_FORMAT", "load_model", "model_from_payload", "read_weights", "save_weights"]
 
 WEIGHTS_FORMAT = "arti3d-detector-v1"
 
@@ -55,7 +55,12 @@ def read_weights(path: str | Path) -> dict[str, Any]:
 
 def load_model(path: str | Path, device: str | torch.device = "cpu", **overrides: Any) -> ArtiRCNN:
     """Build the model from a weights file (config fields can be overridden, e.g. ``score_threshold``)."""
-    payload = read_weights(path)
+    return model_from_payload(read_weights(path), path, device, **overrides)
+
+
+def model_from_payload(payload: dict[str, Any], path: str | Path, device: str | torch.device = "cpu",
+                       **overrides: Any) -> ArtiRCNN:
+    """:func:`load_model` for a payload already read by :func:`read_weights` (``path`` names it in errors)."""
     try:
         cfg = DetectorConfig.from_dict(payload["config"])
         if overrides:
