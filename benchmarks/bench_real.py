@@ -72,7 +72,13 @@ def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: 
     if (reader.info.width, reader.info.height) != (clip.width, clip.height):
         raise SystemExit(f"{clip.video_path}: decodes at {reader.info.width}x{reader.info.height}, "
                          f"annotated at {clip.width}x{clip.height}")
-    decoded = {f.index: f for f in reader if f.index in wanted or f.index in extra}
+    last = max(wanted | extra)
+    decoded = {}
+    for f in reader:  # decode no further than the last frame needed
+        if f.index in wanted or f.index in extra:
+            decoded[f.index] = f
+        if f.index >= last:
+            break
     frames = [decoded[i] for i in sorted(wanted) if i in decoded]
     if len(frames) != len(wanted):
         raise SystemExit(f"{clip.video_path}: decoded {len(frames)} of the {len(wanted)} annotated frames")

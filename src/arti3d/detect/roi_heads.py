@@ -57,9 +57,10 @@ class ArtiRoIHeads(RoIHeads):
             class_logits, box_regression = self.box_predictor(x)
             fg_target = None
             if any("fg_target" in t for t in targets):  # soft class targets of possibly static parts
-                fg_target = torch.cat([t["fg_target"][idx] if t.get("fg_target", idx[:0]).numel() else
-                                       torch.ones(idx.shape, device=idx.device) for t, idx in
-                                       zip(targets, matched_idxs, strict=True)])
+                # An image without the key, or without parts (matched_idxs all 0 then), keeps targets of 1.
+                fg_target = torch.cat([t["fg_target"][idx] if "fg_target" in t and t["fg_target"].numel() else
+                                       torch.ones(idx.shape, device=idx.device)
+                                       for t, idx in zip(targets, matched_idxs, strict=True)])
             losses["loss_cls"], losses["loss_box_reg"] = L.box_losses(
                 class_logits, box_regression, torch.cat(labels), torch.cat(regression_targets), self.box_loss_beta,
                 fg_target)

@@ -33,7 +33,7 @@ from PIL import Image
 
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_axis, encode_translation_axis
-from arti3d.geometry.boxes import box_center
+from arti3d.geometry.boxes import box_area, box_center
 from arti3d.io.atomic import write_bytes_atomic
 from arti3d.train.data import Annotation, Sample
 
@@ -129,19 +129,18 @@ def _contains(box: tuple[float, float, float, float], u: float, v: float) -> boo
 
 
 def _handle_of(part: YoloBox, others: list[YoloBox], handles: list[YoloBox]) -> tuple[float, float] | None:
-    """Centre of the handle assigned to ``part`` (rule 1), or None."""
-    area = (part.box_xyxy_px[2] - part.box_xyxy_px[0]) * (part.box_xyxy_px[3] - part.box_xyxy_px[1])
+    """Centre of the handle assigned to ``part`` (rule 1; of several, the one farthest from its centre), or None."""
+    area = float(box_area(part.box_xyxy_px)[0])
+    cx = float(box_center(part.box_xyxy_px)[0, 0])
     best = None
     for hnd in handles:
         u, v = (float(c) for c in box_center(hnd.box_xyxy_px)[0])
         if not _contains(part.box_xyxy_px, u, v):
             continue
-        smaller = [o for o in others if o is not part and _contains(o.box_xyxy_px, u, v)
-                   and (o.box_xyxy_px[2] - o.box_xyxy_px[0]) * (o.box_xyxy_px[3] - o.box_xyxy_px[1]) < area]
-        if smaller:
-            continue
-        if best is None or abs(u - (part.box_xyxy_px[0] + part.box_xyxy_px[2]) / 2) > abs(
-                best[0] - (part.box_xyxy_px[0] + part.box_xyxy_px[2]) / 2):
+        if any(o is not part and _contains(o.box_xyxy_px, u, v) and float(box_area(o.box_xyxy_px)[0]) < area
+               for o in others):
+            continue  # a smaller part holds this handle
+        if best is None or abs(u - cx) > abs(best[0] - cx):
             best = (u, v)
     return best
 
