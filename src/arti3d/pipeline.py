@@ -330,7 +330,8 @@ def _check_device(device: str) -> None:
 # --------------------------------------------------------------------------------------------- main job
 def analyze(source: str | Path, outdir: str | Path | None = None, config: RunConfig | None = None, *,
             overwrite: bool = False, progress: bool = True, detector: Detector | None = None,
-            times: StageTimes | None = None, source_name: str | None = None) -> VideoResult:
+            times: StageTimes | None = None, source_name: str | None = None,
+            segmenter: Callable[[NDArray[np.uint8]], NDArray[np.bool_] | None] | None = None) -> VideoResult:
     """Find and describe the articulations in a video, a folder of images or one image.
 
     Args:
@@ -343,6 +344,9 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         times: filled with the seconds spent per stage.
         source_name: what ``video.source`` says (default: ``source`` as given), e.g. where a temporary input
             is kept afterwards.
+        segmenter: an already built person segmenter (RGB uint8 (H, W, 3) at the working size -> bool (H, W)
+            mask or None), called once per analysed frame in frame order, used whatever ``config.person_mask``
+            says (else one is built when ``config.person_mask``), e.g. to replay cached masks.
 
     Returns:
         The :class:`VideoResult`, in the video's own pixels.
@@ -362,7 +366,7 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     if out is not None and "overlay" in cfg.formats:
         overlay_size(info.native_width, info.native_height)  # fails now, not after the analysis
     det = detector if detector is not None else load_detector(cfg.model, cfg.device)
-    segmenter = _person_segmenter(cfg.person_mask)
+    segmenter = segmenter if segmenter is not None else _person_segmenter(cfg.person_mask)
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
     # The run's score threshold is applied once, below; an arti3d Detector whose own threshold is higher (the
     # official preset's 0.7) is told to keep what the run asks for.
