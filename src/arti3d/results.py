@@ -196,7 +196,8 @@ class Track:
 
     Attributes:
         track_id: unique id within a video.
-        kind: motion type shared by the track's detections.
+        kind: motion type of the track: its detections' kind, or with ``TrackerConfig(separate_kinds=False)``
+            (kinds mixed) their score-weighted majority (``arti3d.track.majority_kind``).
         frames: frame indices with a detection, strictly increasing.
         detection_indices: for each of ``frames``, the index of the detection in that frame's list.
     """

@@ -7,6 +7,7 @@ records hold the detections' own ``frame_index`` values.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -14,8 +15,9 @@ import numpy as np
 
 from arti3d.errors import InputError
 from arti3d.geometry.boxes import box_iou
-from arti3d.results import MOTION_TYPES, FrameDetection, MotionType, Track
+from arti3d.results import FrameDetection, Track
 from arti3d.track.config import TrackerConfig
+from arti3d.track.merge import majority_kind, merge_tracks
 
 __all__ = ["build_tracks", "detection_frame_indices"]
 
@@ -26,7 +28,6 @@ class _OpenTrack:
     last_box: tuple[float, float, float, float]
     last_position: int
     members: dict[int, int] = field(default_factory=dict)  # position -> detection index
-    kinds: list[MotionType] = field(default_factory=list)
 
 
 def detection_frame_indices(detections: Sequence[Sequence[FrameDetection]]) -> list[int | None]:
@@ -92,24 +93,10 @@ def _match_official(open_tracks: list[_OpenTrack], det: FrameDetection, pos: int
 def _add(track: _OpenTrack, det: FrameDetection, pos: int, j: int) -> None:
     track.last_box = det.box_xyxy_px
     track.last_position = pos
-    if pos not in track.members:
-        track.kinds.append(det.kind)
     track.members[pos] = j  # official quirk: a second detection of the same frame overwrites the first
 
 
-def build_tracks(detections: Sequence[Sequence[FrameDetection]], config: TrackerConfig | None = None) -> list[Track]:
-    """Chain detections into tracks by box IoU (spec section 5.1, paper section 4.2 "Tracking").
-
-    Args:
-        detections: one sequence of detections per analysed frame.
-        config: thresholds and matching rule; defaults to :class:`TrackerConfig()`.
-
-    Returns:
-        Tracks with at least ``config.min_track_frames`` detections, numbered 0, 1, ... in order of
-        creation. A track's kind is that of its detections (the majority when kinds are mixed).
-    """
-    cfg = config or TrackerConfig()
-    frame_indices = detection_frame_indices(detections)
+def _associate(detections: Sequence[Sequence[FrameDetection]], cfg: TrackerConfig) -> list[_OpenTrack]:
     open_tracks: list[_OpenTrack] = []
     for pos, frame in enumerate(detections):
         if cfg.matching == "best":
@@ -126,13 +113,34 @@ def build_tracks(detections: Sequence[Sequence[FrameDetection]], config: Tracker
                     open_tracks.append(_OpenTrack(_group(det, cfg), det.box_xyxy_px, pos))
                     target = len(open_tracks) - 1
                 _add(open_tracks[target], det, pos, j)
-    out: list[Track] = []
-    for t in open_tracks:
-        if len(t.members) < cfg.min_track_frames:
-            continue
+    return open_tracks
+
+
+def build_tracks(detections: Sequence[Sequence[FrameDetection]], config: TrackerConfig | None = None) -> list[Track]:
+    """Chain detections into tracks by box IoU (spec section 5.1, paper section 4.2 "Tracking").
+
+    With ``config.merge_fragments`` the tracks of the association are then merged where they are fragments
+    or duplicates of one part (:func:`arti3d.track.merge_tracks`), before the length test.
+
+    Args:
+        detections: one sequence of detections per analysed frame.
+        config: thresholds and matching rule; defaults to :class:`TrackerConfig()`.
+
+    Returns:
+        Tracks with at least ``config.min_track_frames`` detections, numbered 0, 1, ... in order of
+        creation (of a merged track's earliest fragment). A track's kind is the score-weighted majority
+        of its detections' kinds (:func:`arti3d.track.majority_kind`; with ``separate_kinds`` they share one).
+    """
+    cfg = config or TrackerConfig()
+    frame_indices = detection_frame_indices(detections)
+    raw: list[Track] = []
+    for t in _associate(detections, cfg):
         positions = sorted(t.members)
-        kind = max(MOTION_TYPES, key=lambda k: t.kinds.count(k))
-        out.append(Track(track_id=len(out), kind=kind,
+        dets = [detections[p][t.members[p]] for p in positions]
+        raw.append(Track(track_id=len(raw), kind=majority_kind([d.kind for d in dets], [d.score for d in dets]),
                          frames=tuple(int(frame_indices[p]) for p in positions),  # type: ignore[arg-type]
                          detection_indices=tuple(t.members[p] for p in positions)))
-    return out
+    if cfg.merge_fragments:
+        raw = merge_tracks(raw, detections, cfg)
+    kept = [t for t in raw if len(t.frames) >= cfg.min_track_frames]
+    return [dataclasses.replace(t, track_id=n) for n, t in enumerate(kept)]
