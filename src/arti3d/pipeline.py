@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import cv2
 import numpy as np
@@ -38,6 +38,7 @@ from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS, skip_reasons
 from arti3d.export.overlay_video import overlay_size
+from arti3d.flow import FlowConfig, VideoFlow
 from arti3d.geometry.axis2d import rescale_line
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
@@ -49,8 +50,8 @@ from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 if TYPE_CHECKING:  # torch is imported when a detector is first loaded, so that importing this module stays light
     from arti3d.detect import Detector
 
-__all__ = ["ALL_FORMATS", "DEVICE_PATTERN", "RunConfig", "StageTimes", "analyze", "auto_threads", "load_detector",
-           "prepare_outdir", "usable_cores"]
+__all__ = ["ALL_FORMATS", "DEVICE_PATTERN", "METHODS", "RunConfig", "StageTimes", "analyze", "auto_threads",
+           "load_detector", "prepare_outdir", "usable_cores"]
 
 logger = logging.getLogger(__name__)
 
@@ -58,6 +59,9 @@ ALL_FORMATS: tuple[str, ...] = tuple(WRITERS)
 
 #: Accepted ``device`` values: ``cpu``, ``cuda`` (the current GPU) or ``cuda:N`` (GPU number N).
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
+
+#: Accepted ``RunConfig.method`` values.
+METHODS: tuple[str, ...] = ("flow", "masks")
 
 #: Most torch threads the automatic rule picks (the lite model gains little beyond this; see benchmarks/RESULTS.md).
 MAX_AUTO_THREADS = 8
@@ -120,6 +124,11 @@ class RunConfig:
         threads: torch intra-op threads while detecting; None: :func:`auto_threads` (half the usable cores, 1 on
             2 cores, where 1 thread ran 4-7x faster than 2 under load; see benchmarks/RESULTS.md). The previous
             setting is restored afterwards.
+        method: how the video's articulations are found. ``"flow"`` (default): tracks of detections explained by
+            the optical flow of their pixels (``ArticulationConfig.method = "flow"``); ``"masks"``: the paper's
+            optimisation of reprojected outlines against the detected masks (``ArticulationConfig.method =
+            "masks"``). Either replaces ``articulation.method``.
+        flow: settings of the optical flow stage (used by ``method="flow"``).
         articulation: the temporal optimisation's settings.
         motion: motion evidence that rescales each output detection's score (``arti3d.motion_evidence``: a
             part that does not move between frames 0.1 s apart keeps a fraction of its score, so per-frame
@@ -141,10 +150,14 @@ class RunConfig:
     max_side_px: int = 1280
     batch_size: int = 4
     threads: int | None = None
+    method: Literal["flow", "masks"] = "flow"
+    flow: FlowConfig = field(default_factory=FlowConfig)
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
     motion: MotionEvidenceConfig | None = field(default_factory=MotionEvidenceConfig)
 
     def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"RunConfig.method must be one of {METHODS}. Got {self.method!r}")
         if not isinstance(self.device, str) or DEVICE_PATTERN.fullmatch(self.device) is None:
             raise ValueError(f"RunConfig.device must be 'cpu', 'cuda' or 'cuda:N'. Got {self.device!r}")
         if self.stride < 1:
@@ -189,12 +202,14 @@ class StageTimes:
     decode_s: float = 0.0
     detect_s: float = 0.0
     person_s: float = 0.0
+    flow_s: float = 0.0
     articulate_s: float = 0.0
     export_s: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
-        """{stage: seconds}."""
-        return {k: getattr(self, k) for k in ("decode_s", "detect_s", "person_s", "articulate_s", "export_s")}
+        """{stage: seconds}; ``articulate_s`` excludes the optical flow it asked for (``flow_s``)."""
+        return {k: getattr(self, k) for k in ("decode_s", "detect_s", "person_s", "flow_s", "articulate_s",
+                                              "export_s")}
 
 
 # --------------------------------------------------------------------------------------------- output folder
@@ -380,7 +395,15 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
     t0 = time.perf_counter()
     kept = [[d for d in frame if d.score >= threshold] for frame in detections]
-    output = articulate_video(kept, work_cam, cfg.articulation, occluders=occluders, timestamps_s=stamps)
+    art_cfg = dataclasses.replace(cfg.articulation, method=cfg.method)
+    flow = None
+    if cfg.method == "flow":
+        flow = VideoFlow(store.provider(info.width, info.height), stamps, cfg.flow,
+                         exclude=_moving_things(kept, occluders, info.width, info.height))
+    output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow)
+    if flow is not None:
+        st.flow_s += flow.stats.seconds
+        st.articulate_s -= flow.stats.seconds
     if cfg.motion is not None:
         frame = store.provider(info.width, info.height)
         output = dataclasses.replace(output, detections=tuple(
@@ -392,6 +415,24 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         _write_outputs(result, out, store, cfg.formats, progress)
         st.export_s += time.perf_counter() - t0
     return result
+
+
+def _moving_things(detections: Sequence[Sequence[FrameDetection]], occluders: Sequence[NDArray[np.bool_] | None] | None,
+                   width: int, height: int) -> Callable[[int], NDArray[np.bool_]]:
+    """Per analysed frame, the pixels that may move on their own (detected boxes grown by 10 %, people): kept out
+    of the camera homography of the flow stage."""
+
+    def exclude(i: int) -> NDArray[np.bool_]:
+        mask = np.zeros((height, width), dtype=bool) if occluders is None or occluders[i] is None \
+            else np.array(occluders[i], dtype=bool)
+        for det in detections[i]:
+            x1, y1, x2, y2 = det.box_xyxy_px
+            px, py = 0.1 * (x2 - x1), 0.1 * (y2 - y1)
+            rows = slice(max(0, int(y1 - py)), max(0, math.ceil(y2 + py)))
+            mask[rows, max(0, int(x1 - px)):max(0, math.ceil(x2 + px))] = True
+        return mask
+
+    return exclude
 
 
 def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, st: StageTimes, progress: bool

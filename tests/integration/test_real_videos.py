@@ -102,7 +102,8 @@ def test_a_real_video_with_an_articulation_gives_valid_3d_outputs(shared_data: P
     # The shipped model finds no articulation in the short stretches above, so the glb/urdf branch is reached
     # here: the real frames of one video with exact detections of a door (the exporters texture it from them).
     video = _videos(shared_data)[0]
-    cfg = RunConfig(start=0, end=36, stride=3, person_mask=False)  # 12 frames: tracks need 10
+    # the door is drawn into the detections only, not into the pixels: explained by its masks, not by the flow
+    cfg = RunConfig(start=0, end=36, stride=3, person_mask=False, method="masks")  # 12 frames: tracks need 10
     result = analyze(video, tmp_path, cfg, detector=DoorOnFrames(), progress=False)  # type: ignore[arg-type]
     assert len(result.articulations) == 1 and result.articulations[0].kind == "rotation"
     validate_result_dict(json.loads((tmp_path / "result.json").read_text()))

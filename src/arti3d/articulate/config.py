@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.articulate.flow_fit import FlowTrackConfig
 from arti3d.track.config import TrackerConfig
 
 __all__ = ["ArticulationConfig"]
@@ -28,6 +29,12 @@ class ArticulationConfig:
     """How tracks are explained by one 3D plane, one 3D axis and a per-frame angle or displacement.
 
     Attributes:
+        method: how a track is explained. ``"flow"`` (default): by the optical flow of its pixels
+            (``arti3d.articulate.flow_track``: the motion that explains the flow decides rotation or translation,
+            the axis and the values; a part that does not move gets no articulation), when the flow is given to
+            :func:`arti3d.articulate.articulate_video`, else as ``"masks"``. ``"masks"``: the paper's
+            optimisation, reprojected outlines against the detected masks (spec 5.2).
+        flow: settings of the flow explanation.
         tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
         num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
         seed: seed of the reference-frame draw; combined with the track id, so a track's result does not
@@ -97,6 +104,8 @@ class ArticulationConfig:
             first (last) three values (``Articulation.moving_frames``).
     """
 
+    method: Literal["flow", "masks"] = "flow"
+    flow: FlowTrackConfig = field(default_factory=FlowTrackConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     num_hypotheses: int = 5
     seed: int = 2020
@@ -135,6 +144,8 @@ class ArticulationConfig:
     moving_tolerance_m: float = 0.01
 
     def __post_init__(self) -> None:
+        if self.method not in ("flow", "masks"):
+            raise ValueError(f"ArticulationConfig.method must be 'flow' or 'masks'. Got {self.method!r}")
         if self.motion_model not in ("linear", "two_strokes"):
             raise ValueError(f"ArticulationConfig.motion_model must be 'linear' or 'two_strokes'. "
                              f"Got {self.motion_model!r}")

@@ -37,7 +37,7 @@ from arti3d.articulate.translation import translation_search_plan
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.motion import rotation_matrices
 
-__all__ = ["Solution", "choose_references", "solve_track"]
+__all__ = ["Solution", "choose_references", "neighbourhood_normal", "solve_track"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -109,7 +109,7 @@ def _full_fit(hyp: Hypothesis, camera: Camera, evaluator: IouEvaluator, obs: Tra
     return Solution(hyp, fit, summarise_fit(fit.values, fit.iou, obs.times, obs.duration, config))
 
 
-def _neighbourhood_normal(obs: TrackObservations, k: int, window: int) -> NDArray[np.float64] | None:
+def neighbourhood_normal(obs: TrackObservations, k: int, window: int) -> NDArray[np.float64] | None:
     """The detected normals within +-``window`` positions of observed frame ``k``, fitted at its time.
 
     A tricube-weighted local linear fit of the normal vectors against time (each component), evaluated
@@ -154,7 +154,7 @@ def _reference_hypotheses(obs: TrackObservations, k: int, camera: Camera,
     origin = (obs.crop.col0, obs.crop.row0)
     mask = _reference_mask(obs, k, config.reference_mask_window)
     hyps = build_hypotheses(obs.detections[k], int(obs.positions[k]), mask, origin, camera)
-    normal = _neighbourhood_normal(obs, k, config.reference_normal_window)
+    normal = neighbourhood_normal(obs, k, config.reference_normal_window)
     if normal is None:
         return hyps
     smoothed = [rebuild_with_normal(h, normal, camera) for h in hyps]

@@ -19,6 +19,8 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.articulation import build_articulation
 from arti3d.articulate.config import ArticulationConfig
+from arti3d.articulate.flow_fit import PairSource
+from arti3d.articulate.flow_track import solve_track_by_flow
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
 from arti3d.errors import InputError
@@ -105,7 +107,8 @@ def _rescore(detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Tr
 def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Camera,
                      config: ArticulationConfig | None = None, *,
                      occluders: Sequence[NDArray[np.bool_] | None] | None = None,
-                     timestamps_s: Sequence[float] | None = None) -> ArticulationOutput:
+                     timestamps_s: Sequence[float] | None = None,
+                     flow: PairSource | None = None) -> ArticulationOutput:
     """Track the detections and explain each track by one 3D plane, axis and per-frame value.
 
     Args:
@@ -115,6 +118,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         config: settings; defaults to ``ArticulationConfig()``.
         occluders: optional per-frame bool (H, W) masks (or None) whose pixels are ignored in the IoU.
         timestamps_s: optional per-frame times in seconds (slopes are then per second, else per frame).
+        flow: the optical flow between the analysed frames (``arti3d.flow.VideoFlow``), used when
+            ``config.method`` is ``"flow"``; without it tracks are explained by their masks.
 
     Returns:
         Tracks, accepted articulations (in track order) and the re-scored detections.
@@ -134,7 +139,14 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
         if obs is None:
             continue
-        sol = solve_track(obs, camera, cfg)
+        if cfg.method == "flow" and flow is not None:
+            fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow)
+            sol = fit.solution
+            if sol is None:
+                _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
+                continue
+        else:
+            sol = solve_track(obs, camera, cfg)
         if sol is None:
             continue
         articulations.append(build_articulation(obs, sol, camera, cfg))

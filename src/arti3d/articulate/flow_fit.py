@@ -1,0 +1,513 @@
+"""Flow-consistent fit of a track: which rigid motion of the part's plane explains the pixels' motion.
+
+Frame: camera, metres; pixels of the working frames; time: seconds (or frame indices).
+
+For every analysed frame pair (p, q = partner(p)) inside a track's span, the camera-compensated optical flow
+``r_k`` of points ``u_k`` sampled on the part (its mask, people's pixels left out) is compared with what a
+small motion of the part's plane predicts. The points are lifted onto the part's plane at p (``X_k``) and the
+projection is linearised there (``J_k`` = d pixel / d X), so each hypothesis predicts ``r_k ~ delta_p g_k``
+with one unknown per pair:
+
+* rotation about a hinge ``(a, d)`` lying in the reference plane: ``g_k = J_k (d x (X_k - a))``. With the
+  hinge written as ``d = cos(phi) e1 + sin(phi) e2`` and ``a = c + s m`` (``c`` the part's centroid,
+  ``m = n x d`` the in-plane normal of the hinge, ``n`` the plane normal), ``g_k = A_k - s B_k`` with
+  ``A_k = J_k (d x (X_k - c))`` and ``B_k = J_k n``, so five sums per pair and angle give the best
+  ``delta_p`` and the explained flow energy ``(sum g.r)^2 / sum g.g`` for every hinge offset ``s`` at once;
+* translation along a direction ``d``: ``g_k = J_k d``; per pair ``M_p = sum J^T J`` and ``b_p = sum J^T r``
+  give the explained energy ``(d.b_p)^2 / d^T M_p d``.
+
+Both models have two global parameters (hinge angle and offset in the plane; direction on the sphere) and one
+value per pair, so their explained energies compare fairly. The model that explains more of the flow wins;
+its share of the residual flow energy (``explained``) and its lead over the other model (``margin``) say how
+sure the choice is. A second pass re-lifts the points onto the plane as moved by the first pass' values (the
+plane of a door turns as it opens) and refines the parameters locally.
+
+Per-frame values: the per-pair increments ``delta_p`` (radians or metres between p and q) are integrated by
+least squares over the span (``theta_q - theta_p = delta_p``, weighted by each pair's information, with a
+small second-difference penalty that ties the interleaved chains of pairs together), ``theta = 0`` at the
+span's first frame.
+
+Rotation angles do not depend on the scene's scale (the plane's distance); displacements do: they are in the
+metres of the detected plane offset.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.plane import Plane
+from arti3d.results import MotionType
+
+__all__ = ["FlowFitConfig", "FlowFitResult", "FlowSamples", "FlowTrackConfig", "PairFlowLike", "PairSource", "fit_flow",
+           "integrate_increments", "plane_basis", "projection_jacobians"]
+
+
+class PairSource(Protocol):
+    """What the fit needs from the flow stage (``arti3d.flow.VideoFlow``)."""
+
+    def partner(self, i: int) -> int | None:
+        """The analysed frame paired with ``i`` (later), or None."""
+        ...
+
+    def pair(self, i: int, j: int) -> PairFlowLike:
+        """The flow from ``i`` to ``j``."""
+        ...
+
+
+class PairFlowLike(Protocol):
+    """One pair's flow (``arti3d.flow.PairFlow``): raw and camera-compensated displacements, working pixels."""
+
+    def displacement_px(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Flow at points (N, 2)."""
+        ...
+
+    def residual_px(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Flow minus the whole frame's camera motion at points (N, 2)."""
+        ...
+
+    def texture_at(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """How textured the source image is at points (N, 2) (structure-tensor eigenvalue)."""
+        ...
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FlowFitConfig:
+    """Settings of the flow-consistent fit.
+
+    Attributes:
+        max_points: most points sampled on the part per pair (a regular grid over its mask).
+        angle_steps: hinge directions tried in the plane (over 180 degrees).
+        offset_steps: hinge offsets tried, from ``-offset_reach`` to ``+offset_reach`` times the part's radius.
+        offset_reach: see ``offset_steps``.
+        direction_steps: translation directions tried (a Fibonacci half-sphere).
+        smoothness: weight of the second-difference penalty when integrating increments (relative to the mean
+            pair weight).
+        min_flow_px: least flow (working pixels) that counts as motion (see :meth:`FlowSamples.moving`).
+        noise_factor: motion must also exceed this many times the pair's noise level.
+        search_points: points per pair used in the coarse search over the whole grid of axes.
+        passes: Huber re-weighting passes of the chosen axis.
+        huber_scale: the models are compared by the Huber loss of the points' residuals with the threshold
+            this many times the median residual flow magnitude on the part (at least ``min_flow_px``):
+            ``explained = 1 - loss(model) / loss(no motion)``.
+    """
+
+    max_points: int = 400
+    angle_steps: int = 24
+    offset_steps: int = 25
+    offset_reach: float = 1.6
+    direction_steps: int = 400
+    smoothness: float = 0.05
+    min_flow_px: float = 1.0
+    noise_factor: float = 3.0
+    search_points: int = 120
+    passes: int = 2
+    huber_scale: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("max_points", "angle_steps", "offset_steps", "direction_steps"):
+            if int(getattr(self, name)) < 3:
+                raise ValueError(f"FlowFitConfig.{name} must be >= 3. Got {getattr(self, name)}")
+        if self.passes < 0 or self.search_points < 3:
+            raise ValueError(f"FlowFitConfig: passes >= 0 and search_points >= 3 are needed. Got {self.passes}, "
+                             f"{self.search_points}")
+        if not (self.offset_reach > 0 and self.smoothness >= 0 and self.min_flow_px >= 0 and self.huber_scale > 0):
+            raise ValueError("FlowFitConfig: offset_reach > 0, smoothness >= 0, min_flow_px >= 0 and huber_scale > 0 "
+                             "are needed")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FlowTrackConfig:
+    """Settings of a track's flow explanation.
+
+    Attributes:
+        fit: the flow fit's own settings.
+        min_range_deg: least range of the fitted angle for a rotating part, degrees.
+        min_range_m: least range of the fitted displacement for a translating part, metres.
+        min_explained: least share of the part's flow energy the winning model must explain.
+        normal_window: analysed frames on each side whose detected normals give the reference normal.
+        source_normal_window: the same for the per-pair planes of the fit's first pass.
+    """
+
+    fit: FlowFitConfig = FlowFitConfig()
+    min_range_deg: float = 8.0
+    min_range_m: float = 0.03
+    min_explained: float = 0.25
+    normal_window: int = 15
+    source_normal_window: int = 4
+
+    def __post_init__(self) -> None:
+        if not (self.min_range_deg >= 0 and self.min_range_m >= 0 and 0 <= self.min_explained <= 1):
+            raise ValueError("FlowTrackConfig: min_range_deg >= 0, min_range_m >= 0 and 0 <= min_explained <= 1 "
+                             "are needed")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FlowSamples:
+    """The flow observed on a part over its span.
+
+    Attributes:
+        sources: (P,) positions p of the pairs' first frames.
+        targets: (P,) positions q of their second frames.
+        points_px: P arrays (K_p, 2) of sampled working pixels in frame p.
+        residuals_px: P arrays (K_p, 2) of their camera-compensated flow from p to q.
+        noise_px: (P,) the flow's noise level per pair (median residual magnitude of static surroundings),
+            working pixels; None: unknown (``FlowFitConfig.min_flow_px`` alone decides what moves).
+    """
+
+    sources: NDArray[np.int64]
+    targets: NDArray[np.int64]
+    points_px: tuple[NDArray[np.float64], ...]
+    residuals_px: tuple[NDArray[np.float64], ...]
+    noise_px: NDArray[np.float64] | None = None
+
+    @property
+    def mean_flow_px(self) -> NDArray[np.float64]:
+        """(P,) mean residual flow magnitude per pair, working pixels."""
+        return np.array([float(np.linalg.norm(r, axis=1).mean()) if r.size else 0.0 for r in self.residuals_px])
+
+    def moving(self, min_flow_px: float, noise_factor: float) -> NDArray[np.bool_]:
+        """(P,) pairs in which the part moves: the median of its flow magnitudes exceeds both ``min_flow_px``
+        and ``noise_factor`` times the pair's noise level."""
+        upper = np.array([float(np.median(np.linalg.norm(r, axis=1))) if r.size else 0.0 for r in self.residuals_px])
+        floor = np.full(upper.size, min_flow_px)
+        if self.noise_px is not None:
+            floor = np.maximum(floor, noise_factor * self.noise_px)
+        return np.asarray(upper > floor, dtype=bool)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FlowFitResult:
+    """The motion that best explains a part's flow.
+
+    Attributes:
+        kind: the winning model.
+        point_m, direction: rotation: a point of the hinge and its unit direction; translation: the part's
+            centroid and the unit motion direction (camera frame, metres).
+        increments: (P,) per-pair value change (radians or metres).
+        values: (S,) per-span-position values, 0 at the span's first frame.
+        explained: share of the residual flow energy on the part explained by the winner, in [0, 1].
+        explained_other: the same for the other model.
+        margin: ``explained - explained_other``.
+        moving_pairs: (P,) bool, the pairs in which the part moves (:meth:`FlowSamples.moving`); the other
+            pairs' increments are taken as 0 and they do not count in ``explained``.
+    """
+
+    kind: MotionType
+    point_m: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    increments: NDArray[np.float64]
+    values: NDArray[np.float64]
+    explained: float
+    explained_other: float
+    margin: float
+    moving_pairs: NDArray[np.bool_]
+
+
+def plane_basis(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Two unit in-plane vectors (e1, e2) with e1 x e2 = n; e1 is as horizontal (camera x-z) as possible."""
+    n = np.asarray(normal, dtype=np.float64) / float(np.linalg.norm(normal))
+    up = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(up, n)
+    e1 /= float(np.linalg.norm(e1))
+    e2 = np.cross(n, e1)
+    return e1, e2
+
+
+def projection_jacobians(points_m: NDArray[np.float64], camera: Camera) -> NDArray[np.float64]:
+    """(K, 2, 3) derivative of the pixel (u, v) with respect to the 3D point (x, y, z), camera frame."""
+    x, y, z = points_m[:, 0], points_m[:, 1], points_m[:, 2]
+    jac = np.zeros((points_m.shape[0], 2, 3))
+    jac[:, 0, 0] = camera.fx / z
+    jac[:, 0, 2] = -camera.fx * x / z**2
+    jac[:, 1, 1] = camera.fy / z
+    jac[:, 1, 2] = -camera.fy * y / z**2
+    return jac
+
+
+def integrate_increments(sources: NDArray[np.int64], targets: NDArray[np.int64], increments: NDArray[np.float64],
+                         weights: NDArray[np.float64], first: int, count: int,
+                         smoothness: float) -> NDArray[np.float64]:
+    """Values (count,) at positions ``first .. first + count - 1`` with value 0 at ``first``, least squares of
+    ``v[q] - v[p] = increment`` (weighted) plus ``smoothness`` times the mean weight on second differences."""
+    if count <= 1:
+        return np.zeros(count)
+    rows: list[NDArray[np.float64]] = []
+    rhs: list[float] = []
+    w = np.sqrt(np.maximum(weights, 0.0))
+    mean_w = float(np.mean(weights)) if weights.size else 1.0
+    for p, q, inc, wk in zip(sources, targets, increments, w, strict=True):
+        row = np.zeros(count)
+        row[q - first] += wk
+        row[p - first] -= wk
+        rows.append(row)
+        rhs.append(float(wk * inc))
+    lam = math.sqrt(max(smoothness * mean_w, 1e-12))
+    for i in range(1, count - 1):
+        row = np.zeros(count)
+        row[i - 1], row[i], row[i + 1] = lam, -2.0 * lam, lam
+        rows.append(row)
+        rhs.append(0.0)
+    a = np.array(rows)[:, 1:]  # value 0 at the first position
+    sol = np.linalg.lstsq(a, np.array(rhs), rcond=None)[0]
+    return np.concatenate([[0.0], sol])
+
+
+def _fibonacci_half_sphere(count: int) -> NDArray[np.float64]:
+    k = np.arange(count) + 0.5
+    z = k / count  # z in (0, 1): one hemisphere (a direction and its opposite explain the same flow)
+    r = np.sqrt(1.0 - z**2)
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    pts = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    return pts / np.linalg.norm(pts, axis=1, keepdims=True)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Candidates:
+    """C motion hypotheses of one kind: rotation: hinge points and directions; translation: directions."""
+
+    kind: MotionType
+    points: NDArray[np.float64]  # (C, 3)
+    directions: NDArray[np.float64]  # (C, 3)
+
+    def take(self, index: int) -> _Candidates:
+        return _Candidates(self.kind, self.points[index:index + 1], self.directions[index:index + 1])
+
+
+def _rotation_candidates(centroid: NDArray[np.float64], normal: NDArray[np.float64], phis: NDArray[np.float64],
+                         offsets: NDArray[np.float64]) -> _Candidates:
+    """Hinges in the plane: direction ``cos(phi) e1 + sin(phi) e2``, through ``centroid + s (n x d)``."""
+    e1, e2 = plane_basis(normal)
+    phi, off = np.meshgrid(phis, offsets, indexing="ij")
+    d = np.cos(phi.ravel())[:, None] * e1[None] + np.sin(phi.ravel())[:, None] * e2[None]
+    m = np.cross(normal[None], d)
+    return _Candidates("rotation", centroid[None] + off.ravel()[:, None] * m, d)
+
+
+def _hinge_parameters(point: NDArray[np.float64], direction: NDArray[np.float64], centroid: NDArray[np.float64],
+                      normal: NDArray[np.float64]) -> tuple[float, float]:
+    e1, e2 = plane_basis(normal)
+    phi = math.atan2(float(direction @ e2), float(direction @ e1)) % math.pi
+    d = math.cos(phi) * e1 + math.sin(phi) * e2
+    return phi, float((point - centroid) @ np.cross(normal, d))
+
+
+def _plane_states(cands: _Candidates, reference: Plane, values: NDArray[np.float64]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(C, 3) normals and (C,) offsets of the part's plane after moving each candidate by its value."""
+    n0 = reference.n
+    if cands.kind == "rotation":  # the hinge lies in the plane (d . n0 = 0): Rodrigues without the d (d . n) term
+        c, s = np.cos(values)[:, None], np.sin(values)[:, None]
+        normals = n0[None] * c + np.cross(cands.directions, n0[None]) * s
+        return normals, np.einsum("ci,ci->c", normals, cands.points)
+    return np.broadcast_to(n0, cands.directions.shape), reference.offset_m + values * (cands.directions @ n0)
+
+
+def _pair_terms(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArray[np.float64],
+                weights: NDArray[np.float64], normals: NDArray[np.float64], offsets: NDArray[np.float64],
+                camera: Camera) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per candidate: sum w g.r (C,), sum w g.g (C,) and the predicted unit flows g (C, K, 2) of one pair."""
+    denom = normals @ rays.T  # (C, K)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = offsets[:, None] / denom
+    ok = (denom * offsets[:, None] > 1e-9) & (depth > 1e-3) & np.isfinite(depth)
+    depth = np.where(ok, depth, 1.0)
+    x = depth[..., None] * rays[None]  # (C, K, 3)
+    if cands.kind == "rotation":
+        vel = np.cross(cands.directions[:, None, :], x - cands.points[:, None, :])
+    else:
+        vel = np.broadcast_to(cands.directions[:, None, :], x.shape)
+    z = x[..., 2]
+    g = np.empty(x.shape[:2] + (2,))
+    g[..., 0] = camera.fx * (vel[..., 0] - x[..., 0] * vel[..., 2] / z) / z
+    g[..., 1] = camera.fy * (vel[..., 1] - x[..., 1] * vel[..., 2] / z) / z
+    w = weights[None] * ok
+    gr = np.einsum("cki,ki,ck->c", g, residuals, w)
+    gg = np.einsum("cki,cki,ck->c", g, g, w)
+    return gr, gg, g
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Sweep:
+    """Per candidate: LS explained flow energy (C,) and per-pair increments (C, P); per-point residual norms of
+    the first candidate when asked for."""
+
+    explained: NDArray[np.float64]
+    increments: NDArray[np.float64]
+    residuals: tuple[NDArray[np.float64], ...] | None
+
+
+def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.float64]],
+           weights: Sequence[NDArray[np.float64]], moving: NDArray[np.bool_], reference: Plane,
+           reference_position: int, camera: Camera, with_residuals: bool = False) -> _Sweep:
+    """Follow every candidate from the reference frame outward, pair by pair, moving the part's plane by the
+    values found so far, so the points of each pair are lifted onto the plane where that candidate has put the
+    part (forward pairs in time order, then backward pairs in reverse order, each backward pair solved twice:
+    once on the plane at its later frame, once on the plane its first solution gives)."""
+    count = len(cands.points)
+    pairs = samples.sources.size
+    increments = np.zeros((count, pairs))
+    explained = np.zeros(count)
+    residuals = [np.linalg.norm(r, axis=1) for r in samples.residuals_px]  # still pairs: residual = flow
+    state: dict[int, NDArray[np.float64]] = {reference_position: np.zeros(count)}
+
+    def nearest(position: int, forward: bool) -> NDArray[np.float64]:
+        """The state at the closest known position at or before (forward) or after (backward) ``position``."""
+        known = [k for k in state if (k <= position if forward else k >= position)]
+        if not known:  # none on that side: the closest known one
+            return state[min(state, key=lambda k: abs(k - position))]
+        return state[max(known) if forward else min(known)]
+
+    def solve(i: int, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                            NDArray[np.float64], NDArray[np.float64]]:
+        normals, offsets = _plane_states(cands, reference, values)
+        gr, gg, g = _pair_terms(cands, rays[i], samples.residuals_px[i], weights[i], normals, offsets, camera)
+        delta = np.where(gg > 1e-18, gr / np.where(gg > 1e-18, gg, 1.0), 0.0)
+        return delta, gr, gg, g
+
+    def record(i: int, delta: NDArray[np.float64], gr: NDArray[np.float64], g: NDArray[np.float64]) -> None:
+        increments[:, i] = delta
+        explained[:] += delta * gr
+        if with_residuals:
+            residuals[i] = np.linalg.norm(samples.residuals_px[i] - delta[0] * g[0], axis=1)
+
+    src, tgt = samples.sources, samples.targets
+    for i in sorted((int(k) for k in np.flatnonzero(src >= reference_position)), key=lambda k: src[k]):
+        start = nearest(int(src[i]), forward=True)
+        if moving[i]:
+            delta, gr, _, g = solve(i, start)
+            record(i, delta, gr, g)
+        state.setdefault(int(tgt[i]), start + increments[:, i])
+    for i in sorted((int(k) for k in np.flatnonzero(src < reference_position)), key=lambda k: -tgt[k]):
+        end = nearest(int(tgt[i]), forward=False)
+        if moving[i]:
+            delta = solve(i, end)[0]
+            delta, gr, _, g = solve(i, end - delta)
+            record(i, delta, gr, g)
+        state.setdefault(int(src[i]), end - increments[:, i])
+    return _Sweep(explained=explained, increments=increments, residuals=tuple(residuals) if with_residuals else None)
+
+
+def _huber_weights(residuals: Sequence[NDArray[np.float64]], valid: Sequence[NDArray[np.bool_]],
+                   scale: float) -> tuple[NDArray[np.float64], ...]:
+    return tuple(np.where(v, np.where(r <= scale, 1.0, scale / np.maximum(r, 1e-12)), 0.0)
+                 for r, v in zip(residuals, valid, strict=True))
+
+
+def _robust_cost(residuals: Sequence[NDArray[np.float64]], valid: Sequence[NDArray[np.bool_]], scale: float) -> float:
+    """Sum of Huber losses of per-point residual norms (threshold ``scale``) over valid points."""
+    total = 0.0
+    for r, v in zip(residuals, valid, strict=True):
+        a = r[v] if r.size else r
+        total += float(np.sum(np.where(a <= scale, 0.5 * a**2, scale * (a - 0.5 * scale))))
+    return total
+
+
+def _subsampled(weights: Sequence[NDArray[np.float64]], most: int) -> list[NDArray[np.float64]]:
+    """Weights with all but about ``most`` evenly spread points of each pair set to 0 (for the coarse search)."""
+    out = []
+    for w in weights:
+        step = max(1, math.ceil(w.size / most))
+        keep = np.zeros(w.size)
+        keep[::step] = 1.0
+        out.append(w * keep)
+    return out
+
+
+def _fit_kind(kind: MotionType, samples: FlowSamples, rays: Sequence[NDArray[np.float64]],
+              valid: Sequence[NDArray[np.bool_]], moving: NDArray[np.bool_], reference: Plane,
+              centroid: NDArray[np.float64], radius_m: float, reference_position: int, camera: Camera,
+              cfg: FlowFitConfig, scale: float) -> tuple[float, NDArray[np.float64], NDArray[np.float64],
+                                                         NDArray[np.float64]]:
+    """(robust explained share, point, direction, increments) of the best ``kind`` model: a coarse search over
+    the whole grid on a subsample of the points, a local search on all points, then Huber re-weighting."""
+    weights = [v.astype(np.float64) for v in valid]
+    normal = reference.n
+    if kind == "rotation":
+        phis = np.linspace(0.0, math.pi, cfg.angle_steps, endpoint=False)
+        offsets = np.linspace(-cfg.offset_reach, cfg.offset_reach, cfg.offset_steps) * radius_m
+        cands = _rotation_candidates(centroid, normal, phis, offsets)
+    else:
+        dirs = _fibonacci_half_sphere(cfg.direction_steps)
+        cands = _Candidates("translation", np.broadcast_to(centroid, dirs.shape).copy(), dirs)
+    coarse = _sweep(cands, samples, rays, _subsampled(weights, cfg.search_points), moving, reference,
+                    reference_position, camera)
+    best = cands.take(int(np.argmax(coarse.explained)))
+    if kind == "rotation":
+        phi, off = _hinge_parameters(best.points[0], best.directions[0], centroid, normal)
+        step_phi, step_s = math.pi / cfg.angle_steps, offsets[1] - offsets[0]
+        local = _rotation_candidates(centroid, normal, phi + np.linspace(-1.0, 1.0, 7) * step_phi,
+                                     off + np.linspace(-1.0, 1.0, 7) * step_s)
+    else:
+        dirs = _local_directions(best.directions[0], 1.5 * math.sqrt(4.0 * math.pi / cfg.direction_steps), 48)
+        local = _Candidates("translation", np.broadcast_to(centroid, dirs.shape).copy(), dirs)
+    fine = _sweep(local, samples, rays, weights, moving, reference, reference_position, camera)
+    best = local.take(int(np.argmax(fine.explained)))
+    sweep = _sweep(best, samples, rays, weights, moving, reference, reference_position, camera, with_residuals=True)
+    for _ in range(cfg.passes):
+        assert sweep.residuals is not None
+        weights = list(_huber_weights(sweep.residuals, valid, scale))
+        sweep = _sweep(best, samples, rays, weights, moving, reference, reference_position, camera,
+                       with_residuals=True)
+    assert sweep.residuals is not None
+    still = [np.linalg.norm(r, axis=1) for r in samples.residuals_px]
+    share = 1.0 - _robust_cost(sweep.residuals, valid, scale) / max(_robust_cost(still, valid, scale), 1e-18)
+    return share, best.points[0], best.directions[0], sweep.increments[0]
+
+
+def fit_flow(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.float64], radius_m: float,
+             camera: Camera, span_first: int, span_count: int, reference_position: int,
+             config: FlowFitConfig | None = None, kinds: tuple[MotionType, ...] = ("rotation", "translation"),
+             ) -> FlowFitResult | None:
+    """The rotation or translation of ``reference`` (the part's plane at ``reference_position``) that best
+    explains ``samples``; None when no pair moves.
+
+    Args:
+        samples: the part's flow, pairs inside the span.
+        reference: the part's plane at ``reference_position`` (camera frame).
+        centroid_m: the part's centroid on ``reference``.
+        radius_m: the part's size (largest centroid-to-outline distance), scales the hinge offsets tried.
+        camera: the working frames' camera.
+        span_first, span_count: the positions the values are reported for.
+        reference_position: the position the plane belongs to.
+        config: settings.
+        kinds: the models tried (both by default).
+    """
+    cfg = config or FlowFitConfig()
+    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
+    if samples.sources.size == 0 or not np.any(moving):
+        return None
+    rays = [camera.rays(u) for u in samples.points_px]
+    valid = [np.full(u.shape[0], bool(m)) for u, m in zip(samples.points_px, moving, strict=True)]
+    chosen = [r for r, m in zip(samples.residuals_px, moving, strict=True) if m and r.size]
+    magnitudes = np.concatenate([np.linalg.norm(r, axis=1) for r in chosen])
+    scale = max(cfg.huber_scale * float(np.median(magnitudes)), cfg.min_flow_px)
+    results = {kind: _fit_kind(kind, samples, rays, valid, moving, reference, centroid_m, radius_m,
+                               reference_position, camera, cfg, scale) for kind in kinds}
+    ranked = sorted(results, key=lambda k: -results[k][0])
+    best = ranked[0]
+    explained, point, direction, increments = results[best]
+    other = results[ranked[1]][0] if len(ranked) > 1 else 0.0
+    values = integrate_increments(samples.sources, samples.targets, increments, np.ones(increments.size),
+                                  span_first, span_count, cfg.smoothness)
+    return FlowFitResult(kind=best, point_m=point, direction=direction, increments=increments, values=values,
+                         explained=float(np.clip(explained, 0.0, 1.0)), explained_other=float(np.clip(other, 0, 1)),
+                         margin=float(explained - other), moving_pairs=moving)
+
+
+def _local_directions(centre: NDArray[np.float64], radius_rad: float, count: int) -> NDArray[np.float64]:
+    e1, e2 = plane_basis(centre)
+    k = np.arange(count) + 0.5
+    r = radius_rad * np.sqrt(k / count)
+    t = k * math.pi * (3.0 - math.sqrt(5.0))
+    dirs = centre[None] + np.tan(r)[:, None] * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2)
+    dirs = np.concatenate([centre[None], dirs])
+    return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+
+

@@ -1,0 +1,274 @@
+"""Camera-compensated dense optical flow between analysed frames, computed once per pair and shared.
+
+Pixels: the working frames' own (the pipeline's analysed frames; (u, v) with integer values at pixel
+centres, ``arti3d.conventions``). Flow is computed on grey images downscaled to at most
+``FlowConfig.analysis_side_px`` on their longer side and reported back in working pixels.
+
+For a pair of analysed frames (source ``i``, target ``j``):
+
+* ``flow``: OpenCV DIS optical flow from ``i`` to ``j`` (where each source pixel went);
+* ``homography``: the camera's own motion, a homography fitted with RANSAC on the flow of background pixels
+  (pixels outside the exclusion mask of the source frame: detected parts, people), mapping source pixels to
+  where the static scene went in ``j`` (the identity when too few background pixels agree);
+* ``residual``: flow minus the homography's displacement, i.e. what moved relative to the room.
+
+:class:`VideoFlow` computes a pair the first time it is asked for and keeps it (up to a memory cap,
+least recently used first out), so the articulation fit, the video-level scores and the motion evidence
+share one computation per pair. Its ``partner(i)`` is the analysed frame about ``FlowConfig.gap_s`` after
+``i``: at 30 fps a door opening over 1-2 s sweeps several pixels in 0.1 s, well above the flow's noise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal, cast
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FlowConfig", "FrameProvider", "PairFlow", "VideoFlow", "background_homography", "dense_flow"]
+
+#: RGB (H, W, 3) uint8 of analysed frame ``i`` (a position, not a video frame index).
+FrameProvider = Callable[[int], NDArray[np.uint8]]
+
+_PRESETS = {"ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+            "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FlowConfig:
+    """Settings of the optical flow stage.
+
+    Attributes:
+        gap_s: time between the two frames of a pair, seconds (the partner of a frame is the analysed frame
+            nearest to this much later, at least the next one).
+        analysis_side_px: flow is computed at most this many pixels on the longer side (DIS "medium" takes
+            about 20 ms per pair at 480x360 on one core).
+        preset: OpenCV DIS preset.
+        background_step_px: grid step (analysis pixels) of the background samples the homography is fitted on.
+        ransac_px: RANSAC reprojection threshold, analysis pixels.
+        min_background_inliers: fewest RANSAC inliers that make the homography trusted (else the identity).
+        cache_mb: most megabytes of flow fields kept (float16); the least recently used pair goes first.
+    """
+
+    gap_s: float = 0.1
+    analysis_side_px: int = 480
+    preset: Literal["ultrafast", "fast", "medium"] = "medium"
+    background_step_px: int = 8
+    ransac_px: float = 1.0
+    min_background_inliers: int = 40
+    cache_mb: float = 768.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gap_s) and self.gap_s > 0):
+            raise ValueError(f"FlowConfig.gap_s must be a positive number of seconds. Got {self.gap_s}")
+        if self.analysis_side_px < 32:
+            raise ValueError(f"FlowConfig.analysis_side_px must be >= 32. Got {self.analysis_side_px}")
+        if self.preset not in _PRESETS:
+            raise ValueError(f"FlowConfig.preset must be one of {sorted(_PRESETS)}. Got {self.preset!r}")
+        if self.background_step_px < 1 or self.min_background_inliers < 4:
+            raise ValueError("FlowConfig: background_step_px >= 1 and min_background_inliers >= 4 are needed. "
+                             f"Got {self.background_step_px}, {self.min_background_inliers}")
+        if not (self.ransac_px > 0 and self.cache_mb >= 0):
+            raise ValueError(f"FlowConfig: ransac_px > 0 and cache_mb >= 0 are needed. Got {self.ransac_px}, "
+                             f"{self.cache_mb}")
+
+
+def dense_flow(source_grey: NDArray[np.uint8], target_grey: NDArray[np.uint8],
+               preset: Literal["ultrafast", "fast", "medium"] = "medium") -> NDArray[np.float32]:
+    """DIS optical flow (H, W, 2) from ``source_grey`` to ``target_grey`` (same size), pixels (du, dv)."""
+    if source_grey.shape != target_grey.shape:
+        raise ValueError(f"frames must have the same size. Got {source_grey.shape} and {target_grey.shape}")
+    dis = cv2.DISOpticalFlow.create(_PRESETS[preset])
+    return cast("NDArray[np.float32]", dis.calc(source_grey, target_grey, None))  # type: ignore[call-overload]
+
+
+def background_homography(flow: NDArray[np.float32], exclude: NDArray[np.bool_] | None, step_px: int,
+                          ransac_px: float, min_inliers: int) -> tuple[NDArray[np.float64], int]:
+    """Homography (3x3, source -> target pixels of ``flow``) fitted with RANSAC on the flow of a grid of
+    background pixels (not ``exclude``); returns it and its inlier count ((identity, 0) when it fails)."""
+    h, w = flow.shape[:2]
+    rows, cols = np.mgrid[step_px // 2:h:step_px, step_px // 2:w:step_px]
+    keep = np.ones(rows.shape, dtype=bool) if exclude is None else ~exclude[rows, cols]
+    src = np.stack([cols[keep], rows[keep]], axis=1).astype(np.float32)
+    if src.shape[0] < min_inliers:
+        return np.eye(3), 0
+    dst = src + flow[rows[keep], cols[keep]]
+    hom, inliers = cv2.findHomography(src, dst, cv2.RANSAC, ransac_px, maxIters=500)
+    count = 0 if inliers is None else int(inliers.sum())
+    if hom is None or count < min_inliers or not np.all(np.isfinite(hom)):
+        return np.eye(3), 0
+    return np.asarray(hom, dtype=np.float64), count
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PairFlow:
+    """The flow between two analysed frames (see the module docstring).
+
+    Attributes:
+        source, target: positions of the two frames.
+        flow: (h, w, 2) float16 flow at the analysis size, analysis pixels.
+        scale: analysis pixels per working pixel.
+        homography: (3, 3) the camera's motion, source -> target working pixels.
+        background_inliers: RANSAC inliers of ``homography`` (0: identity used).
+        texture: (h, w) float16 smallest eigenvalue of the source image's structure tensor (grey levels^2,
+            3x3 window) at the analysis size: where it is small (a blank screen, a plain door) the flow is
+            only propagated from the surroundings and says little about the pixel's own motion.
+    """
+
+    source: int
+    target: int
+    flow: NDArray[np.float16]
+    scale: float
+    homography: NDArray[np.float64]
+    background_inliers: int
+    texture: NDArray[np.float16]
+
+    def texture_at(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:attr:`texture` at working-pixel points (N, 2) (nearest analysis pixel)."""
+        pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2) * self.scale
+        h, w = self.texture.shape
+        cols = np.clip(np.rint(pts[:, 0]).astype(np.int64), 0, w - 1)
+        rows = np.clip(np.rint(pts[:, 1]).astype(np.int64), 0, h - 1)
+        return self.texture[rows, cols].astype(np.float64)
+
+    def displacement_px(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Flow (N, 2) at working-pixel points (N, 2) (bilinear; points outside are clamped), working pixels."""
+        pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2) * self.scale
+        h, w = self.flow.shape[:2]
+        x = np.clip(pts[:, 0], 0.0, w - 1.0)
+        y = np.clip(pts[:, 1], 0.0, h - 1.0)
+        x0 = np.minimum(np.floor(x).astype(np.int64), w - 2) if w > 1 else np.zeros(x.size, np.int64)
+        y0 = np.minimum(np.floor(y).astype(np.int64), h - 2) if h > 1 else np.zeros(y.size, np.int64)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+        f = self.flow
+        top = f[y0, x0].astype(np.float64) * (1 - fx) + f[y0, x1].astype(np.float64) * fx
+        bottom = f[y1, x0].astype(np.float64) * (1 - fx) + f[y1, x1].astype(np.float64) * fx
+        return (top * (1 - fy) + bottom * fy) / self.scale
+
+    def camera_displacement_px(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Where the homography moves working-pixel points (N, 2), minus the points."""
+        pts = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+        moved = np.concatenate([pts, np.ones((pts.shape[0], 1))], axis=1) @ self.homography.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = moved[:, :2] / moved[:, 2:3] - pts
+        return np.where(np.isfinite(out), out, 0.0)
+
+    def residual_px(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Flow minus the camera's motion at working-pixel points (N, 2): how they moved relative to the room."""
+        return self.displacement_px(points_px) - self.camera_displacement_px(points_px)
+
+    def residual_magnitude(self) -> NDArray[np.float32]:
+        """|residual| (h, w) at the analysis size, analysis pixels."""
+        h, w = self.flow.shape[:2]
+        rows, cols = np.mgrid[0:h, 0:w]
+        pts = np.stack([cols.ravel(), rows.ravel()], axis=1) / self.scale
+        cam = self.camera_displacement_px(pts).reshape(h, w, 2) * self.scale
+        return cast("NDArray[np.float32]", np.linalg.norm(self.flow.astype(np.float32) - cam, axis=2))
+
+
+@dataclass(slots=True)
+class FlowStats:
+    """Work done by a :class:`VideoFlow`: pairs computed and seconds spent."""
+
+    pairs: int = 0
+    seconds: float = 0.0
+
+
+class VideoFlow:
+    """Lazily computed, cached :class:`PairFlow` of a video's analysed frames.
+
+    Args:
+        frame: RGB of analysed frame ``i`` at the working size.
+        times_s: timestamp of every analysed frame, seconds (increasing).
+        config: settings.
+        exclude: optional bool (H, W) mask of analysed frame ``i`` (working pixels) whose pixels may move on
+            their own (detected parts, people): kept out of the camera homography; None for none.
+    """
+
+    def __init__(self, frame: FrameProvider, times_s: Sequence[float], config: FlowConfig | None = None,
+                 exclude: Callable[[int], NDArray[np.bool_] | None] | None = None) -> None:
+        self.config = config or FlowConfig()
+        self._frame = frame
+        self._times = np.asarray(times_s, dtype=np.float64)
+        self._exclude = exclude
+        self._grey: OrderedDict[int, tuple[NDArray[np.uint8], float]] = OrderedDict()
+        self._pairs: OrderedDict[tuple[int, int], PairFlow] = OrderedDict()
+        self._bytes = 0
+        self.stats = FlowStats()
+
+    def __len__(self) -> int:
+        return int(self._times.size)
+
+    @property
+    def times_s(self) -> NDArray[np.float64]:
+        """Timestamps of the analysed frames, seconds."""
+        return self._times
+
+    def partner(self, i: int) -> int | None:
+        """The analysed frame nearest to ``config.gap_s`` after ``i`` (at least ``i + 1``); None at the end."""
+        if i + 1 >= self._times.size:
+            return None
+        later = self._times[i + 1:]
+        return i + 1 + int(np.argmin(np.abs(later - (self._times[i] + self.config.gap_s))))
+
+    def _grey_frame(self, i: int) -> tuple[NDArray[np.uint8], float]:
+        """Grey analysis image of frame ``i`` and its scale (analysis pixels per working pixel)."""
+        if i in self._grey:
+            self._grey.move_to_end(i)
+            return self._grey[i]
+        rgb = self._frame(i)
+        h, w = rgb.shape[:2]
+        s = min(1.0, self.config.analysis_side_px / max(h, w))
+        grey = cast("NDArray[np.uint8]", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+        if s < 1.0:
+            grey = cast("NDArray[np.uint8]", cv2.resize(grey, (max(1, round(w * s)), max(1, round(h * s))),
+                                                        interpolation=cv2.INTER_AREA))
+        out = (grey, grey.shape[1] / w)
+        self._grey[i] = out
+        while len(self._grey) > 8:
+            self._grey.popitem(last=False)
+        return out
+
+    def pair(self, i: int, j: int) -> PairFlow:
+        """The flow from analysed frame ``i`` to ``j`` (computed on first use)."""
+        key = (int(i), int(j))
+        hit = self._pairs.get(key)
+        if hit is not None:
+            self._pairs.move_to_end(key)
+            return hit
+        t0 = time.perf_counter()
+        (a, scale), (b, _) = self._grey_frame(key[0]), self._grey_frame(key[1])
+        flow = dense_flow(a, b, self.config.preset)
+        exclude = None
+        if self._exclude is not None:
+            full = self._exclude(key[0])
+            if full is not None:
+                exclude = cv2.resize(full.astype(np.uint8), (a.shape[1], a.shape[0]),
+                                     interpolation=cv2.INTER_NEAREST).astype(bool)
+        hom_a, inliers = background_homography(flow, exclude, self.config.background_step_px, self.config.ransac_px,
+                                               self.config.min_background_inliers)
+        s = np.diag([scale, scale, 1.0])
+        hom = np.linalg.inv(s) @ hom_a @ s
+        texture = cv2.cornerMinEigenVal(a, 3, ksize=3) * (255.0 * 255.0)  # OpenCV scales the 0-255 gradients
+        out = PairFlow(source=key[0], target=key[1], flow=flow.astype(np.float16), scale=scale, homography=hom,
+                       background_inliers=inliers, texture=np.minimum(texture, 60000.0).astype(np.float16))
+        self._store(key, out)
+        self.stats.pairs += 1
+        self.stats.seconds += time.perf_counter() - t0
+        return out
+
+    def _store(self, key: tuple[int, int], value: PairFlow) -> None:
+        cap = self.config.cache_mb * 1e6
+        self._pairs[key] = value
+        self._bytes += value.flow.nbytes + value.texture.nbytes
+        while self._bytes > cap and len(self._pairs) > 1:
+            _, old = self._pairs.popitem(last=False)
+            self._bytes -= old.flow.nbytes + old.texture.nbytes
+
