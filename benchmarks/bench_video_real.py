@@ -345,19 +345,22 @@ def bench_synthetic(args: argparse.Namespace, runner: Runner, out: Path | None) 
     print(f"\nSynthetic held-out check: {len(clips)} clips of seed {SYNTH_SEED} (arti3d synth), model {args.model}, "
           f"scored by arti3d.eval.evaluate_paths\n")
     print("| fit | type acc. | axis dir. median deg (rot / tra) | hinge pos. median m | angle RMSE median / mean deg "
-          "| displacement RMSE median m | negatives with articulation | false articulations |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+          "| displacement RMSE median m | negatives with articulation | false articulations | s / 90 f median |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for label, row in rows.items():
         s = row["summary"]
         if s is None:
-            print(f"| {label} | no 3D ground truth | | | | | | |")
+            print(f"| {label} | no 3D ground truth | | | | | | | |")
             continue
-        print(f"| {label} | {_num(s['type_accuracy'], '.0%')} | {_num(s['axis_direction_deg_median'], '.1f')} "
+        per90 = [t["s_per_90_frames"] for t in row["timing"].values() if t["s_per_90_frames"] is not None]
+        print(f"| {label} | {_num(s['type_accuracy'], '.0%')} of {s['gt_articulations']} | "
+              f"{_num(s['axis_direction_deg_median'], '.1f')} "
               f"({_num(s['rotation_axis_direction_deg_median'], '.1f')} / "
               f"{_num(s['translation_direction_deg_median'], '.1f')}) | {_num(s['axis_position_m_median'], '.3f')} | "
               f"{_num(s['angle_rmse_deg_median'], '.1f')} / {_num(s['angle_rmse_deg_mean'], '.1f')} | "
               f"{_num(s['displacement_rmse_m_median'], '.3f')} | {s['negative_clips_with_articulation']}/"
-              f"{s['negative_clips']} | {s['false_articulations']} |")
+              f"{s['negative_clips']} | {s['false_articulations']} | "
+              f"{_num(statistics.median(per90) if per90 else None, '.1f')} |")
     print("\ntargets: median 3D axis error <= 5 deg, angle RMSE <= 5 deg, type accuracy >= 95 %")
     return {"clips": [c.name for c in clips], "seed": SYNTH_SEED, "dataset": str(data), "fits": rows}
 
