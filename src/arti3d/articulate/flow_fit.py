@@ -45,8 +45,9 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.plane import Plane
 from arti3d.results import MotionType
 
-__all__ = ["FlowFitConfig", "FlowFitResult", "FlowSamples", "FlowTrackConfig", "PairFlowLike", "PairSource", "fit_flow",
-           "integrate_increments", "plane_basis", "projection_jacobians"]
+__all__ = ["FlowFitConfig", "FlowFitResult", "FlowGradient", "FlowHinge", "FlowModel", "FlowSamples", "FlowTrackConfig",
+           "PairFlowLike", "PairSource", "fit_flow", "flow_gradient", "flow_hinge", "integrate_increments",
+           "model_for_axis", "plane_basis", "projection_jacobians"]
 
 
 class PairSource(Protocol):
@@ -91,6 +92,8 @@ class FlowFitConfig:
             pair weight).
         min_flow_px: least flow (working pixels) that counts as motion (see :meth:`FlowSamples.moving`).
         noise_factor: motion must also exceed this many times the pair's noise level.
+        still_flow_px, still_noise_factor: pairs below these (the same test) are still: their value change is 0.
+            Pairs between the two tests are solved (their value change counts) but do not score the candidates.
         search_points: points per pair used in the coarse search over the whole grid of axes.
         passes: Huber re-weighting passes of the chosen axis.
         huber_scale: the models are compared by the Huber loss of the points' residuals with the threshold
@@ -106,6 +109,8 @@ class FlowFitConfig:
     smoothness: float = 0.05
     min_flow_px: float = 1.0
     noise_factor: float = 3.0
+    still_flow_px: float = 0.3
+    still_noise_factor: float = 1.5
     search_points: int = 120
     passes: int = 2
     huber_scale: float = 2.0
@@ -130,17 +135,28 @@ class FlowTrackConfig:
         fit: the flow fit's own settings.
         min_range_deg: least range of the fitted angle for a rotating part, degrees.
         min_range_m: least range of the fitted displacement for a translating part, metres.
-        min_explained: least share of the part's flow energy the winning model must explain.
+        min_explained: least share of the part's flow the chosen candidate must predict.
+        min_moving_pairs: fewest frame pairs in which the part moves for it to be articulated at all.
+        stretch_gap_s: moving pairs closer in time than this form one stretch of motion; an articulation's
+            ``moving_frames`` is its stretch with the most flow (``flow_track.moving_stretch``).
+        mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
+        rotation_uniformity, translation_uniformity: the type is decided by how uniform the part's flow is
+            (:class:`FlowGradient`: low / high magnitude across the part) when it is below the first (rotation:
+            the flow grows from a still edge) or above the second (translation); in between by the candidates'
+            scores.
         normal_window: analysed frames on each side whose detected normals give the reference normal.
-        source_normal_window: the same for the per-pair planes of the fit's first pass.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
     min_range_deg: float = 8.0
     min_range_m: float = 0.03
-    min_explained: float = 0.25
+    min_explained: float = 0.1
+    min_moving_pairs: int = 3
+    mask_weight: float = 1.0
+    rotation_uniformity: float = 0.4
+    stretch_gap_s: float = 0.5
+    translation_uniformity: float = 0.55
     normal_window: int = 15
-    source_normal_window: int = 4
 
     def __post_init__(self) -> None:
         if not (self.min_range_deg >= 0 and self.min_range_m >= 0 and 0 <= self.min_explained <= 1):
@@ -183,6 +199,27 @@ class FlowSamples:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class FlowModel:
+    """The best model of one kind.
+
+    Attributes:
+        kind: "rotation" or "translation".
+        point_m, direction: rotation: a hinge point and the hinge direction; translation: the centroid and the
+            motion direction (camera frame).
+        increments: (P,) per-pair value changes (radians or metres), 0 for pairs that do not move.
+        values: (S,) per-span-position values, 0 at the span's first frame.
+        explained: its robust share of the part's flow on the moving pairs.
+    """
+
+    kind: MotionType
+    point_m: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    increments: NDArray[np.float64]
+    values: NDArray[np.float64]
+    explained: float
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class FlowFitResult:
     """The motion that best explains a part's flow.
 
@@ -197,6 +234,8 @@ class FlowFitResult:
         margin: ``explained - explained_other``.
         moving_pairs: (P,) bool, the pairs in which the part moves (:meth:`FlowSamples.moving`); the other
             pairs' increments are taken as 0 and they do not count in ``explained``.
+        models: the best model of each kind tried, the winner first.
+        scale_px: the Huber threshold the models were compared with (working pixels).
     """
 
     kind: MotionType
@@ -208,6 +247,8 @@ class FlowFitResult:
     explained_other: float
     margin: float
     moving_pairs: NDArray[np.bool_]
+    models: tuple[FlowModel, ...] = ()
+    scale_px: float = 1.0
 
 
 def plane_basis(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -344,8 +385,8 @@ class _Sweep:
 
 
 def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.float64]],
-           weights: Sequence[NDArray[np.float64]], moving: NDArray[np.bool_], reference: Plane,
-           reference_position: int, camera: Camera, with_residuals: bool = False) -> _Sweep:
+           weights: Sequence[NDArray[np.float64]], active: NDArray[np.bool_], reference: Plane,
+           reference_position: int, camera: Camera, scored: NDArray[np.bool_], with_residuals: bool = False) -> _Sweep:
     """Follow every candidate from the reference frame outward, pair by pair, moving the part's plane by the
     values found so far, so the points of each pair are lifted onto the plane where that candidate has put the
     part (forward pairs in time order, then backward pairs in reverse order, each backward pair solved twice:
@@ -373,20 +414,21 @@ def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.f
 
     def record(i: int, delta: NDArray[np.float64], gr: NDArray[np.float64], g: NDArray[np.float64]) -> None:
         increments[:, i] = delta
-        explained[:] += delta * gr
+        if scored[i]:
+            explained[:] += delta * gr
         if with_residuals:
             residuals[i] = np.linalg.norm(samples.residuals_px[i] - delta[0] * g[0], axis=1)
 
     src, tgt = samples.sources, samples.targets
     for i in sorted((int(k) for k in np.flatnonzero(src >= reference_position)), key=lambda k: src[k]):
         start = nearest(int(src[i]), forward=True)
-        if moving[i]:
+        if active[i]:
             delta, gr, _, g = solve(i, start)
             record(i, delta, gr, g)
         state.setdefault(int(tgt[i]), start + increments[:, i])
     for i in sorted((int(k) for k in np.flatnonzero(src < reference_position)), key=lambda k: -tgt[k]):
         end = nearest(int(tgt[i]), forward=False)
-        if moving[i]:
+        if active[i]:
             delta = solve(i, end)[0]
             delta, gr, _, g = solve(i, end - delta)
             record(i, delta, gr, g)
@@ -421,12 +463,14 @@ def _subsampled(weights: Sequence[NDArray[np.float64]], most: int) -> list[NDArr
 
 
 def _fit_kind(kind: MotionType, samples: FlowSamples, rays: Sequence[NDArray[np.float64]],
-              valid: Sequence[NDArray[np.bool_]], moving: NDArray[np.bool_], reference: Plane,
-              centroid: NDArray[np.float64], radius_m: float, reference_position: int, camera: Camera,
+              valid: Sequence[NDArray[np.bool_]], active: NDArray[np.bool_], moving: NDArray[np.bool_],
+              reference: Plane, centroid: NDArray[np.float64], radius_m: float, reference_position: int, camera: Camera,
               cfg: FlowFitConfig, scale: float) -> tuple[float, NDArray[np.float64], NDArray[np.float64],
                                                          NDArray[np.float64]]:
     """(robust explained share, point, direction, increments) of the best ``kind`` model: a coarse search over
-    the whole grid on a subsample of the points, a local search on all points, then Huber re-weighting."""
+    the whole grid on a subsample of the points, a local search on all points, then Huber re-weighting. The
+    ``active`` pairs (not still) are solved, the ``moving`` ones score the candidates; ``valid`` marks the points
+    of the active pairs."""
     weights = [v.astype(np.float64) for v in valid]
     normal = reference.n
     if kind == "rotation":
@@ -436,8 +480,8 @@ def _fit_kind(kind: MotionType, samples: FlowSamples, rays: Sequence[NDArray[np.
     else:
         dirs = _fibonacci_half_sphere(cfg.direction_steps)
         cands = _Candidates("translation", np.broadcast_to(centroid, dirs.shape).copy(), dirs)
-    coarse = _sweep(cands, samples, rays, _subsampled(weights, cfg.search_points), moving, reference,
-                    reference_position, camera)
+    coarse = _sweep(cands, samples, rays, _subsampled(weights, cfg.search_points), active, reference,
+                    reference_position, camera, moving)
     best = cands.take(int(np.argmax(coarse.explained)))
     if kind == "rotation":
         phi, off = _hinge_parameters(best.points[0], best.directions[0], centroid, normal)
@@ -447,18 +491,207 @@ def _fit_kind(kind: MotionType, samples: FlowSamples, rays: Sequence[NDArray[np.
     else:
         dirs = _local_directions(best.directions[0], 1.5 * math.sqrt(4.0 * math.pi / cfg.direction_steps), 48)
         local = _Candidates("translation", np.broadcast_to(centroid, dirs.shape).copy(), dirs)
-    fine = _sweep(local, samples, rays, weights, moving, reference, reference_position, camera)
+    fine = _sweep(local, samples, rays, weights, active, reference, reference_position, camera, moving)
     best = local.take(int(np.argmax(fine.explained)))
-    sweep = _sweep(best, samples, rays, weights, moving, reference, reference_position, camera, with_residuals=True)
+    sweep = _sweep(best, samples, rays, weights, active, reference, reference_position, camera, moving,
+                   with_residuals=True)
     for _ in range(cfg.passes):
         assert sweep.residuals is not None
         weights = list(_huber_weights(sweep.residuals, valid, scale))
-        sweep = _sweep(best, samples, rays, weights, moving, reference, reference_position, camera,
+        sweep = _sweep(best, samples, rays, weights, active, reference, reference_position, camera, moving,
                        with_residuals=True)
     assert sweep.residuals is not None
     still = [np.linalg.norm(r, axis=1) for r in samples.residuals_px]
-    share = 1.0 - _robust_cost(sweep.residuals, valid, scale) / max(_robust_cost(still, valid, scale), 1e-18)
+    scoring = [v & m for v, m in zip(valid, moving, strict=True)]
+    share = 1.0 - _robust_cost(sweep.residuals, scoring, scale) / max(_robust_cost(still, scoring, scale), 1e-18)
     return share, best.points[0], best.directions[0], sweep.increments[0]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FlowGradient:
+    """How the part's flow magnitude varies across it (the 2D signature of a hinge).
+
+    Attributes:
+        uniformity: median over the moving pairs of (low / high) fitted flow magnitude across the part (10th and
+            90th percentiles of a linear model |flow| ~ a + b u + c v over the part's points): near 0 when the
+            flow grows from a still edge (rotation about a hinge at that edge), near 1 when the whole part moves
+            alike (translation).
+        zero_line_px: (4,) two image points (x1, y1, x2, y2) of the line where one linear model fitted to all
+            moving pairs (each pair's magnitudes divided by its median) vanishes: the hinge's image for a
+            rotation; None when the fit is degenerate.
+    """
+
+    uniformity: float
+    zero_line_px: tuple[float, float, float, float] | None
+
+
+def _linear_magnitude(points: NDArray[np.float64], magnitude: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """(a, b, c) of |flow| ~ a + b u + c v, least squares with the worst fifth of the residuals dropped once."""
+    if points.shape[0] < 6:
+        return None
+    design = np.column_stack([np.ones(points.shape[0]), points])
+    coef = np.linalg.lstsq(design, magnitude, rcond=None)[0]
+    err = np.abs(design @ coef - magnitude)
+    keep = err <= np.quantile(err, 0.8)
+    if keep.sum() >= 6:
+        coef = np.linalg.lstsq(design[keep], magnitude[keep], rcond=None)[0]
+    return np.asarray(coef, dtype=np.float64)
+
+
+def flow_gradient(samples: FlowSamples, moving: NDArray[np.bool_]) -> FlowGradient | None:
+    """The :class:`FlowGradient` of the moving pairs; None without any."""
+    ratios, weights, stacked_u, stacked_m = [], [], [], []
+    for i in np.flatnonzero(moving):
+        u = samples.points_px[i]
+        m = np.linalg.norm(samples.residuals_px[i], axis=1)
+        coef = _linear_magnitude(u, m)
+        if coef is None:
+            continue
+        fitted = coef[0] + u @ coef[1:]
+        high = float(np.quantile(fitted, 0.9))
+        if high <= 1e-6:
+            continue
+        ratios.append(float(np.clip(np.quantile(fitted, 0.1) / high, 0.0, 1.0)))
+        weights.append(float(np.median(m)))
+        stacked_u.append(u)
+        stacked_m.append(m / max(float(np.median(m)), 1e-6))
+    if not ratios:
+        return None
+    order = np.argsort(ratios)
+    cum = np.cumsum(np.asarray(weights)[order])
+    uniformity = float(np.asarray(ratios)[order][np.searchsorted(cum, 0.5 * cum[-1])])
+    coef = _linear_magnitude(np.concatenate(stacked_u), np.concatenate(stacked_m))
+    line = None
+    if coef is not None and math.hypot(coef[1], coef[2]) > 1e-9:
+        a, b, c = coef
+        norm = math.hypot(b, c)
+        foot = -a * np.array([b, c]) / norm**2  # the point of the zero line nearest the image origin
+        along = np.array([-c, b]) / norm
+        centre = np.concatenate(stacked_u).mean(axis=0)
+        foot = foot + float((centre - foot) @ along) * along  # moved along the line next to the part
+        line = (float(foot[0] - 100 * along[0]), float(foot[1] - 100 * along[1]),
+                float(foot[0] + 100 * along[0]), float(foot[1] + 100 * along[1]))
+    return FlowGradient(uniformity=uniformity, zero_line_px=line)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FlowHinge:
+    """A hinge read off the 2D flow field, camera and plane free.
+
+    Near a hinge a part's flow is, to first order, an affine field ``r(u) = A u + b`` of rank one: every point
+    moves along one direction ``t`` by an amount proportional to its signed distance to a line ``n . u = c`` (the
+    hinge's image). Fitted per moving pair with RANSAC, ``A = s1 t n^T + ...`` (singular values s1 >= s2), the
+    line is ``n . u = -t . b / s1``; the pairs' lines are averaged with weights ``s1 (1 - s2 / s1)``.
+
+    Attributes:
+        line_px: (x1, y1, x2, y2) two image points of the hinge line, next to the part.
+        rank_one: weighted mean of ``1 - s2 / s1`` (1: a clean hinge pattern; a drawer's expansion about its
+            vanishing point gives s2 close to s1, a sideways slide gives a small A altogether).
+        pairs: pairs that gave a line.
+    """
+
+    line_px: tuple[float, float, float, float]
+    rank_one: float
+    pairs: int
+
+
+def flow_hinge(samples: FlowSamples, moving: NDArray[np.bool_], min_gradient_px: float = 0.5) -> FlowHinge | None:
+    """The :class:`FlowHinge` of the moving pairs (None when no pair shows a flow gradient of at least
+    ``min_gradient_px`` across the part)."""
+    import cv2
+
+    angles, offsets, weights, ranks, centres = [], [], [], [], []
+    for i in np.flatnonzero(moving):
+        u, r = samples.points_px[i], samples.residuals_px[i]
+        if u.shape[0] < 10:
+            continue
+        size = float(np.linalg.norm(u.max(axis=0) - u.min(axis=0)))
+        threshold = max(0.5, 0.25 * float(np.median(np.linalg.norm(r, axis=1))))
+        affine, inliers = cv2.estimateAffine2D(u.astype(np.float32), (u + r).astype(np.float32), method=cv2.RANSAC,
+                                               ransacReprojThreshold=threshold)
+        if affine is None or inliers is None or int(inliers.sum()) < 6:
+            continue
+        a = np.asarray(affine[:, :2], dtype=np.float64) - np.eye(2)
+        b = np.asarray(affine[:, 2], dtype=np.float64)
+        left, sv, right = np.linalg.svd(a)
+        if sv[0] * size < min_gradient_px:
+            continue
+        n, t = right[0], left[:, 0]
+        c = -float(t @ b) / float(sv[0])
+        centre = u.mean(axis=0)
+        if float(n @ centre) - c < 0:  # orient n so that the part lies on its positive side
+            n, c = -n, -c
+        rank = 1.0 - float(sv[1] / sv[0])
+        angles.append(math.atan2(n[1], n[0]))
+        offsets.append(c)
+        weights.append(float(sv[0]) * size * rank)
+        ranks.append(rank)
+        centres.append(centre)
+    if not weights or sum(weights) <= 0:
+        return None
+    w = np.asarray(weights)
+    doubled = np.asarray(angles) * 2.0  # lines: n and -n are the same direction
+    mean = 0.5 * math.atan2(float(w @ np.sin(doubled)), float(w @ np.cos(doubled)))
+    n = np.array([math.cos(mean), math.sin(mean)])
+    centre = np.average(np.asarray(centres), axis=0, weights=w)
+    if float(n @ centre) < 0:
+        n = -n
+    # each pair's offset re-expressed along the mean normal: through its line's point nearest the part centre
+    projected = []
+    for ang, c, cen in zip(angles, offsets, centres, strict=True):
+        ni = np.array([math.cos(ang), math.sin(ang)])
+        foot = cen - (float(ni @ cen) - c) * ni
+        projected.append(float(n @ foot))
+    order = np.argsort(projected)
+    cum = np.cumsum(w[order])
+    offset = float(np.asarray(projected)[order][np.searchsorted(cum, 0.5 * cum[-1])])
+    foot = centre - (float(n @ centre) - offset) * n
+    along = np.array([-n[1], n[0]])
+    line = (float(foot[0] - 100 * along[0]), float(foot[1] - 100 * along[1]),
+            float(foot[0] + 100 * along[0]), float(foot[1] + 100 * along[1]))
+    return FlowHinge(line_px=line, rank_one=float(np.average(ranks, weights=w)), pairs=len(weights))
+
+
+def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: NDArray[np.float64],
+                   samples: FlowSamples, reference: Plane, reference_position: int, camera: Camera, span_first: int,
+                   span_count: int, config: FlowFitConfig | None = None) -> FlowModel | None:
+    """The per-pair values and explained share of one given axis (a hinge lying in ``reference``, or a motion
+    direction), with the same sweep, re-weighting and scoring as :func:`fit_flow`; None when no pair moves."""
+    cfg = config or FlowFitConfig()
+    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
+    if samples.sources.size == 0 or not np.any(moving):
+        return None
+    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
+    rays = [camera.rays(u) for u in samples.points_px]
+    valid = [np.full(u.shape[0], bool(m)) for u, m in zip(samples.points_px, active, strict=True)]
+    scale = _scale(samples, moving, cfg)
+    cands = _Candidates(kind, np.asarray(point_m, dtype=np.float64)[None],
+                        np.asarray(direction, dtype=np.float64)[None])
+    weights = [v.astype(np.float64) for v in valid]
+    sweep = _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving,
+                   with_residuals=True)
+    for _ in range(cfg.passes):
+        assert sweep.residuals is not None
+        weights = list(_huber_weights(sweep.residuals, valid, scale))
+        sweep = _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving,
+                       with_residuals=True)
+    assert sweep.residuals is not None
+    still = [np.linalg.norm(r, axis=1) for r in samples.residuals_px]
+    scoring = [v & m for v, m in zip(valid, moving, strict=True)]
+    share = 1.0 - _robust_cost(sweep.residuals, scoring, scale) / max(_robust_cost(still, scoring, scale), 1e-18)
+    increments = sweep.increments[0]
+    values = integrate_increments(samples.sources, samples.targets, increments, np.ones(increments.size),
+                                  span_first, span_count, cfg.smoothness)
+    return FlowModel(kind=kind, point_m=cands.points[0], direction=cands.directions[0], increments=increments,
+                     values=values, explained=float(np.clip(share, 0.0, 1.0)))
+
+
+def _scale(samples: FlowSamples, moving: NDArray[np.bool_], cfg: FlowFitConfig) -> float:
+    """The Huber threshold models are compared with: ``huber_scale`` times the median flow of the moving pairs."""
+    chosen = [r for r, m in zip(samples.residuals_px, moving, strict=True) if m and r.size] \
+        or list(samples.residuals_px)
+    magnitudes = np.concatenate([np.linalg.norm(r, axis=1) for r in chosen])
+    return max(cfg.huber_scale * float(np.median(magnitudes)), cfg.min_flow_px)
 
 
 def fit_flow(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.float64], radius_m: float,
@@ -483,22 +716,24 @@ def fit_flow(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.floa
     moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
     if samples.sources.size == 0 or not np.any(moving):
         return None
+    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
     rays = [camera.rays(u) for u in samples.points_px]
-    valid = [np.full(u.shape[0], bool(m)) for u, m in zip(samples.points_px, moving, strict=True)]
-    chosen = [r for r, m in zip(samples.residuals_px, moving, strict=True) if m and r.size]
-    magnitudes = np.concatenate([np.linalg.norm(r, axis=1) for r in chosen])
-    scale = max(cfg.huber_scale * float(np.median(magnitudes)), cfg.min_flow_px)
-    results = {kind: _fit_kind(kind, samples, rays, valid, moving, reference, centroid_m, radius_m,
+    valid = [np.full(u.shape[0], bool(m)) for u, m in zip(samples.points_px, active, strict=True)]
+    scale = _scale(samples, moving, cfg)
+    results = {kind: _fit_kind(kind, samples, rays, valid, active, moving, reference, centroid_m, radius_m,
                                reference_position, camera, cfg, scale) for kind in kinds}
-    ranked = sorted(results, key=lambda k: -results[k][0])
-    best = ranked[0]
-    explained, point, direction, increments = results[best]
-    other = results[ranked[1]][0] if len(ranked) > 1 else 0.0
-    values = integrate_increments(samples.sources, samples.targets, increments, np.ones(increments.size),
-                                  span_first, span_count, cfg.smoothness)
-    return FlowFitResult(kind=best, point_m=point, direction=direction, increments=increments, values=values,
-                         explained=float(np.clip(explained, 0.0, 1.0)), explained_other=float(np.clip(other, 0, 1)),
-                         margin=float(explained - other), moving_pairs=moving)
+    models = []
+    for kind in sorted(results, key=lambda k: -results[k][0]):
+        explained, point, direction, increments = results[kind]
+        values = integrate_increments(samples.sources, samples.targets, increments, np.ones(increments.size),
+                                      span_first, span_count, cfg.smoothness)
+        models.append(FlowModel(kind=kind, point_m=point, direction=direction, increments=increments, values=values,
+                                explained=float(np.clip(explained, 0.0, 1.0))))
+    best = models[0]
+    other = models[1].explained if len(models) > 1 else 0.0
+    return FlowFitResult(kind=best.kind, point_m=best.point_m, direction=best.direction, increments=best.increments,
+                         values=best.values, explained=best.explained, explained_other=other,
+                         margin=best.explained - other, moving_pairs=moving, models=tuple(models), scale_px=scale)
 
 
 def _local_directions(centre: NDArray[np.float64], radius_rad: float, count: int) -> NDArray[np.float64]:

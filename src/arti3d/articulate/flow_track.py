@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -22,33 +23,48 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.articulate.articulation import local_linear_smooth
+from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import (
     FlowFitResult,
+    FlowGradient,
+    FlowModel,
     FlowSamples,
     FlowTrackConfig,
     PairFlowLike,
     PairSource,
     fit_flow,
+    flow_gradient,
+    flow_hinge,
+    model_for_axis,
 )
 from arti3d.articulate.hypotheses import Hypothesis, mask_outline_px
 from arti3d.articulate.motion_fit import FitSummary, linear_fit
 from arti3d.articulate.observations import TrackObservations
 from arti3d.articulate.search import FrameFit, moved_outlines, project_outlines
-from arti3d.articulate.solve import Solution, neighbourhood_normal
-from arti3d.geometry.axis3d import Axis3D
+from arti3d.articulate.solve import Solution, fit_hypothesis, neighbourhood_normal, solve_track
+from arti3d.geometry.axis3d import Axis3D, lift_axis_to_plane
 from arti3d.geometry.camera import Camera
+from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane, lift_pixels_to_plane
+from arti3d.results import MotionType
 
-__all__ = ["FlowTrackFit", "solve_track_by_flow", "track_flow_samples"]
+_LOG = logging.getLogger(__name__)
+
+__all__ = ["FlowTrackFit", "flow_agreement", "move_points", "moved_outlines_points", "solve_track_by_flow",
+           "track_flow_samples"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class FlowTrackFit:
-    """A track's flow fit: the raw result, the :class:`Solution` it gives (None when rejected) and why."""
+    """A track's flow fit: the raw result, the :class:`Solution` it gives (None when rejected) and why, and the
+    (first, last) analysed positions of the main stretch in which the part's pixels move
+    (:func:`moving_stretch`)."""
 
     result: FlowFitResult | None
     solution: Solution | None
     reason: str
+    moving_positions: tuple[int, int] | None = None
 
 
 def _grid_points(mask: NDArray[np.bool_], max_points: int, origin: tuple[int, int]) -> NDArray[np.float64]:
@@ -70,6 +86,13 @@ def _textured(pair: PairFlowLike, uv: NDArray[np.float64], min_texture: float) -
     if keep.sum() < 20:
         keep = texture >= np.quantile(texture, 0.75)
     return uv[keep]
+
+
+def _eroded(mask: NDArray[np.bool_], width_px: int) -> NDArray[np.bool_]:
+    """``mask`` eroded by a (2 width + 1) square (the image outside counts as outside)."""
+    kernel = np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8)
+    padded = np.pad(mask.astype(np.uint8), width_px)
+    return np.asarray(cv2.erode(padded, kernel)[width_px:-width_px, width_px:-width_px] > 0)
 
 
 def _outline_band(mask: NDArray[np.bool_], band_frac: float) -> NDArray[np.bool_]:
@@ -116,7 +139,8 @@ def _local_camera_motion(pair: PairFlowLike, ring_px: NDArray[np.float64], min_p
 def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
                        occluders: Sequence[NDArray[np.bool_] | None] | None, max_points: int,
                        surround_frac: float = 0.2, occluder_grow_frac: float = 0.02,
-                       min_texture: float = 2.0, corner_texture: float = 20.0, band_frac: float = 0.15) -> FlowSamples:
+                       min_texture: float = 2.0, corner_texture: float = 20.0, band_frac: float = 0.15,
+                       edge_frac: float = 0.01) -> FlowSamples:
     """The part's flow over its span relative to its surroundings (step 1 of the module docstring).
 
     The reference motion is an affine map fitted on the flow of a ring around the union of the track's boxes
@@ -130,13 +154,15 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
     Points come from a band along the part's outline (``band_frac`` of its size wide: its edges carry the
     motion) and, inside it, only from strongly textured spots (eigenvalue >= ``corner_texture``: handles,
     corners): glass, screens and glossy panels reflect whatever moves in front of them, and their flow follows
-    the reflection.
+    the reflection. The mask is first eroded by ``edge_frac`` of the image diagonal: the flow of pixels on the
+    outline mixes the part's motion with the background's (the flow's patches straddle the edge).
     """
     first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
     sources, targets, points, residuals, noise = [], [], [], [], []
     crop = obs.crop
     ring, ring_origin = _surround(obs, camera, surround_frac)
     grow_px = max(1, round(occluder_grow_frac * math.hypot(camera.width, camera.height)))
+    edge_px = max(1, round(edge_frac * math.hypot(camera.width, camera.height)))
     rh, rw = ring.shape
     for p in range(first, last):
         q = flow.partner(p)
@@ -149,6 +175,7 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
             full = _grown(np.asarray(occluders[p], dtype=bool), grow_px)
             mask = mask & ~full[crop.row0:crop.row0 + crop.height, crop.col0:crop.col0 + crop.width]
             ring_p = ring & ~full[ring_origin[1]:ring_origin[1] + rh, ring_origin[0]:ring_origin[0] + rw]
+        mask = _eroded(mask, edge_px)
         band = _outline_band(mask, band_frac)
         uv = _grid_points(band, max_points // 2, (crop.col0, crop.row0))
         inner = _grid_points(mask & ~band, max_points, (crop.col0, crop.row0))
@@ -191,11 +218,133 @@ def _reference(obs: TrackObservations, camera: Camera, window: int) -> tuple[int
     return None
 
 
+def _hypothesis(model: FlowModel, reference_position: int, plane: Plane, outline: NDArray[np.float64],
+                outline_m: NDArray[np.float64], radius_m: float, camera: Camera) -> Hypothesis:
+    axis = Axis3D.from_point_direction(model.point_m, model.direction)
+    return Hypothesis(kind=model.kind, reference_position=reference_position, plane=plane, axis=axis,
+                      outline_px=outline, outline_m=outline_m, axis_px=_axis_points(axis, camera, radius_m),
+                      direction_source="hinge" if model.kind == "rotation" else "in_plane")
+
+
+def _flow_solution(model: FlowModel, hyp: Hypothesis, obs: TrackObservations, camera: Camera) -> Solution:
+    """The flow model's own solution: its integrated values at the observed frames, relative to the reference."""
+    first = int(obs.span_positions[0])
+    values = model.values[obs.positions - first] - model.values[hyp.reference_position - first]
+    return _solution(hyp, values, _iou(hyp, camera, obs, values), obs)
+
+
+def _smoothed(hyp: Hypothesis, values: NDArray[np.float64], obs: TrackObservations, camera: Camera,
+              window: int) -> Solution:
+    """A candidate with its per-frame values smoothed in time (as the output will be), IoU evaluated there."""
+    if window > 0 and values.size >= 3:
+        values = local_linear_smooth(obs.times, values, np.ones(values.size), window)
+    return _solution(hyp, values, _iou(hyp, camera, obs, values), obs)
+
+
+def _solution(hyp: Hypothesis, values: NDArray[np.float64], iou: NDArray[np.float64], obs: TrackObservations,
+              inliers: NDArray[np.bool_] | None = None, score: float = 0.0) -> Solution:
+    slope, _, r2 = linear_fit(obs.times, values)
+    keep = np.ones(values.size, dtype=bool) if inliers is None else inliers
+    summary = FitSummary(inliers=keep, r2=r2, slope=slope, normalised_slope=slope * obs.duration,
+                         inlier_fraction=float(keep.mean()), mean_iou=float(np.mean(iou)), score=score, accepted=True,
+                         reason="")
+    return Solution(hyp, FrameFit(values=values, iou=iou), summary)
+
+
+def flow_agreement(sol: Solution, obs: TrackObservations, samples: FlowSamples, moving: NDArray[np.bool_],
+                   camera: Camera, scale_px: float) -> float:
+    """Share of the part's flow on the moving pairs that a solution's own per-frame values predict.
+
+    Each moving pair's points are lifted onto the part's plane at the first frame's value, moved by the change of
+    value to the second frame, and projected; ``1 - huber(observed - predicted) / huber(observed)`` with the
+    threshold ``scale_px`` (1: the flow is predicted exactly; 0 or less: no better than "nothing moves").
+    """
+    hyp = sol.hypothesis
+    v_src = np.interp(samples.sources, obs.positions, sol.fit.values)
+    v_tgt = np.interp(samples.targets, obs.positions, sol.fit.values)
+    lost = kept = 0.0
+    for i in np.flatnonzero(moving):
+        u, r = samples.points_px[i], samples.residuals_px[i]
+        if u.shape[0] == 0:
+            continue
+        before = moved_outlines_points(hyp, camera.rays(u), float(v_src[i]))
+        if before is None:
+            continue
+        after = move_points(hyp, before, float(v_tgt[i] - v_src[i]))
+        ok = np.all(np.isfinite(before), axis=1) & (after[:, 2] > 1e-3)
+        pred = camera.project(after[ok]) - u[ok]
+        lost += _huber(np.linalg.norm(r[ok] - pred, axis=1), scale_px)
+        kept += _huber(np.linalg.norm(r[ok], axis=1), scale_px)
+    return 1.0 - lost / kept if kept > 0 else 0.0
+
+
+def _huber(a: NDArray[np.float64], scale: float) -> float:
+    return float(np.sum(np.where(a <= scale, 0.5 * a**2, scale * (a - 0.5 * scale))))
+
+
+def moved_outlines_points(hyp: Hypothesis, rays: NDArray[np.float64], value: float) -> NDArray[np.float64] | None:
+    """The points where ``rays`` meet the part's plane once the hypothesis has moved it by ``value``."""
+    n0 = hyp.plane.n
+    if hyp.kind == "rotation":
+        rot = rotation_matrices(hyp.axis.d, [value])[0]
+        n = rot @ n0
+        offset = float(n @ hyp.axis.p)
+    else:
+        n = n0
+        offset = hyp.plane.offset_m + value * float(hyp.axis.d @ n0)
+    if abs(offset) < 1e-9:
+        return None
+    return Plane.from_normal_offset(n, offset).intersect_rays(rays)
+
+
+def move_points(hyp: Hypothesis, points_m: NDArray[np.float64], value: float) -> NDArray[np.float64]:
+    """Points moved by the hypothesis' motion by ``value`` (radians or metres)."""
+    if hyp.kind == "rotation":
+        rot = rotation_matrices(hyp.axis.d, [value])[0]
+        return np.asarray((points_m - hyp.axis.p) @ rot.T + hyp.axis.p, dtype=np.float64)
+    return np.asarray(points_m + value * hyp.axis.d, dtype=np.float64)
+
+
+def _hinge_model(samples: FlowSamples, moving: NDArray[np.bool_], plane: Plane, centroid: NDArray[np.float64],
+                 reference_position: int, camera: Camera, span_first: int, span_count: int,
+                 cfg: FlowTrackConfig) -> FlowModel | None:
+    """The rotation about the 2D flow hinge (:func:`flow_hinge`) lifted onto the reference plane."""
+    hinge = flow_hinge(samples, moving)
+    if hinge is None:
+        return None
+    try:
+        axis = lift_axis_to_plane(np.asarray(hinge.line_px, dtype=np.float64), plane, camera)
+    except ValueError:
+        return None
+    point = axis.closest_point_to(centroid)
+    return model_for_axis("rotation", point, axis.d, samples, plane, reference_position, camera, span_first,
+                          span_count, cfg.fit)
+
+
+def _kinds_from_gradient(gradient: FlowGradient | None, cfg: FlowTrackConfig) -> tuple[MotionType, ...]:
+    """The motion types the flow's magnitude pattern leaves open: a part whose flow grows from a still edge
+    (uniformity below ``rotation_uniformity``) rotates, one that moves alike all over (above
+    ``translation_uniformity``) translates; in between, or without a gradient, both."""
+    if gradient is None:
+        return ("rotation", "translation")
+    if gradient.uniformity < cfg.rotation_uniformity:
+        return ("rotation",)
+    if gradient.uniformity > cfg.translation_uniformity:
+        return ("translation",)
+    return ("rotation", "translation")
+
+
+def _spread(sol: Solution) -> float:
+    return float(np.ptp(sol.fit.values)) if sol.fit.values.size else 0.0
+
+
 def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera,
                         occluders: Sequence[NDArray[np.bool_] | None] | None,
-                        config: FlowTrackConfig | None = None) -> FlowTrackFit:
-    """Explain a track by the flow of its pixels (see the module docstring)."""
+                        config: FlowTrackConfig | None = None,
+                        articulation: ArticulationConfig | None = None) -> FlowTrackFit:
+    """Explain a track by the flow of its pixels and its masks (see the module docstring)."""
     cfg = config or FlowTrackConfig()
+    acfg = articulation or ArticulationConfig()
     ref = _reference(obs, camera, cfg.normal_window)
     if ref is None:
         return FlowTrackFit(None, None, "no detection with a plane")
@@ -213,49 +362,75 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     ref_pos = int(obs.positions[k])
     result = fit_flow(samples, plane, centroid, radius, camera, first, obs.span_positions.size, ref_pos, cfg.fit)
     if result is None:
-        return FlowTrackFit(None, None, "no flow samples on the part")
-    spread = float(np.ptp(result.values))
-    if result.kind == "rotation" and math.degrees(spread) < cfg.min_range_deg:
-        return FlowTrackFit(result, None, f"static: the angle spans {math.degrees(spread):.1f} deg")
-    if result.kind == "translation" and spread < cfg.min_range_m:
-        return FlowTrackFit(result, None, f"static: the displacement spans {spread:.3f} m")
-    if result.explained < cfg.min_explained:
-        return FlowTrackFit(result, None, f"the best model explains {result.explained:.2f} of the flow")
-    axis = Axis3D.from_point_direction(result.point_m, result.direction)
-    hyp = Hypothesis(kind=result.kind, reference_position=ref_pos, plane=plane, axis=axis, outline_px=outline,
-                     outline_m=outline_m, axis_px=_axis_points(axis, camera, radius),
-                     direction_source="hinge" if result.kind == "rotation" else "in_plane")
-    values = result.values[obs.positions - first] - result.values[ref_pos - first]
-    iou = _iou(hyp, camera, obs, values)
-    slope, _, r2 = linear_fit(obs.times, values)
-    summary = FitSummary(inliers=np.ones(values.size, dtype=bool), r2=r2, slope=slope,
-                         normalised_slope=slope * obs.duration, inlier_fraction=1.0, mean_iou=float(iou.mean()),
-                         score=_confidence(result), accepted=True, reason="")
-    return FlowTrackFit(result, Solution(hyp, FrameFit(values=values, iou=iou), summary), "")
+        return FlowTrackFit(None, None, "static: no pair moves")
+    moving = result.moving_pairs
+    if int(moving.sum()) < cfg.min_moving_pairs:
+        return FlowTrackFit(result, None, f"static: {int(moving.sum())} moving pairs")
+    gradient = flow_gradient(samples, moving)
+    kinds = _kinds_from_gradient(gradient, cfg)
+    models = [("flow axis", m) for m in result.models]
+    hinge = _hinge_model(samples, moving, plane, centroid, ref_pos, camera, first, obs.span_positions.size, cfg)
+    if hinge is not None:
+        models.append(("2D flow hinge", hinge))
+    candidates: list[tuple[str, Solution]] = []
+    for source, model in models:
+        hyp = _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera)
+        candidates.append((f"{source}, flow values", _flow_solution(model, hyp, obs, camera)))
+        masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
+        candidates.append((f"{source}, mask values",
+                           _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window)))
+    detected = solve_track(obs, camera, acfg)
+    if detected is not None:
+        candidates.append(("detector axis, mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,
+                                                                   camera, acfg.smoothing_window)))
+    scored = []
+    for name, sol in candidates:
+        if sol.hypothesis.kind not in kinds:
+            continue
+        limit = math.radians(cfg.min_range_deg) if sol.hypothesis.kind == "rotation" else cfg.min_range_m
+        if _spread(sol) < limit:
+            continue
+        agree = flow_agreement(sol, obs, samples, moving, camera, result.scale_px)
+        iou = float(np.clip(np.mean(sol.fit.iou), 0.0, 1.0))
+        _LOG.debug("track %d candidate %s (%s): flow %.3f, mask IoU %.3f, range %.3f", obs.track.track_id,
+                   sol.hypothesis.kind, name, agree, iou, _spread(sol))
+        scored.append((agree + cfg.mask_weight * iou, agree, sol))
+    if not scored:
+        return FlowTrackFit(result, None, "static: no candidate moves the part")
+    scored.sort(key=lambda item: -item[0])
+    total, agree, best = scored[0]
+    if agree < cfg.min_explained:
+        return FlowTrackFit(result, None, f"the best candidate predicts {agree:.2f} of the flow")
+    others = [t for t, _, sol in scored if sol.hypothesis.kind != best.hypothesis.kind]
+    lead = float(np.clip((total - max(others)) / max(total, 1e-9), 0.0, 1.0)) if others else 1.0
+    confidence = float(np.clip(agree * (0.5 + 0.5 * lead), 0.0, 1.0))
+    final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
+    return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)))
 
 
-def _detected_planes(obs: TrackObservations, samples: FlowSamples, fallback: Plane, window: int) -> list[Plane]:
-    """The detected plane at each pair's first frame (nearest observed detection; normal fitted locally)."""
-    out = []
-    cache: dict[int, Plane] = {}
-    for p in samples.sources:
-        k = int(np.argmin(np.abs(obs.positions - p)))
-        if k not in cache:
-            det = obs.detections[k]
-            if det.plane_normal is None or det.plane_offset_m is None:
-                cache[k] = fallback
-            else:
-                normal = neighbourhood_normal(obs, k, window)
-                n = np.asarray(det.plane_normal, dtype=np.float64) if normal is None else normal
-                cache[k] = Plane.from_normal_offset(n / np.linalg.norm(n), float(det.plane_offset_m))
-        out.append(cache[k])
-    return out
+def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:
+    """``cfg.stretch_gap_s`` in analysed frames (from the track's own frame spacing)."""
+    if obs.time_unit != "s" or obs.span_times.size < 2:
+        return max(1, round(cfg.stretch_gap_s * 30.0))
+    step = float(np.median(np.diff(obs.span_times)))
+    return max(1, round(cfg.stretch_gap_s / step)) if step > 0 else 1
 
 
-def _confidence(result: FlowFitResult) -> float:
-    """The winner's explained share, scaled down when the other model explains nearly as much."""
-    lead = float(np.clip(result.margin / max(result.explained, 1e-9), 0.0, 1.0))
-    return float(np.clip(result.explained * (0.5 + 0.5 * lead), 0.0, 1.0))
+def moving_stretch(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) -> tuple[int, int] | None:
+    """(first, last) analysed positions of the stretch of moving pairs (pairs closer than ``gap`` positions
+    joined) whose flow is largest in total: the part's motion, without isolated glitches elsewhere."""
+    index = np.flatnonzero(moving)
+    if index.size == 0:
+        return None
+    flow_px = samples.mean_flow_px
+    runs: list[list[int]] = [[int(index[0])]]
+    for i in index[1:]:
+        if samples.sources[i] - samples.targets[runs[-1][-1]] <= gap:
+            runs[-1].append(int(i))
+        else:
+            runs.append([int(i)])
+    best = max(runs, key=lambda run: float(sum(flow_px[run])))
+    return int(samples.sources[best[0]]), int(samples.targets[best[-1]])
 
 
 def _axis_points(axis: Axis3D, camera: Camera, radius_m: float) -> NDArray[np.float64]:

@@ -37,7 +37,7 @@ from arti3d.articulate.translation import translation_search_plan
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.motion import rotation_matrices
 
-__all__ = ["Solution", "choose_references", "neighbourhood_normal", "solve_track"]
+__all__ = ["Solution", "choose_references", "fit_hypothesis", "neighbourhood_normal", "solve_track"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -94,7 +94,7 @@ def _max_jump(hyp: Hypothesis, config: ArticulationConfig) -> float:
     return math.radians(config.max_jump_deg) if hyp.kind == "rotation" else config.max_jump_m
 
 
-def _full_fit(hyp: Hypothesis, camera: Camera, evaluator: IouEvaluator, obs: TrackObservations,
+def fit_hypothesis(hyp: Hypothesis, camera: Camera, evaluator: IouEvaluator, obs: TrackObservations,
               config: ArticulationConfig, start: FrameFit | None = None) -> Solution:
     """Grid (unless ``start`` is given), refinement and continuity check, then the acceptance test."""
     grid, steps = _plan(hyp, config)
@@ -193,7 +193,7 @@ def solve_track(obs: TrackObservations, camera: Camera, config: ArticulationConf
     ranked.sort(key=lambda item: -item[0])
     best: Solution | None = None
     for _, h in ranked[:config.refine_top]:  # refined in grid-score order until one is accepted
-        sol = _full_fit(h, camera, ev, obs, config)
+        sol = fit_hypothesis(h, camera, ev, obs, config)
         if sol.summary.accepted:
             best = sol
             break
@@ -211,7 +211,7 @@ def solve_track(obs: TrackObservations, camera: Camera, config: ArticulationConf
         moved = float(np.degrees(np.arccos(np.clip(normal @ best.hypothesis.plane.n, -1.0, 1.0))))
         if moved < config.consensus_stop_deg:
             break
-        again = _full_fit(rebuilt, camera, ev, obs, config, start=best.fit)
+        again = fit_hypothesis(rebuilt, camera, ev, obs, config, start=best.fit)
         if not (again.summary.accepted and again.summary.score >= best.summary.score - config.consensus_tolerance):
             break
         best = again
