@@ -1,6 +1,7 @@
 """Real-data benchmark: the detector on the 8 annotated shared videos and the DoorDetect dev photos.
 
     .venv/bin/python benchmarks/bench_real.py [--model NAME|PATH ...] [--threads 1] [--device cpu] [--out DIR]
+        [--motion [--cache DIR]]
 
 For each ``--model`` (default: the shipped ``arti3d.detect.DEFAULT_MODEL``; repeat the flag to compare):
 
@@ -16,6 +17,18 @@ For each ``--model`` (default: the shipped ``arti3d.detect.DEFAULT_MODEL``; repe
    640x480; for translation (annotated as a direction only) = predicted line within 20 deg of it; VOC AP
    per type; recognition AUROC over positive vs negative frames (frame score = best detection score);
    DoorDetect: class-agnostic part-box AP50 (every detection with score >= 0.05 counted as a part).
+
+``--motion`` adds two rows per model from ``arti3d run`` itself: ``arti3d.pipeline.analyze`` with the default
+``RunConfig`` (tracking, the articulation stage, person masks when mediapipe is there) on each whole video,
+written to ``OUT/<model>+run/realvideo/<clip>/result.json`` and scored twice: "run, raw score" ranks the
+detections by their per-frame ``score`` (the paper's protocol: detections below the run's threshold dropped,
+unexplained ones x0.6, spec 5.2) and "run, video score" by their ``video_score`` (``arti3d.motion_evidence``:
+up where an accepted articulation explains a part that moves at that frame, down where it is static or
+unexplained), i.e. ``arti3d eval --pred OUT/<model>+run/realvideo --gt ../shared/data/realvideo_dev.json
+--score raw|video``. Their DoorDetect column is the per-frame row's (a photo has no video), and their s/image
+is seconds per analysed frame of the whole videos. ``--cache DIR`` records the detector's outputs and person
+masks on the first run and replays them afterwards (``benchmarks/detection_cache.py``, as
+``bench_video_real.py --cache`` does; the same DIR serves both), so s/image then leaves detection out.
 
 Prints a markdown table per model and the matched annotated parts per video ("6/9": same-type box
 matches; in brackets, box matches by a detection of either type and bbox+axis matches). Skips (exit 0)
@@ -34,15 +47,19 @@ from pathlib import Path
 
 import torch
 
-from arti3d.detect import DEFAULT_MODEL, Detector
-from arti3d.eval import EvalConfig, EvalReport, evaluate_paths
-from arti3d.eval.doordetect import read_doordetect_images
-from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips
-from arti3d.geometry.camera import Camera
-from arti3d.io.images import read_image
-from arti3d.io.video import open_video
-from arti3d.motion_evidence import MotionEvidenceConfig, rescore_frame
-from arti3d.results import FrameDetection, VideoInfo, VideoResult
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from arti3d.detect import DEFAULT_MODEL, Detector  # noqa: E402
+from arti3d.eval import EvalConfig, EvalReport, evaluate_paths  # noqa: E402
+from arti3d.eval.doordetect import read_doordetect_images  # noqa: E402
+from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips  # noqa: E402
+from arti3d.geometry.camera import Camera  # noqa: E402
+from arti3d.io.images import read_image  # noqa: E402
+from arti3d.io.video import open_video  # noqa: E402
+from arti3d.pipeline import RunConfig  # noqa: E402
+from arti3d.results import FrameDetection, VideoInfo, VideoResult  # noqa: E402
+from bench_video_real import Runner  # noqa: E402
+from detection_cache import DetectionCache  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 REALVIDEO_JSON = SHARED / "realvideo_dev.json"
@@ -59,23 +76,17 @@ def _result(source: Path, width: int, height: int, fps: float, indices: list[int
         config={"detector": model, "benchmark": "bench_real.py"})
 
 
-def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: str,
-                 motion: MotionEvidenceConfig | None = None) -> int:
-    """Detect on the clip's annotated frames only; write out_dir/<clip>/result.json; return frames done.
-
-    With ``motion``, each frame's scores are rescored by the motion evidence against the frames ``gap_s``
-    before and after it (``arti3d.motion_evidence``, as ``arti3d run`` does)."""
+def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: str) -> int:
+    """Detect on the clip's annotated frames only; write out_dir/<clip>/result.json; return frames done."""
     wanted = set(clip.frame_indices)
     reader = open_video(clip.video_path)
-    gap = 0 if motion is None else max(1, round(motion.gap_s * reader.info.fps)) if reader.info.fps > 0 else 1
-    extra = {i + d for i in wanted for d in (-gap, gap)} if motion is not None else set()
     if (reader.info.width, reader.info.height) != (clip.width, clip.height):
         raise SystemExit(f"{clip.video_path}: decodes at {reader.info.width}x{reader.info.height}, "
                          f"annotated at {clip.width}x{clip.height}")
-    last = max(wanted | extra)
+    last = max(wanted)
     decoded = {}
     for f in reader:  # decode no further than the last frame needed
-        if f.index in wanted or f.index in extra:
+        if f.index in wanted:
             decoded[f.index] = f
         if f.index >= last:
             break
@@ -83,9 +94,6 @@ def predict_clip(detector: Detector, clip: RealVideoClip, out_dir: Path, model: 
     if len(frames) != len(wanted):
         raise SystemExit(f"{clip.video_path}: decoded {len(frames)} of the {len(wanted)} annotated frames")
     dets = detector([f.rgb for f in frames], frame_indices=[f.index for f in frames])
-    if motion is not None:
-        dets = [rescore_frame(d, f.rgb, [decoded[f.index + k].rgb for k in (-gap, gap) if f.index + k in decoded],
-                              motion) for d, f in zip(dets, frames, strict=True)]
     _result(clip.video_path, clip.width, clip.height, reader.info.fps, [f.index for f in frames],
             [f.time_s for f in frames], dets, model).save(out_dir / clip.name / "result.json")
     return len(frames)
@@ -112,25 +120,41 @@ class ModelScores:
     seconds_per_image: float
 
 
-def score_model(model: str, out_root: Path, device: str, motion: MotionEvidenceConfig | None = None,
-                photos: EvalReport | None = None) -> ModelScores:
-    """Predict with ``model`` into ``out_root`` and score both sets through arti3d.eval (the photos only
-    when ``photos`` is None: motion rescoring needs a video, so its photo scores are the plain ones)."""
+def _folder(out_root: Path, model: str) -> Path:
+    return out_root / re.sub(r"[^A-Za-z0-9._-]+", "_", Path(model).stem if Path(model).is_file() else model)
+
+
+def score_model(model: str, out_root: Path, device: str) -> ModelScores:
+    """Predict per frame with ``model`` into ``out_root`` and score both sets through arti3d.eval."""
     detector = Detector.load(model, device)
-    folder = out_root / re.sub(r"[^A-Za-z0-9._-]+", "_", Path(model).stem if Path(model).is_file() else model)
-    if motion is not None:
-        folder = folder.with_name(folder.name + "+motion")
+    folder = _folder(out_root, model)
     t0 = time.perf_counter()
-    n = sum(predict_clip(detector, clip, folder / "realvideo", model, motion)
-            for clip in read_realvideo_clips(REALVIDEO_JSON))
-    if photos is None:
-        n += predict_photos(detector, folder / "doordetect", model)
+    n = sum(predict_clip(detector, clip, folder / "realvideo", model) for clip in read_realvideo_clips(REALVIDEO_JSON))
+    n += predict_photos(detector, folder / "doordetect", model)
     seconds = (time.perf_counter() - t0) / max(n, 1)
     cfg = EvalConfig(protocol="strict")
-    return ModelScores(model=model + (" + motion" if motion is not None else ""),
-                       video=evaluate_paths(folder / "realvideo", REALVIDEO_JSON, cfg),
-                       photos=photos or evaluate_paths(folder / "doordetect", DOORDETECT, cfg),
-                       seconds_per_image=seconds)
+    return ModelScores(model=model, video=evaluate_paths(folder / "realvideo", REALVIDEO_JSON, cfg),
+                       photos=evaluate_paths(folder / "doordetect", DOORDETECT, cfg), seconds_per_image=seconds)
+
+
+def score_runs(model: str, out_root: Path, device: str, threads: int, photos: EvalReport,
+               cache: DetectionCache | None) -> list[ModelScores]:
+    """``analyze`` (default RunConfig) on each whole real video; the results scored by their raw and their video
+    scores (``EvalConfig.score``); ``photos`` stands in for the DoorDetect column."""
+    runner = Runner(model, cache, refresh=False)
+    folder = _folder(out_root, model).with_name(_folder(out_root, model).name + "+run") / "realvideo"
+    cfg = RunConfig(model=model, device=device, threads=threads, formats=())
+    frames, seconds = 0, 0.0
+    for clip in read_realvideo_clips(REALVIDEO_JSON):
+        run = runner.run(clip.video_path, cfg)
+        run.result.save(folder / clip.name / "result.json")
+        frames += run.frames
+        seconds += run.wall_s
+        print(f"{clip.name}: {run.frames} frames, {len(run.result.articulations)} articulation(s), "
+              f"{run.wall_s:.1f} s{' (detections replayed)' if run.cached else ''}", file=sys.stderr, flush=True)
+    return [ModelScores(model=f"{model} + run, {score} score", photos=photos,
+                        video=evaluate_paths(folder, REALVIDEO_JSON, EvalConfig(protocol="strict", score=score)),
+                        seconds_per_image=seconds / max(frames, 1)) for score in ("raw", "video")]
 
 
 def _pct(value: float | None) -> str:
@@ -162,8 +186,11 @@ def main() -> int:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--out", default=None, help="keep the result.json files here (default: a temporary folder)")
     parser.add_argument("--motion", action="store_true",
-                        help="also score each model with its video scores rescored by motion evidence "
-                             "(arti3d.motion_evidence, as arti3d run does); s/image then includes the rescoring")
+                        help="also run arti3d run (analyze, defaults) on each whole video and score its result.json "
+                             "by the raw and by the video score (arti3d eval --score raw|video)")
+    parser.add_argument("--cache", type=Path, default=None,
+                        help="with --motion: detection cache folder (recorded, then replayed; benchmarks/"
+                             "detection_cache.py)")
     args = parser.parse_args()
     if not (REALVIDEO_JSON.is_file() and (DOORDETECT / "dev.txt").is_file()):
         print(f"{SHARED}: realvideo_dev.json or doordetect/dev.txt is absent; nothing to benchmark")
@@ -176,7 +203,8 @@ def main() -> int:
         for m in models:
             scores.append(score_model(m, out_root, args.device))
             if args.motion:
-                scores.append(score_model(m, out_root, args.device, MotionEvidenceConfig(), scores[-1].photos))
+                cache = DetectionCache(args.cache) if args.cache is not None else None
+                scores += score_runs(m, out_root, args.device, args.threads, scores[-1].photos, cache)
     n_clips = len(scores[0].video.per_clip)
     print(f"realvideo_dev.json: {scores[0].video.coverage.frames} frames of {n_clips} videos "
           f"({scores[0].video.recognition.positives} positive, {scores[0].video.recognition.negatives} negative); "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -110,3 +111,66 @@ def test_detection_derived_geometry(rng: np.random.Generator) -> None:
     line = det.rotation_axis_line(64, 48)
     assert line is not None and line.shape == (4,)
     assert det.translation_direction() is None
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_a_schema_1_0_file_still_loads_and_is_upgraded(tmp_path: Path) -> None:
+    # tests/data/result_v1_0.json was written by the 1.0 code (no video_score, source or method)
+    text = (DATA / "result_v1_0.json").read_text(encoding="utf-8")
+    assert '"schema_version": "1.0"' in text and "video_score" not in text and '"method"' not in text
+    old = VideoResult.load(DATA / "result_v1_0.json")
+    assert old.schema_version == "1.1"
+    assert all(d.video_score is None for frame in old.detections for d in frame)
+    assert [(a.source, a.method) for a in old.articulations] == [("detector", None)]
+    again = json.loads(old.save(tmp_path / "again.json").read_text(encoding="utf-8"))
+    assert again["schema_version"] == "1.1" and again["detections"][0][0]["video_score"] is None
+    assert again["articulations"][0]["source"] == "detector" and again["articulations"][0]["method"] is None
+    validate_result_dict(again)
+    assert VideoResult.load(tmp_path / "again.json") == old
+
+
+def test_schema_1_1_round_trips_the_new_fields(rng: np.random.Generator, tmp_path: Path) -> None:
+    res = _result(rng)
+    res = dataclasses.replace(
+        res, detections=tuple(tuple(dataclasses.replace(d, video_score=0.125 * (i + 1)) for d in frame)
+                              for i, frame in enumerate(res.detections)),
+        articulations=tuple(dataclasses.replace(a, source="motion", method="flow") for a in res.articulations))
+    back = VideoResult.load(res.save(tmp_path / "r.json"))
+    assert back == res
+    assert [d.video_score for frame in back.detections for d in frame] == [0.125, 0.25, 0.375]
+    assert (back.articulations[0].source, back.articulations[0].method) == ("motion", "flow")
+
+
+def test_schema_1_1_requires_the_new_fields_and_checks_them(rng: np.random.Generator) -> None:
+    good = _result(rng).to_dict()
+    assert good["schema_version"] == "1.1"
+    for path, key in ((("detections", 0, 0), "video_score"), (("articulations", 0), "source"),
+                      (("articulations", 0), "method")):
+        data = json.loads(json.dumps(good))
+        node = data
+        for p in path:
+            node = node[p]
+        del node[key]
+        with pytest.raises(SchemaError, match=f"'{key}' is a required property"):
+            validate_result_dict(data)
+    for path, key, value in ((("detections", 0, 0), "video_score", 1.5), (("articulations", 0), "source", "hand"),
+                             (("articulations", 0), "method", "guess")):
+        data = json.loads(json.dumps(good))
+        node = data
+        for p in path:
+            node = node[p]
+        node[key] = value
+        with pytest.raises(SchemaError, match=key):
+            validate_result_dict(data)
+
+
+def test_new_fields_are_validated_in_python() -> None:
+    with pytest.raises(ValueError, match="video_score"):
+        FrameDetection(frame_index=0, box_xyxy_px=(0, 0, 1, 1), score=0.5, kind="rotation", video_score=-0.1)
+    art = _result(np.random.default_rng(0)).articulations[0]
+    with pytest.raises(ValueError, match="source"):
+        dataclasses.replace(art, source="hand")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="method"):
+        dataclasses.replace(art, method="guess")  # type: ignore[arg-type]

@@ -165,12 +165,20 @@ class PairFlow:
         return self.displacement_px(points_px) - self.camera_displacement_px(points_px)
 
     def residual_magnitude(self) -> NDArray[np.float32]:
-        """|residual| (h, w) at the analysis size, analysis pixels."""
+        """|residual| (h, w) at the analysis size, analysis pixels (:meth:`residual_px` at every analysis pixel
+        centre, times ``scale``; the homography is applied by broadcasting over rows and columns)."""
         h, w = self.flow.shape[:2]
-        rows, cols = np.mgrid[0:h, 0:w]
-        pts = np.stack([cols.ravel(), rows.ravel()], axis=1) / self.scale
-        cam = self.camera_displacement_px(pts).reshape(h, w, 2) * self.scale
-        return cast("NDArray[np.float32]", np.linalg.norm(self.flow.astype(np.float32) - cam, axis=2))
+        x = (np.arange(w, dtype=np.float64) / self.scale)[None, :]
+        y = (np.arange(h, dtype=np.float64) / self.scale)[:, None]
+        m = self.homography
+        with np.errstate(divide="ignore", invalid="ignore"):
+            den = m[2, 0] * x + m[2, 1] * y + m[2, 2]
+            du = (m[0, 0] * x + m[0, 1] * y + m[0, 2]) / den - x
+            dv = (m[1, 0] * x + m[1, 1] * y + m[1, 2]) / den - y
+        cam_u = np.where(np.isfinite(du), du, 0.0) * self.scale
+        cam_v = np.where(np.isfinite(dv), dv, 0.0) * self.scale
+        f = self.flow.astype(np.float32)
+        return cast("NDArray[np.float32]", np.hypot(f[..., 0] - cam_u, f[..., 1] - cam_v).astype(np.float32))
 
 
 @dataclass(slots=True)

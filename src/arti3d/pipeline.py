@@ -44,7 +44,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
-from arti3d.motion_evidence import MotionEvidenceConfig, rescore_by_motion
+from arti3d.motion_evidence import VideoScoreConfig, video_scores, with_video_scores
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 
 if TYPE_CHECKING:  # torch is imported when a detector is first loaded, so that importing this module stays light
@@ -130,10 +130,11 @@ class RunConfig:
             "masks"``). Either replaces ``articulation.method``.
         flow: settings of the optical flow stage (used by ``method="flow"``).
         articulation: the temporal optimisation's settings.
-        motion: motion evidence that rescales each output detection's score (``arti3d.motion_evidence``: a
-            part that does not move between frames 0.1 s apart keeps a fraction of its score, so per-frame
-            scores say "being articulated here"); None keeps the detector's scores. Tracking and the 3D fit
-            use the detector's scores either way.
+        video_score: settings of each output detection's ``video_score`` (``arti3d.motion_evidence``: up where an
+            accepted articulation explains the detection and the flow shows the part moving at that frame, down
+            where it is static or unexplained), computed after the articulation stage by the methods that
+            articulate ("flow", "masks"; the others leave it None) on the optical flow (built for it when the
+            method built none); None: no video score. ``score`` stays the per-frame score of the paper's protocol.
     """
 
     model: str | None = None
@@ -153,7 +154,7 @@ class RunConfig:
     method: Literal["flow", "masks"] = "flow"
     flow: FlowConfig = field(default_factory=FlowConfig)
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
-    motion: MotionEvidenceConfig | None = field(default_factory=MotionEvidenceConfig)
+    video_score: VideoScoreConfig | None = field(default_factory=VideoScoreConfig)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -404,10 +405,15 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     if flow is not None:
         st.flow_s += flow.stats.seconds
         st.articulate_s -= flow.stats.seconds
-    if cfg.motion is not None:
-        frame = store.provider(info.width, info.height)
-        output = dataclasses.replace(output, detections=tuple(
-            tuple(f) for f in rescore_by_motion(output.detections, frame, stamps, cfg.motion)))
+    if cfg.video_score is not None and cfg.method in ("flow", "masks"):  # the baselines articulate nothing
+        scoring = flow if flow is not None else VideoFlow(
+            store.provider(info.width, info.height), stamps, cfg.flow,
+            exclude=_moving_things(kept, occluders, info.width, info.height))
+        before = scoring.stats.seconds
+        scores = video_scores(kept, output.tracks, output.articulations, scoring, cfg.video_score, occluders)
+        output = dataclasses.replace(output, detections=with_video_scores(output.detections, scores))
+        st.flow_s += scoring.stats.seconds - before
+        st.articulate_s -= scoring.stats.seconds - before
     st.articulate_s += time.perf_counter() - t0
     result = _video_result(source if source_name is None else source_name, info, cfg, indices, stamps, output)
     if out is not None:

@@ -6,7 +6,14 @@ precision). Units follow ``arti3d.conventions``: camera frame in metres, pixels 
 frames, and degrees in these records' angle fields because the records *are* the file format
 (``angle_deg``); use :attr:`Articulation.angles_rad` inside computations.
 
-The JSON layout is described by ``arti3d/schema/result-v1.schema.json`` (:data:`SCHEMA_VERSION`).
+The JSON layout is described by ``arti3d/schema/result-v1.schema.json`` (:data:`SCHEMA_VERSION`), one
+schema for every 1.x version. Versions:
+
+* 1.0: the first layout.
+* 1.1: adds ``video_score`` to each detection (the video-level recognition score, or null), and ``source``
+  ("detector" or "motion") and ``method`` ("flow", "masks" or null) to each articulation. Only additions,
+  so 1.0 files still load: the new fields take their defaults (no video score, source "detector", method
+  unknown) and the loaded record is version 1.1, as is any file it is saved to.
 """
 
 from __future__ import annotations
@@ -34,9 +41,13 @@ from arti3d.io.atomic import write_json_atomic
 from arti3d.io.documents import load_json_document
 
 __all__ = [
+    "ARTICULATION_METHODS",
+    "ARTICULATION_SOURCES",
     "MOTION_TYPES",
     "SCHEMA_VERSION",
     "Articulation",
+    "ArticulationMethod",
+    "ArticulationSource",
     "FitStats",
     "FrameDetection",
     "MotionType",
@@ -47,9 +58,15 @@ __all__ = [
     "validate_result_dict",
 ]
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 MotionType = Literal["rotation", "translation"]
 MOTION_TYPES: tuple[MotionType, ...] = ("rotation", "translation")
+#: Where an articulation's track came from: detections of the detector, or motion where the detector missed.
+ArticulationSource = Literal["detector", "motion"]
+ARTICULATION_SOURCES: tuple[ArticulationSource, ...] = ("detector", "motion")
+#: What explained an articulation's track: its optical flow, or the paper's fit of its masks.
+ArticulationMethod = Literal["flow", "masks"]
+ARTICULATION_METHODS: tuple[ArticulationMethod, ...] = ("flow", "masks")
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -94,6 +111,11 @@ class FrameDetection:
         rotation_axis: (sin t, cos t, offset_px) of the 2D rotation axis relative to the box centre
             (spec section 2.1, with the offset in pixels rather than p / 100), if predicted.
         translation_axis: (sin t, cos t) of the 2D translation axis' line normal, if predicted.
+        video_score: the video-level recognition score in [0, 1]: ``score`` moved up where an accepted
+            articulation explains the detection and the part moves at this frame, down where it is static or
+            unexplained (``arti3d.motion_evidence``, which states the formula); None when not computed
+            (results of schema 1.0, runs with ``RunConfig.video_score=None``). ``score`` stays the per-frame
+            score of the paper's protocol.
     """
 
     frame_index: int
@@ -105,6 +127,7 @@ class FrameDetection:
     plane_offset_m: float | None = None
     rotation_axis: Vec3 | None = None
     translation_axis: Vec2 | None = None
+    video_score: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in MOTION_TYPES:
@@ -114,6 +137,8 @@ class FrameDetection:
             raise ValueError(f"FrameDetection.box_xyxy_px must be xyxy with x1 <= x2, y1 <= y2. Got {self.box_xyxy_px}")
         if not 0.0 <= self.score <= 1.0:
             raise ValueError(f"FrameDetection.score must be in [0, 1]. Got {self.score}")
+        if self.video_score is not None and not 0.0 <= self.video_score <= 1.0:
+            raise ValueError(f"FrameDetection.video_score must be in [0, 1] or None. Got {self.video_score}")
 
     @property
     def type(self) -> MotionType:
@@ -164,6 +189,7 @@ class FrameDetection:
                 zip(("sin", "cos", "offset_px"), self.rotation_axis, strict=True)),
             "translation_axis": None if self.translation_axis is None else dict(
                 zip(("sin", "cos"), self.translation_axis, strict=True)),
+            "video_score": self.video_score,
         }
 
     @classmethod
@@ -182,6 +208,7 @@ class FrameDetection:
                 plane_offset_m=_opt(d.get("plane_offset_m"), float),
                 rotation_axis=None if rot is None else (float(rot["sin"]), float(rot["cos"]), float(rot["offset_px"])),
                 translation_axis=None if tra is None else (float(tra["sin"]), float(tra["cos"])),
+                video_score=_opt(d.get("video_score"), float),
             )
         except KeyError as exc:
             raise SchemaError(f"detection: missing field {exc.args[0]!r}") from exc
@@ -300,6 +327,10 @@ class Articulation:
         moving_frames: (first, last) frame, inclusive, where the part is moving; None if it never moves.
         fit: statistics of the accepted hypothesis.
         confidence: in [0, 1].
+        source: where the track came from: ``"detector"`` (a track of detections; every file of schema 1.0)
+            or ``"motion"`` (a moving region where the detector found nothing).
+        method: what explained the track: ``"flow"`` (its optical flow) or ``"masks"`` (the paper's fit of
+            its masks); None when not recorded (schema 1.0 files, ground truth).
     """
 
     track_id: int
@@ -317,8 +348,15 @@ class Articulation:
     moving_frames: tuple[int, int] | None
     fit: FitStats
     confidence: float
+    source: ArticulationSource = "detector"
+    method: ArticulationMethod | None = None
 
     def __post_init__(self) -> None:
+        if self.source not in ARTICULATION_SOURCES:
+            raise ValueError(f"Articulation.source must be one of {ARTICULATION_SOURCES}. Got {self.source!r}")
+        if self.method is not None and self.method not in ARTICULATION_METHODS:
+            raise ValueError(f"Articulation.method must be one of {ARTICULATION_METHODS} or None. "
+                             f"Got {self.method!r}")
         n = len(self.frames)
         values = self.angle_deg if self.kind == "rotation" else self.displacement_m
         other = self.displacement_m if self.kind == "rotation" else self.angle_deg
@@ -367,7 +405,8 @@ class Articulation:
             "interpolated": list(self.interpolated), "inliers": list(self.inliers), "iou": list(self.iou),
             "axis_lines_px": [None if a is None else list(a) for a in self.axis_lines_px],
             "moving_frames": None if self.moving_frames is None else list(self.moving_frames),
-            "fit": self.fit.to_dict(), "confidence": self.confidence,
+            "fit": self.fit.to_dict(), "confidence": self.confidence, "source": self.source,
+            "method": self.method,
         }
 
     @classmethod
@@ -389,6 +428,8 @@ class Articulation:
                                     for a in d["axis_lines_px"]),
                 moving_frames=None if mv is None else (int(mv[0]), int(mv[1])),
                 fit=FitStats.from_dict(d["fit"]), confidence=float(d["confidence"]),
+                source=cast(ArticulationSource, d.get("source", "detector")),
+                method=cast("ArticulationMethod | None", d.get("method")),
             )
         except KeyError as exc:
             raise SchemaError(f"articulation: missing field {exc.args[0]!r}") from exc
@@ -445,7 +486,8 @@ class VideoResult:
         tracks: tracks built from the detections.
         articulations: accepted articulations.
         config: the settings that produced the result (JSON-ready).
-        schema_version: version of the JSON layout.
+        schema_version: version of the JSON layout; a loaded file of an older 1.x version is upgraded to
+            :data:`SCHEMA_VERSION` (the module docstring lists what each version added).
     """
 
     video: VideoInfo
@@ -475,14 +517,14 @@ class VideoResult:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> VideoResult:
-        """Inverse of :meth:`to_dict` (validates against the schema first)."""
+        """Inverse of :meth:`to_dict` (validates against the schema first; older 1.x layouts are upgraded)."""
         validate_result_dict(d)
         return cls(
             video=VideoInfo.from_dict(d["video"]), camera=Camera.from_dict(d["camera"]),
             detections=tuple(tuple(FrameDetection.from_dict(x) for x in frame) for frame in d["detections"]),
             tracks=tuple(Track.from_dict(t) for t in d["tracks"]),
             articulations=tuple(Articulation.from_dict(a) for a in d["articulations"]),
-            config=dict(d.get("config", {})), schema_version=str(d["schema_version"]),
+            config=dict(d.get("config", {})), schema_version=SCHEMA_VERSION,
         )
 
     def save(self, path: str | Path) -> Path:

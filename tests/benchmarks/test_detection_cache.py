@@ -70,7 +70,7 @@ def test_replay_gives_analyze_the_recorded_detections_and_masks(clip, tmp_path) 
     video, gt = clip
     model_file = tmp_path / "model.pt"
     model_file.write_bytes(b"weights")
-    cfg = RunConfig(formats=(), motion=None, threads=1)
+    cfg = RunConfig(formats=(), video_score=None, threads=1)
     oracle = Oracle(gt)
     rec = cache_mod.Recorder(oracle, _top_left)
     direct = analyze(video, None, cfg, progress=False, detector=rec.detector, segmenter=rec.segmenter)
@@ -102,7 +102,7 @@ def test_changed_video_or_model_misses_the_cache(clip, tmp_path) -> None:
     model_file = tmp_path / "model.pt"
     model_file.write_bytes(b"weights")
     rec = cache_mod.Recorder(Oracle(gt), None)
-    analyze(video, None, RunConfig(formats=(), motion=None, person_mask=False, end=4), progress=False,
+    analyze(video, None, RunConfig(formats=(), video_score=None, person_mask=False, end=4), progress=False,
             detector=rec.detector)
     cache = cache_mod.DetectionCache(tmp_path / "cache")
     cache.store(model_file, video, 1, rec)

@@ -26,7 +26,7 @@ def test_run_threshold_below_the_models_own_is_applied(synthetic_clip, tmp_path)
     clip, _ = synthetic_clip
     torch.manual_seed(0)
     path = save_weights(build_model(HIGH), tmp_path / "high.pt")
-    run = RunConfig(model=str(path), end=3, person_mask=False, score_threshold=0.3, motion=None,
+    run = RunConfig(model=str(path), end=3, person_mask=False, score_threshold=0.3, video_score=None,
                     articulation=KEEP_SCORES)
     low = _scores(analyze(clip, None, run, progress=False))
     assert low and all(0.3 <= s < 0.7 for s in low)  # the model alone (0.7) keeps none of these
@@ -38,7 +38,7 @@ def test_a_detector_passed_in_gets_the_run_threshold_and_keeps_its_own(synthetic
     clip, _ = synthetic_clip
     torch.manual_seed(0)
     detector = Detector(build_model(HIGH))
-    run = RunConfig(end=3, person_mask=False, score_threshold=0.3, motion=None, articulation=KEEP_SCORES)
+    run = RunConfig(end=3, person_mask=False, score_threshold=0.3, video_score=None, articulation=KEEP_SCORES)
     assert _scores(analyze(clip, None, run, progress=False, detector=detector))
     assert detector.model.roi_heads.score_thresh == 0.7  # restored after the run
     assert detector(*_first_frame(clip)) == [[]]  # on its own, the model still drops scores <= 0.7

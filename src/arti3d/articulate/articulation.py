@@ -37,7 +37,7 @@ from arti3d.geometry.axis3d import Axis3D
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane
-from arti3d.results import Articulation, FitStats
+from arti3d.results import Articulation, ArticulationMethod, FitStats
 
 __all__ = ["build_articulation", "local_linear_smooth", "moving_span", "project_line_px", "project_lines_px"]
 
@@ -167,9 +167,10 @@ def _flip_sign(sol: Solution, plane: Plane, values: NDArray[np.float64]) -> bool
     return float(values[-1] - values[0]) < 0
 
 
-def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera,
-                       config: ArticulationConfig) -> Articulation:
-    """The :class:`Articulation` of an accepted solution (conventions in the module docstring)."""
+def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera, config: ArticulationConfig, *,
+                       method: ArticulationMethod | None = None) -> Articulation:
+    """The :class:`Articulation` of an accepted solution (conventions in the module docstring); ``method``:
+    what explained the track ("flow" or "masks"), recorded in ``Articulation.method``."""
     hyp = sol.hypothesis
     values, inliers, interpolated, iou = _span_values(obs, sol, config.smoothing_window)
     plane, centroid, point = _zero_state(sol, float(values[0]))
@@ -206,4 +207,4 @@ def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera,
         interpolated=tuple(bool(x) for x in interpolated), inliers=tuple(bool(x) for x in inliers),
         iou=tuple(float(x) for x in iou), axis_lines_px=lines,
         moving_frames=moving_span(values, obs.span_frames, tol), fit=stats,
-        confidence=float(np.clip(sol.summary.score, 0.0, 1.0)))
+        confidence=float(np.clip(sol.summary.score, 0.0, 1.0)), method=method)

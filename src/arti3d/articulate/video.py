@@ -149,7 +149,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
             sol = solve_track(obs, camera, cfg)
         if sol is None:
             continue
-        articulations.append(build_articulation(obs, sol, camera, cfg))
+        articulations.append(build_articulation(
+            obs, sol, camera, cfg, method="flow" if cfg.method == "flow" and flow is not None else "masks"))
         _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, track.kind, sol.summary.score)
     rescored = _rescore(detections, tracks, articulations, frame_positions, cfg)
     return ArticulationOutput(tracks=tuple(tracks), articulations=tuple(articulations), detections=rescored)

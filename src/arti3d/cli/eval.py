@@ -17,7 +17,7 @@ HELP = ("evaluate result.json predictions against a cached_set_<split>.json or a
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
-    from arti3d.eval import PROTOCOLS
+    from arti3d.eval import PROTOCOLS, SCORES
 
     parser.add_argument("--pred", required=True, help="a result.json, or a folder searched recursively for them")
     parser.add_argument("--gt", required=True,
@@ -26,6 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", choices=PROTOCOLS, default="strict",
                         help="strict (default: every prediction counted) or official (the authors' evaluator, "
                              "quirks included, comparable with the paper)")
+    parser.add_argument("--score", choices=SCORES, default="raw",
+                        help="which detection score is evaluated: raw (default: each detection's per-frame score, "
+                             "the paper's protocol) or video (its video_score: up where an articulation explains "
+                             "the moving part, down where it is static or unexplained; result.json 1.1)")
     parser.add_argument("-o", "--out", default=None,
                         help="folder for metrics.json, tables.txt and pr_<type>.png (default: print the tables only)")
     parser.add_argument("--gt-normals", choices=("auto", "official", "camera"), default="auto",
@@ -60,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         _check_out(Path(args.out))  # before the evaluation, which may take a while
     _check_gt_file(Path(args.gt))
-    report = evaluate_paths(args.pred, args.gt, EvalConfig(protocol=args.protocol), normal_frame=args.gt_normals)
+    report = evaluate_paths(args.pred, args.gt, EvalConfig(protocol=args.protocol, score=args.score),
+                            normal_frame=args.gt_normals)
     sys.stdout.write(format_tables(report))
     if args.out is not None:
         try:

@@ -7,7 +7,7 @@ Frames and units: ``arti3d.conventions``. Entry points: :func:`evaluate_paths` (
 
 from arti3d.eval.ea_score import EaScore, ea_score
 from arti3d.eval.errors import EvalInputError
-from arti3d.eval.evaluation import PROTOCOLS, EvalConfig, EvalReport, evaluate, evaluate_paths
+from arti3d.eval.evaluation import PROTOCOLS, SCORES, EvalConfig, EvalReport, evaluate, evaluate_paths
 from arti3d.eval.ground_truth import GroundTruth, GtFrame, GtPart, load_ground_truth
 from arti3d.eval.matching import LEVELS, MatchConfig, articulation_ap
 from arti3d.eval.metrics3d import Metrics3D, metrics_3d
@@ -19,6 +19,7 @@ from arti3d.eval.voc_ap import voc_ap
 __all__ = [
     "LEVELS",
     "PROTOCOLS",
+    "SCORES",
     "EaScore",
     "EvalConfig",
     "EvalInputError",

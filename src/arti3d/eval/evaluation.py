@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -21,13 +21,17 @@ from arti3d.eval.ea_score import Protocol
 from arti3d.eval.ground_truth import GroundTruth, NormalFrame, load_ground_truth
 from arti3d.eval.matching import LEVELS, PART, ApResult, MatchConfig, articulation_ap
 from arti3d.eval.metrics3d import Metrics3D, metrics_3d
-from arti3d.eval.predictions import Coverage, EvalFrame, PredictionSet, load_predictions, pair_frames
+from arti3d.eval.predictions import Coverage, EvalFrame, PredictionSet, load_predictions, pair_frames, video_scored
 from arti3d.eval.recognition import RecognitionResult, recognition
 from arti3d.results import MOTION_TYPES, MotionType
 
-__all__ = ["PROTOCOLS", "ClipMatches", "EvalConfig", "EvalReport", "evaluate", "evaluate_paths"]
+__all__ = ["PROTOCOLS", "SCORES", "ClipMatches", "EvalConfig", "EvalReport", "evaluate", "evaluate_paths"]
 
 PROTOCOLS: tuple[Protocol, ...] = ("strict", "official")
+Score = Literal["raw", "video"]
+#: Which detection score ranks the predictions: ``raw``, the per-frame ``score`` (the paper's protocol), or
+#: ``video``, the video-level ``video_score`` (``arti3d.motion_evidence``).
+SCORES: tuple[Score, ...] = ("raw", "video")
 #: The authors' result keys (spec 6.4) for each of our (type, level) pairs.
 OFFICIAL_KEY_NAMES = {"rotation": "arti_rot", "translation": "arti_tran"}
 OFFICIAL_LEVEL_NAMES = {"bbox": "bbox", "bbox+axis": "bbox+axis", "bbox+normal": "bbox+normal",
@@ -42,10 +46,16 @@ class EvalConfig:
     """"strict" (every prediction counted; see arti3d.eval.matching) or "official" (the authors' evaluator)."""
     match: MatchConfig = field(default_factory=MatchConfig)
     """AP thresholds (spec 6.4)."""
+    score: Score = "raw"
+    """Which score ranks the detections (AP) and scores the frames (AUROC): "raw", each detection's per-frame
+    ``score`` (the paper's protocol: numbers comparable with the paper use it), or "video", its ``video_score``
+    (detections without one are an error)."""
 
     def __post_init__(self) -> None:
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"EvalConfig.protocol must be one of {PROTOCOLS}. Got {self.protocol!r}")
+        if self.score not in SCORES:
+            raise ValueError(f"EvalConfig.score must be one of {SCORES}. Got {self.score!r}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -97,7 +107,7 @@ class EvalReport:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (fractions in [0, 1], not percentages)."""
         return {
-            "protocol": self.config.protocol, "config": asdict(self.config),
+            "protocol": self.config.protocol, "score": self.config.score, "config": asdict(self.config),
             "gt": {"source": self.gt_source, "format": self.gt_format}, "pred": self.pred_source,
             "coverage": self.coverage.to_dict(), "recognition": self.recognition.to_dict(),
             "ap": self.ap.ap, "npos": self.ap.npos, "detections_counted": self.ap.detections,
@@ -155,9 +165,12 @@ def evaluate(predictions: PredictionSet, gt: GroundTruth, config: EvalConfig | N
     """Evaluate loaded predictions against loaded ground truth.
 
     Raises:
-        EvalInputError: when the predictions refer to clips or frames the ground truth does not have.
+        EvalInputError: when the predictions refer to clips or frames the ground truth does not have, or
+            ``config.score`` is "video" and a detection has no video score.
     """
     cfg = config or EvalConfig()
+    if cfg.score == "video":
+        predictions = video_scored(predictions)
     frames, coverage = pair_frames(predictions, gt)
     ap = articulation_ap(frames, cfg.protocol, _npos(gt, frames, cfg.protocol), cfg.match)
     m3d = None

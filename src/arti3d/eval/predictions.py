@@ -4,7 +4,8 @@ Frame: pixels of each video (boxes xyxy); normals in the OpenCV camera frame (``
 A prediction is matched to ground truth by clip name (the stem of ``video.source``, or the folder holding
 ``result.json`` when that stem is generic) and frame index (``FrameDetection.frame_index``, the official
 frame offset). The evaluated frames are the ground-truth frames of predicted clips that the prediction
-analysed (``video.frame_indices``); :class:`Coverage` reports what was left out.
+analysed (``video.frame_indices``); :class:`Coverage` reports what was left out. :func:`video_scored` ranks the
+detections by their video-level score (``FrameDetection.video_score``) instead of the per-frame ``score``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from arti3d.geometry.axis2d import rescale_line
 from arti3d.results import FrameDetection, VideoResult
 
 __all__ = ["Coverage", "EvalFrame", "PredictionSet", "find_result_files", "load_predictions", "pair_frames",
-           "rescale_detection"]
+           "rescale_detection", "video_scored"]
 
 log = logging.getLogger(__name__)
 
@@ -106,6 +107,27 @@ def load_predictions(path: str | Path, known_clips: Collection[str] | None = Non
         results[clip] = result
         paths[clip] = f
     return PredictionSet(results=results, paths=paths)
+
+
+def video_scored(predictions: PredictionSet) -> PredictionSet:
+    """The predictions with each detection's ``score`` replaced by its ``video_score``, for ``--score video``.
+
+    Raises:
+        EvalInputError: a detection has no video score (a result.json of schema 1.0, or of a run that computed
+            none), naming the file and the detection.
+    """
+    results = {}
+    for clip, result in predictions.results.items():
+        frames = []
+        for i, dets in enumerate(result.detections):
+            for j, det in enumerate(dets):
+                if det.video_score is None:
+                    raise EvalInputError(f"{predictions.paths[clip]}: detections[{i}][{j}] has no video_score "
+                                         f"(schema {result.schema_version} reads null: a file of schema 1.0 or a "
+                                         "run without video scores); score it with --score raw")
+            frames.append(tuple(dataclasses.replace(d, score=float(d.video_score or 0.0)) for d in dets))
+        results[clip] = dataclasses.replace(result, detections=tuple(frames))
+    return PredictionSet(results=results, paths=dict(predictions.paths))
 
 
 def _check_frame_indices(result: VideoResult, path: Path) -> None:

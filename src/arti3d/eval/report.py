@@ -35,7 +35,8 @@ def _pct(value: float | None) -> str:
 def _paper_table(report: EvalReport) -> list[str]:
     cov = report.coverage
     rec = report.recognition
-    head = (f"protocol {report.config.protocol}: {cov.frames} frames of {cov.clips}/{cov.gt_clips} clips "
+    score = "" if report.config.score == "raw" else ", ranked by the video score"
+    head = (f"protocol {report.config.protocol}{score}: {cov.frames} frames of {cov.clips}/{cov.gt_clips} clips "
             f"({rec.positives} positive, {rec.negatives} negative); npos rotation {report.ap.npos['rotation']}, "
             f"translation {report.ap.npos['translation']}")
     cols = " ".join(f"{lv:>9}" for lv in ("bbox", "+axis", "+normal"))

@@ -1,4 +1,5 @@
-"""``result.json``: the versioned result schema (``arti3d/schema/result-v1.schema.json``), via ``VideoResult.save``.
+"""``result.json``: the versioned result schema (``arti3d/schema/result-v1.schema.json``, version
+``arti3d.results.SCHEMA_VERSION``), via ``VideoResult.save``.
 
 Units follow ``arti3d.conventions`` (camera frame, metres, the video's pixels, degrees in ``*_deg`` keys).
 """
