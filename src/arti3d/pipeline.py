@@ -34,7 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm.auto import tqdm
 
-from arti3d.articulate import ArticulationConfig, articulate_video
+from arti3d.articulate import ArticulationConfig, ArticulationOutput, articulate_video
+from arti3d.articulate.flow_normal import FlowNormalConfig, flow_normal_detections
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS, skip_reasons
 from arti3d.export.overlay_video import overlay_size
@@ -61,7 +62,7 @@ ALL_FORMATS: tuple[str, ...] = tuple(WRITERS)
 DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
 
 #: Accepted ``RunConfig.method`` values.
-METHODS: tuple[str, ...] = ("flow", "masks")
+METHODS: tuple[str, ...] = ("flow", "masks", "detector", "flow-normal")
 
 #: Most torch threads the automatic rule picks (the lite model gains little beyond this; see benchmarks/RESULTS.md).
 MAX_AUTO_THREADS = 8
@@ -127,8 +128,13 @@ class RunConfig:
         method: how the video's articulations are found. ``"flow"`` (default): tracks of detections explained by
             the optical flow of their pixels (``ArticulationConfig.method = "flow"``); ``"masks"``: the paper's
             optimisation of reprojected outlines against the detected masks (``ArticulationConfig.method =
-            "masks"``). Either replaces ``articulation.method``.
-        flow: settings of the optical flow stage (used by ``method="flow"``).
+            "masks"``). Either replaces ``articulation.method``. Two of the paper's baselines (Table 2), which
+            find no articulation: ``"detector"``, the per-frame detector alone (its detections above the run's
+            threshold, no tracking, no re-scoring); ``"flow-normal"``, the paper's Flow+Normal baseline
+            (``arti3d.articulate.flow_normal``: boxes, axes and scores from the camera-compensated flow
+            magnitude, normals from the overlapping detections), whose detections replace the detector's.
+        flow: settings of the optical flow stage (used by ``method="flow"`` and ``"flow-normal"``).
+        flow_normal: settings of the Flow+Normal baseline (used by ``method="flow-normal"``).
         articulation: the temporal optimisation's settings.
         video_score: settings of each output detection's ``video_score`` (``arti3d.motion_evidence``: up where an
             accepted articulation explains the detection and the flow shows the part moving at that frame, down
@@ -151,8 +157,9 @@ class RunConfig:
     max_side_px: int = 1280
     batch_size: int = 4
     threads: int | None = None
-    method: Literal["flow", "masks"] = "flow"
+    method: Literal["flow", "masks", "detector", "flow-normal"] = "flow"
     flow: FlowConfig = field(default_factory=FlowConfig)
+    flow_normal: FlowNormalConfig = field(default_factory=FlowNormalConfig)
     articulation: ArticulationConfig = field(default_factory=ArticulationConfig)
     video_score: VideoScoreConfig | None = field(default_factory=VideoScoreConfig)
 
@@ -396,12 +403,15 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
     t0 = time.perf_counter()
     kept = [[d for d in frame if d.score >= threshold] for frame in detections]
-    art_cfg = dataclasses.replace(cfg.articulation, method=cfg.method)
     flow = None
-    if cfg.method == "flow":
-        flow = VideoFlow(store.provider(info.width, info.height), stamps, cfg.flow,
-                         exclude=_moving_things(kept, occluders, info.width, info.height))
-    output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow)
+    if cfg.method in ("flow", "flow-normal"):  # the bottom-up baseline keeps only people out of the homography
+        flow = VideoFlow(store.provider(info.width, info.height), stamps, cfg.flow, exclude=_moving_things(
+            kept if cfg.method == "flow" else [[] for _ in kept], occluders, info.width, info.height))
+    if cfg.method in ("detector", "flow-normal"):
+        output = _baseline_output(cfg, kept, flow, indices, occluders, info.width, info.height)
+    else:
+        art_cfg = dataclasses.replace(cfg.articulation, method="flow" if cfg.method == "flow" else "masks")
+        output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow)
     if flow is not None:
         st.flow_s += flow.stats.seconds
         st.articulate_s -= flow.stats.seconds
@@ -421,6 +431,16 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         _write_outputs(result, out, store, cfg.formats, progress)
         st.export_s += time.perf_counter() - t0
     return result
+
+
+def _baseline_output(cfg: RunConfig, kept: list[list[FrameDetection]], flow: VideoFlow | None,
+                     indices: Sequence[int], occluders: Sequence[NDArray[np.bool_] | None] | None, width: int,
+                     height: int) -> ArticulationOutput:
+    """The detections of the paper's baselines (no tracks, no articulations): ``"detector"``, the kept detections
+    as the detector gave them; ``"flow-normal"``, :func:`arti3d.articulate.flow_normal.flow_normal_detections`."""
+    if cfg.method == "flow-normal" and flow is not None:
+        kept = flow_normal_detections(flow, indices, width, height, kept, occluders, cfg.flow_normal)
+    return ArticulationOutput(tracks=(), articulations=(), detections=tuple(tuple(f) for f in kept))
 
 
 def _moving_things(detections: Sequence[Sequence[FrameDetection]], occluders: Sequence[NDArray[np.bool_] | None] | None,

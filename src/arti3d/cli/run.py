@@ -27,7 +27,7 @@ HELP = ("find the articulating parts in a video, or in each of many, and write r
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
-    from arti3d.pipeline import ALL_FORMATS, RunConfig
+    from arti3d.pipeline import ALL_FORMATS, METHODS, RunConfig
 
     defaults = RunConfig()
     parser.add_argument("inputs", nargs="+", metavar="INPUT",
@@ -59,6 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="T", help="drop detections scoring below T (default: the threshold the model was "
                                           "calibrated for, 0.3 for lite-real-v2, else 0.5)")
     parser.add_argument("--no-person-mask", action="store_true", help="do not segment people as occluders")
+    parser.add_argument("--method", choices=METHODS, default=defaults.method,
+                        help="how articulations are found: flow (tracks of detections explained by the optical "
+                             "flow of their pixels), masks (the paper's optimisation against the detected masks); "
+                             "two of the paper's baselines, which find no articulation: detector (the per-frame "
+                             "detector alone), flow-normal (the paper's Flow+Normal: boxes, axes and scores from "
+                             "the optical flow, normals from the detector)")
     parser.add_argument("--formats", default=",".join(defaults.formats), metavar="LIST",
                         help=f"comma-separated outputs among {','.join(ALL_FORMATS)}")
     parser.add_argument("--threads", type=flags.positive_int, default=defaults.threads, metavar="N",
@@ -100,7 +106,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
                          hfov_deg=args.fov, intrinsics=args.intrinsics, image_fps=args.fps,
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
-                         formats=formats, threads=args.threads)
+                         formats=formats, threads=args.threads, method=args.method)
     except ValueError as exc:
         raise flags.flag_error(exc, _FLAGS) from None
 
