@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.articulate.flow_fit import FlowTrackConfig
+from arti3d.articulate.motion_tracks import MotionTrackConfig
 from arti3d.track.config import TrackerConfig
 
 __all__ = ["ArticulationConfig"]
@@ -35,6 +36,12 @@ class ArticulationConfig:
             :func:`arti3d.articulate.articulate_video`, else as ``"masks"``. ``"masks"``: the paper's
             optimisation, reprojected outlines against the detected masks (spec 5.2).
         flow: settings of the flow explanation.
+        motion_tracks: candidate parts from motion alone (``arti3d.articulate.motion_tracks``), explained like
+            tracks of detections when the method is "flow" and the flow is given.
+        motion_tracker: how those candidates are tracked (their regions change shape as a part turns, so boxes
+            are linked at a lower IoU and shorter tracks are kept).
+        duplicate_iou_min: of two articulations whose moving windows overlap and whose parts' boxes overlap by
+            more than this IoU, only the more confident is kept (``articulate.video.one_per_part``; flow method).
         tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
         num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
         seed: seed of the reference-frame draw; combined with the track id, so a track's result does not
@@ -106,6 +113,9 @@ class ArticulationConfig:
 
     method: Literal["flow", "masks"] = "flow"
     flow: FlowTrackConfig = field(default_factory=FlowTrackConfig)
+    motion_tracks: MotionTrackConfig = field(default_factory=MotionTrackConfig)
+    motion_tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(iou_min=0.2, min_track_frames=5))
+    duplicate_iou_min: float = 0.3
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     num_hypotheses: int = 5
     seed: int = 2020

@@ -137,6 +137,9 @@ class FlowTrackConfig:
         min_range_m: least range of the fitted displacement for a translating part, metres.
         min_explained: least share of the part's flow the chosen candidate must predict.
         min_moving_pairs: fewest frame pairs in which the part moves for it to be articulated at all.
+        evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
+            score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
+            evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
         stretch_gap_s: moving pairs closer in time than this form one stretch of motion; an articulation's
             ``moving_frames`` is its stretch with the most flow (``flow_track.moving_stretch``).
         mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
@@ -152,6 +155,7 @@ class FlowTrackConfig:
     min_range_m: float = 0.03
     min_explained: float = 0.1
     min_moving_pairs: int = 3
+    evidence_pairs: float = 10.0
     mask_weight: float = 1.0
     rotation_uniformity: float = 0.4
     stretch_gap_s: float = 0.5

@@ -341,9 +341,12 @@ def _spread(sol: Solution) -> float:
 def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera,
                         occluders: Sequence[NDArray[np.bool_] | None] | None,
                         config: FlowTrackConfig | None = None,
-                        articulation: ArticulationConfig | None = None) -> FlowTrackFit:
-    """Explain a track by the flow of its pixels and its masks (see the module docstring)."""
+                        articulation: ArticulationConfig | None = None,
+                        min_moving_pairs: int | None = None) -> FlowTrackFit:
+    """Explain a track by the flow of its pixels and its masks (see the module docstring); ``min_moving_pairs``
+    overrides ``config.min_moving_pairs``."""
     cfg = config or FlowTrackConfig()
+    min_moving_pairs = cfg.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
     acfg = articulation or ArticulationConfig()
     ref = _reference(obs, camera, cfg.normal_window)
     if ref is None:
@@ -364,7 +367,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     if result is None:
         return FlowTrackFit(None, None, "static: no pair moves")
     moving = result.moving_pairs
-    if int(moving.sum()) < cfg.min_moving_pairs:
+    if int(moving.sum()) < min_moving_pairs:
         return FlowTrackFit(result, None, f"static: {int(moving.sum())} moving pairs")
     gradient = flow_gradient(samples, moving)
     kinds = _kinds_from_gradient(gradient, cfg)
@@ -403,7 +406,8 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         return FlowTrackFit(result, None, f"the best candidate predicts {agree:.2f} of the flow")
     others = [t for t, _, sol in scored if sol.hypothesis.kind != best.hypothesis.kind]
     lead = float(np.clip((total - max(others)) / max(total, 1e-9), 0.0, 1.0)) if others else 1.0
-    confidence = float(np.clip(agree * (0.5 + 0.5 * lead), 0.0, 1.0))
+    evidence = 1.0 - math.exp(-float(moving.sum()) / cfg.evidence_pairs)
+    confidence = float(np.clip(agree * (0.5 + 0.5 * lead) * evidence, 0.0, 1.0))
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)))
 

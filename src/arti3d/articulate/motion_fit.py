@@ -122,7 +122,7 @@ def summarise_fit(values: NDArray[np.float64], iou: NDArray[np.float64], times: 
     normalised = slope * duration
     if config.motion_model == "two_strokes" and count >= 6:
         two = two_stroke_fit(times[inliers], values[inliers])
-        if two is not None and two[2] > r2:
+        if two is not None and two[2] > r2 + 1e-6:  # genuinely better, not a line split at a break by rounding
             slope, normalised, r2 = two
     score = float(iou[inliers].sum()) / total
     reason = ""

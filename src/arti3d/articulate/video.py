@@ -21,12 +21,14 @@ from arti3d.articulate.articulation import build_articulation
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.articulate.flow_track import solve_track_by_flow
+from arti3d.articulate.motion_tracks import motion_detections
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
+from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.camera import Camera
-from arti3d.results import Articulation, FrameDetection, Track
+from arti3d.results import Articulation, ArticulationMethod, FrameDetection, Track
 from arti3d.track import build_tracks, detection_frame_indices
 
 __all__ = ["ArticulationOutput", "articulate_video", "optimize"]
@@ -104,6 +106,105 @@ def _rescore(detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Tr
     return tuple(tuple(frame_dets) for frame_dets in out)
 
 
+def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame_positions: dict[int, int],
+             span_frames: NDArray[np.int64], camera: Camera, cfg: ArticulationConfig,
+             occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
+             flow: PairSource | None, method: ArticulationMethod,
+             min_moving_pairs: int | None = None) -> Articulation | None:
+    """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks."""
+    obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
+    if obs is None:
+        return None
+    stretch = None
+    if flow is not None:
+        fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs)
+        sol, stretch = fit.solution, fit.moving_positions
+        if sol is None:
+            _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
+            return None
+    else:
+        sol = solve_track(obs, camera, cfg)
+        if sol is None:
+            return None
+    art = build_articulation(obs, sol, camera, cfg, method=method)
+    if stretch is not None:  # the flow says when the part's pixels move: that is the moving window
+        frames = span_frames[list(stretch)]
+        art = dataclasses.replace(art, moving_frames=(int(frames[0]), int(frames[1])))
+    _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
+    return art
+
+
+def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_frames: NDArray[np.int64],
+                          camera: Camera, cfg: ArticulationConfig,
+                          occluders: Sequence[NDArray[np.bool_] | None] | None,
+                          timestamps_s: Sequence[float] | None, flow: PairSource,
+                          first_id: int) -> list[tuple[Articulation, tuple[float, float, float, float] | None]]:
+    """Articulations of the tracks of moving regions (``arti3d.articulate.motion_tracks``), ``source="motion"``,
+    each with its part's box.
+
+    Their tracks are not in :attr:`ArticulationOutput.tracks` (their records are not detections); their ids
+    continue after the detector tracks' ids."""
+    records = motion_detections(flow, len(detections), camera.width, camera.height, detections, occluders,
+                                [int(f) for f in span_frames], cfg.motion_tracks)
+    positions = {int(f): p for p, f in enumerate(span_frames)}
+    out = []
+    motion_tracks = [dataclasses.replace(t, track_id=first_id + k)
+                     for k, t in enumerate(build_tracks(records, cfg.motion_tracker))]
+    for track in motion_tracks:
+        art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
+                       cfg.motion_tracks.min_moving_pairs)
+        if art is not None:
+            box = _part_box(art, records, motion_tracks, positions)
+            art = dataclasses.replace(art, source="motion",
+                                      confidence=art.confidence * cfg.motion_tracks.confidence_factor)
+            out.append((art, box))
+    return out
+
+
+def one_per_part(articulations: Sequence[Articulation],
+                 boxes: dict[int, tuple[float, float, float, float] | None], iou_min: float) -> list[Articulation]:
+    """The articulations with the duplicates of a moving part removed: of two whose moving windows overlap and
+    whose parts' boxes (``boxes[track_id]``: the median box of the track's records in the moving window) overlap
+    with an IoU above ``iou_min``, the more confident is kept. The order of ``articulations`` is kept."""
+    kept: list[Articulation] = []
+    for art in sorted(articulations, key=lambda a: -a.confidence):
+        box = boxes[art.track_id]
+        duplicate = False
+        for other in kept:
+            if not _windows_overlap(art.moving_frames, other.moving_frames):
+                continue
+            ob = boxes[other.track_id]
+            if box is not None and ob is not None and float(box_iou([box], [ob])[0, 0]) > iou_min:
+                duplicate = True
+                break
+        if not duplicate:
+            kept.append(art)
+    order = {a.track_id: i for i, a in enumerate(articulations)}
+    return sorted(kept, key=lambda a: order[a.track_id])
+
+
+def _windows_overlap(a: tuple[int, int] | None, b: tuple[int, int] | None) -> bool:
+    if a is None or b is None:
+        return True
+    return a[0] <= b[1] and b[0] <= a[1]
+
+
+def _part_box(art: Articulation, detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Track],
+              frame_positions: dict[int, int]) -> tuple[float, float, float, float] | None:
+    """The median box of the track's records inside the articulation's moving window (all of them if none)."""
+    track = next((t for t in tracks if t.track_id == art.track_id), None)
+    if track is None:
+        return None
+    lo, hi = art.moving_frames if art.moving_frames is not None else (track.frames[0], track.frames[-1])
+    boxes = [detections[frame_positions[f]][j].box_xyxy_px for f, j in zip(track.frames, track.detection_indices,
+                                                                          strict=True) if lo <= f <= hi]
+    if not boxes:
+        boxes = [detections[frame_positions[f]][j].box_xyxy_px
+                 for f, j in zip(track.frames, track.detection_indices, strict=True)]
+    m = np.median(np.asarray(boxes, dtype=np.float64), axis=0)
+    return (float(m[0]), float(m[1]), float(m[2]), float(m[3]))
+
+
 def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Camera,
                      config: ArticulationConfig | None = None, *,
                      occluders: Sequence[NDArray[np.bool_] | None] | None = None,
@@ -134,24 +235,22 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     span_frames = position_frame_indices(known)
     frame_positions = {int(f): p for p, f in enumerate(known) if f is not None}
     tracks = build_tracks(detections, cfg.tracker)
+    use_flow = cfg.method == "flow" and flow is not None
+    method: ArticulationMethod = "flow" if use_flow else "masks"
     articulations: list[Articulation] = []
     for track in tracks:
-        obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
-        if obs is None:
-            continue
-        if cfg.method == "flow" and flow is not None:
-            fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow)
-            sol = fit.solution
-            if sol is None:
-                _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
-                continue
-        else:
-            sol = solve_track(obs, camera, cfg)
-        if sol is None:
-            continue
-        articulations.append(build_articulation(
-            obs, sol, camera, cfg, method="flow" if cfg.method == "flow" and flow is not None else "masks"))
-        _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, track.kind, sol.summary.score)
+        art = _explain(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s,
+                       flow if use_flow else None, method)
+        if art is not None:
+            articulations.append(art)
+    if use_flow and flow is not None and cfg.motion_tracks.enabled:
+        boxes = {a.track_id: _part_box(a, detections, tracks, frame_positions) for a in articulations}
+        first_id = max((t.track_id for t in tracks), default=-1) + 1
+        for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,
+                                              first_id):
+            articulations.append(art)
+            boxes[art.track_id] = box
+        articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min)
     rescored = _rescore(detections, tracks, articulations, frame_positions, cfg)
     return ArticulationOutput(tracks=tuple(tracks), articulations=tuple(articulations), detections=rescored)
 

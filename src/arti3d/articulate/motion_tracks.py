@@ -1,0 +1,171 @@
+"""Candidate parts from motion alone, for where the detector misses. Frame: working pixels; camera metres.
+
+For every analysed frame with a flow partner, the camera-compensated flow magnitude (``arti3d.flow``) marks
+the pixels that move relative to the room: above ``min_flow_px`` and ``noise_factor`` times the frame's median,
+on textured pixels, outside people (their masks grown, as flow bleeds across an arm's outline). After a
+morphological closing, each connected region larger than ``min_area_frac`` of the image that touches the
+neighbourhood of a person (when the frame has a person mask: parts are moved by hands; without one, any
+region) becomes a detection-like record: its box and mask, the plane of the detector's best-overlapping
+detection in that frame when there is one, else a plane facing the camera at ``default_depth_m``. These
+records are tracked like detections and explained by their flow like any track
+(:func:`arti3d.articulate.flow_track.solve_track_by_flow`); their articulations say ``source="motion"``.
+
+A region of moving pixels is the moving share of the part (pixels near a hinge move little), which is what the
+flow fit needs; its box is smaller than the part's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.articulate.flow_fit import PairSource
+from arti3d.geometry.boxes import box_iou
+from arti3d.geometry.masks import mask_to_rle
+from arti3d.results import FrameDetection
+
+__all__ = ["MotionTrackConfig", "motion_detections"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MotionTrackConfig:
+    """Settings of the motion candidates (see the module docstring).
+
+    Attributes:
+        enabled: build them at all.
+        min_flow_px: least camera-compensated flow of a moving pixel, working pixels.
+        noise_factor: ... and at least this many times the frame's median flow magnitude.
+        min_texture: least structure-tensor eigenvalue of a moving pixel (``arti3d.flow.PairFlow.texture``).
+        min_area_frac: least area of a moving region, as a fraction of the image.
+        person_grow_frac: people's masks are grown by this fraction of the image diagonal before their pixels
+            are removed.
+        person_reach_frac: a region must come within this fraction of the image diagonal of a person, when the
+            frame has a person mask.
+        default_depth_m: depth of the plane given to a region that overlaps no detection.
+        score: the score of the records (they are not detections: tracking needs one).
+        min_moving_pairs: fewest moving frame pairs a motion track needs to be explained at all (more than a
+            track of detections needs: a moving region is weaker evidence of a part than a detection).
+        confidence_factor: its articulation's confidence is multiplied by this, so that where the detector found
+            the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident).
+    """
+
+    enabled: bool = True
+    min_flow_px: float = 1.5
+    noise_factor: float = 4.0
+    min_texture: float = 1.0
+    min_area_frac: float = 0.015
+    person_grow_frac: float = 0.02
+    person_reach_frac: float = 0.12
+    default_depth_m: float = 2.0
+    score: float = 0.5
+    min_moving_pairs: int = 10
+    confidence_factor: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
+                and self.person_grow_frac >= 0 and self.person_reach_frac > 0 and self.default_depth_m > 0
+                and 0 < self.score <= 1):
+            raise ValueError("MotionTrackConfig: min_flow_px > 0, noise_factor >= 0, 0 < min_area_frac < 1, "
+                             "person_grow_frac >= 0, person_reach_frac > 0, default_depth_m > 0 and "
+                             "0 < score <= 1 are needed")
+
+
+def _resized(mask: NDArray[np.bool_], width: int, height: int) -> NDArray[np.bool_]:
+    return np.asarray(cv2.resize(mask.astype(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0)
+
+
+def _dilated(mask: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:
+    if radius <= 0:
+        return mask
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    return np.asarray(cv2.dilate(mask.astype(np.uint8), kernel) > 0)
+
+
+def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTrackConfig,
+                   diagonal: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None]:
+    """Moving pixels at the analysis size, and the (grown) person mask there."""
+    magnitude = pair.residual_magnitude()  # type: ignore[attr-defined]
+    scale = float(pair.scale)  # type: ignore[attr-defined]
+    texture = np.asarray(pair.texture, dtype=np.float32)  # type: ignore[attr-defined]
+    h, w = magnitude.shape
+    threshold = max(cfg.min_flow_px * scale, cfg.noise_factor * float(np.median(magnitude)))
+    moving = (magnitude > threshold) & (texture >= cfg.min_texture)
+    grown = None
+    if person is not None:
+        grown = _dilated(_resized(person, w, h), max(1, round(cfg.person_grow_frac * diagonal * scale)))
+        moving &= ~grown
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+    closed = cv2.morphologyEx(moving.astype(np.uint8), cv2.MORPH_CLOSE, kernel)
+    opened = cv2.morphologyEx(closed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    return np.asarray(opened > 0), grown
+
+
+def motion_detections(flow: PairSource, count: int, width: int, height: int,
+                      detections: Sequence[Sequence[FrameDetection]],
+                      occluders: Sequence[NDArray[np.bool_] | None] | None,
+                      frame_indices: Sequence[int], config: MotionTrackConfig | None = None,
+                      ) -> list[list[FrameDetection]]:
+    """Detection-like records of the moving regions of each analysed frame (see the module docstring).
+
+    Args:
+        flow: the video's flow (``arti3d.flow.VideoFlow``).
+        count: analysed frames.
+        width, height: the working frames' size.
+        detections: the detector's detections per analysed frame (their planes are borrowed).
+        occluders: person masks per analysed frame (working size) or None.
+        frame_indices: the video frame index of each analysed frame.
+        config: settings.
+    """
+    cfg = config or MotionTrackConfig()
+    out: list[list[FrameDetection]] = [[] for _ in range(count)]
+    if not cfg.enabled:
+        return out
+    diagonal = math.hypot(width, height)
+    for p in range(count):
+        q = flow.partner(p)
+        if q is None:
+            continue
+        pair = flow.pair(p, q)
+        person = None if occluders is None else occluders[p]
+        moving, grown = _moving_pixels(pair, person, cfg, diagonal)
+        h, w = moving.shape
+        sx, sy = width / w, height / h
+        labels, stats = cv2.connectedComponentsWithStats(moving.astype(np.uint8), connectivity=8)[1:3]
+        reach = None
+        if grown is not None and grown.any():
+            reach = _dilated(grown, max(1, round(cfg.person_reach_frac * diagonal / sx)))
+        for label in range(1, stats.shape[0]):
+            x, y, bw, bh, area = (int(v) for v in stats[label])
+            if area < cfg.min_area_frac * w * h:
+                continue
+            region = labels == label
+            if reach is not None and not (region & reach).any():
+                continue
+            box = (x * sx, y * sy, min((x + bw) * sx, width), min((y + bh) * sy, height))
+            mask = _resized(region, width, height)
+            normal, offset = _borrowed_plane(box, detections[p], cfg.default_depth_m)
+            out[p].append(FrameDetection(frame_index=int(frame_indices[p]), box_xyxy_px=box, score=cfg.score,
+                                         kind="rotation", mask=mask_to_rle(mask), plane_normal=normal,
+                                         plane_offset_m=offset))
+    return out
+
+
+def _borrowed_plane(box: tuple[float, float, float, float], detections: Sequence[FrameDetection],
+                    depth_m: float) -> tuple[tuple[float, float, float], float]:
+    """The plane of the detection overlapping ``box`` most (box IoU > 0.1), else one facing the camera."""
+    best, best_iou = None, 0.1
+    for det in detections:
+        if det.plane_normal is None or det.plane_offset_m is None:
+            continue
+        iou = float(box_iou(np.asarray([box]), np.asarray([det.box_xyxy_px]))[0, 0])
+        if iou > best_iou:
+            best, best_iou = det, iou
+    if best is not None:
+        assert best.plane_normal is not None and best.plane_offset_m is not None
+        return best.plane_normal, float(best.plane_offset_m)
+    return (0.0, 0.0, 1.0), float(depth_m)

@@ -1,0 +1,170 @@
+"""``articulate_video`` with the flow method on rendered frames (a textured door turning over a textured room, its
+real DIS flow), and ``one_per_part``, which keeps one articulation per moving part."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from arti3d.articulate import ArticulationConfig, articulate_video
+from arti3d.articulate.video import one_per_part
+from arti3d.flow import VideoFlow
+from arti3d.geometry.axis2d import line_params_from_points
+from arti3d.geometry.axis3d import Axis3D
+from arti3d.geometry.boxes import mask_to_box
+from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import mask_to_rle, polygon_to_mask
+from arti3d.geometry.motion import rotate_points, rotation_matrices
+from arti3d.geometry.plane import Plane
+from arti3d.results import Articulation, FitStats, FrameDetection
+
+W, H, N = 320, 240, 30
+TIMES = [k / 30 for k in range(N)]
+#: The door: 0.5 x 0.8 m, its vertical hinge on its left edge 2.2 m ahead, turned 25 degrees towards the camera;
+#: positive angles (right-hand rule about the camera's y axis, which points down) open it further towards it.
+HINGE_POINT = np.array([-0.25, 0.0, 2.2])
+HINGE_DIRECTION = np.array([0.0, 1.0, 0.0])
+YAW_DEG = 25.0
+OPENING_DEG = 40.0
+
+
+def _texture(rng: np.random.Generator, h: int, w: int) -> NDArray[np.uint8]:
+    """Blurred uniform noise stretched to a standard deviation of 45 grey levels."""
+    noise = cv2.GaussianBlur(rng.uniform(0, 255, (h, w)).astype(np.float32), (0, 0), 1.5)
+    return np.clip((noise - noise.mean()) / noise.std() * 45 + 128, 0, 255).astype(np.uint8)
+
+
+def _door_corners() -> NDArray[np.float64]:
+    right = rotation_matrices(HINGE_DIRECTION, [math.radians(YAW_DEG)])[0] @ np.array([1.0, 0.0, 0.0])
+    top, bottom = HINGE_POINT - 0.4 * HINGE_DIRECTION, HINGE_POINT + 0.4 * HINGE_DIRECTION
+    return np.array([top, top + 0.5 * right, bottom + 0.5 * right, bottom])
+
+
+def _clip(camera: Camera, opening_deg: float, seed: int = 0
+          ) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
+    """RGB frames of the door turning by ``opening_deg`` over the clip, and one exact detection per frame (mask,
+    box, plane) with a deliberately wrong 2D rotation axis: horizontal through the box centre."""
+    rng = np.random.default_rng(seed)
+    room, panel = _texture(rng, H, W), _texture(rng, 160, 100)
+    panel_corners = np.array([[0, 0], [99, 0], [99, 159], [0, 159]], dtype=np.float32)
+    angles = np.radians(np.linspace(0.0, opening_deg, N))
+    frames, detections = [], []
+    for k, angle in enumerate(angles):
+        corners = rotate_points(_door_corners(), HINGE_POINT, HINGE_DIRECTION, [angle])[0]
+        quad = camera.project(corners)
+        to_image = cv2.getPerspectiveTransform(panel_corners, quad.astype(np.float32))
+        warped = cv2.warpPerspective(panel, to_image, (W, H), flags=cv2.INTER_LINEAR)
+        cover = cv2.warpPerspective(np.full_like(panel, 255), to_image, (W, H), flags=cv2.INTER_LINEAR) / 255.0
+        frames.append(np.repeat((cover * warped + (1 - cover) * room).astype(np.uint8)[:, :, None], 3, axis=2))
+        mask = polygon_to_mask(quad, H, W)
+        box = mask_to_box(mask)
+        assert box is not None
+        centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
+        plane = Plane.from_point_normal(corners.mean(axis=0), np.cross(corners[1] - corners[0],
+                                                                       corners[3] - corners[0]))
+        wrong_axis = line_params_from_points(centre - [30.0, 0.0], centre + [30.0, 0.0], centre)
+        detections.append([FrameDetection(frame_index=k, box_xyxy_px=box, score=0.9, kind="rotation",
+                                          mask=mask_to_rle(mask), plane_normal=plane.normal,
+                                          plane_offset_m=plane.offset_m, rotation_axis=wrong_axis)])
+    return frames, detections
+
+
+def _video_flow(frames: list[NDArray[np.uint8]], detections: list[list[FrameDetection]]) -> VideoFlow:
+    """The pipeline's flow: detected boxes (grown by 10 %) kept out of the camera homography."""
+
+    def exclude(i: int) -> NDArray[np.bool_]:
+        mask = np.zeros((H, W), dtype=bool)
+        for det in detections[i]:
+            x1, y1, x2, y2 = det.box_xyxy_px
+            px, py = 0.1 * (x2 - x1), 0.1 * (y2 - y1)
+            mask[max(0, int(y1 - py)):math.ceil(y2 + py), max(0, int(x1 - px)):math.ceil(x2 + px)] = True
+        return mask
+
+    return VideoFlow(lambda i: frames[i], TIMES, exclude=exclude)
+
+
+@pytest.fixture
+def small_camera() -> Camera:
+    return Camera.default(W, H)
+
+
+def test_turning_door_is_one_rotation_about_its_hinge(small_camera: Camera) -> None:
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    flow = _video_flow(frames, detections)
+    out = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow)
+    assert len(out.tracks) == 1
+    (art,) = out.articulations  # a motion candidate of the same moving region is dropped by one_per_part
+    assert art.kind == "rotation" and art.source == "detector" and art.method == "flow"
+    direction = np.asarray(art.axis.direction)
+    # the detector's axis is horizontal: the flow puts it back on the hinge (measured: 0.0 degrees, 0 cm)
+    assert math.degrees(math.acos(min(1.0, abs(float(direction @ HINGE_DIRECTION))))) < 5.0
+    hinge_offset = np.asarray(art.axis.point_m) - HINGE_POINT
+    assert float(np.linalg.norm(hinge_offset - (hinge_offset @ direction) * direction)) < 0.05
+    assert art.angle_deg is not None and art.frames == tuple(range(N))
+    assert float(np.ptp(art.angle_deg)) == pytest.approx(OPENING_DEG, rel=0.15)  # measured: 38.9 degrees
+    assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] == N - 1
+    assert flow.stats.pairs == N - 1  # one flow per frame, shared by the fit and the motion candidates
+    # the explained detections get the 2D axis re-projected from the 3D one: now near vertical, (sin t, cos t) ~ (0, 1)
+    for frame in out.detections:
+        assert frame[0].score == 0.9
+        assert frame[0].rotation_axis is not None and abs(frame[0].rotation_axis[0]) < math.sin(math.radians(10.0))
+
+
+def test_static_door_gets_no_articulation(small_camera: Camera) -> None:
+    frames, detections = _clip(small_camera, 0.0)
+    out = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES,
+                           flow=_video_flow(frames, detections))
+    assert len(out.tracks) == 1 and out.articulations == ()  # report nothing where nothing moves
+    assert all(frame[0].score == pytest.approx(0.9 * ArticulationConfig().unexplained_score_factor)
+               for frame in out.detections)
+
+
+# --------------------------------------------------------------------------------------------- one_per_part
+def _articulation(track_id: int, confidence: float, moving: tuple[int, int] | None) -> Articulation:
+    frames = tuple(range(20))
+    n = len(frames)
+    return Articulation(
+        track_id=track_id, kind="rotation", axis=Axis3D.from_point_direction([0.0, 0.0, 2.0], [0.0, 1.0, 0.0]),
+        plane=Plane.from_normal_offset([0.0, 0.0, 1.0], 2.0), reference_frame=0, frames=frames,
+        angle_deg=tuple(float(i) for i in range(n)), interpolated=(False,) * n, inliers=(True,) * n,
+        iou=(0.9,) * n, axis_lines_px=(None,) * n, moving_frames=moving,
+        fit=FitStats(r2=0.9, slope=1.0, slope_unit="deg/s", inlier_fraction=1.0, mean_iou=0.9, score=0.8),
+        confidence=confidence, method="flow")
+
+
+PART = (100.0, 50.0, 200.0, 200.0)
+#: The moving share of the same part (IoU 0.6 with it) and a part elsewhere.
+SAME_PART = (100.0, 50.0, 160.0, 200.0)
+ELSEWHERE = (220.0, 50.0, 300.0, 200.0)
+
+
+def test_of_two_articulations_of_one_part_the_more_confident_is_kept() -> None:
+    detector, motion = _articulation(0, 0.4, (0, 12)), _articulation(1, 0.7, (5, 19))
+    kept = one_per_part([detector, motion], {0: PART, 1: SAME_PART}, iou_min=0.3)
+    assert kept == [motion]
+    kept = one_per_part([motion, detector], {0: PART, 1: SAME_PART}, iou_min=0.3)
+    assert kept == [motion]
+    # IoU 0.6 is not above 0.6: not a duplicate
+    assert one_per_part([detector, motion], {0: PART, 1: SAME_PART}, iou_min=0.6) == [detector, motion]
+
+
+@pytest.mark.parametrize(("moving", "boxes"), [
+    (((0, 8), (10, 19)), (PART, SAME_PART)),  # one part moving twice: open, then close again later
+    (((0, 12), (5, 19)), (PART, ELSEWHERE)),  # two parts moving at once
+    (((0, 12), (5, 19)), (PART, None)),  # no box: nothing to compare
+], ids=["disjoint-in-time", "disjoint-in-space", "no-box"])
+def test_articulations_apart_in_time_or_space_are_both_kept(moving: tuple[tuple[int, int], ...],
+                                                            boxes: tuple[tuple[float, ...] | None, ...]) -> None:
+    first, second = _articulation(3, 0.4, moving[0]), _articulation(7, 0.7, moving[1])
+    # the order of the input is kept
+    assert one_per_part([first, second], {3: boxes[0], 7: boxes[1]}, iou_min=0.3) == [first, second]  # type: ignore[dict-item]
+
+
+def test_an_articulation_without_a_moving_window_overlaps_every_other() -> None:
+    still, moving = _articulation(0, 0.4, None), _articulation(1, 0.7, (5, 19))
+    assert one_per_part([still, moving], {0: PART, 1: SAME_PART}, iou_min=0.3) == [moving]
+    assert one_per_part([], {}, iou_min=0.3) == []

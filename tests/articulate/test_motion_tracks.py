@@ -1,0 +1,114 @@
+"""Candidate parts from motion alone, on rendered frames whose flow is real: a textured rectangle that rests, then
+slides over a textured background (DIS flow, ``arti3d.flow.VideoFlow``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cv2
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_detections
+from arti3d.flow import VideoFlow
+from arti3d.geometry.boxes import box_iou
+from arti3d.geometry.masks import rle_to_mask
+from arti3d.results import FrameDetection
+
+from .flow_scenes import X0, X1, Y0, Y1, H, W, texture
+
+FRAMES = 14
+#: The rectangle rests until frame 6, then slides right by 3 px a frame (9 px per flow pair at 30 fps).
+START = 6
+TIMES = [k / 30 for k in range(FRAMES)]
+
+
+def _left(k: int) -> float:
+    return X0 + 3.0 * max(0, k - START)
+
+
+def _frames(seed: int = 0) -> list[NDArray[np.uint8]]:
+    rng = np.random.default_rng(seed)
+    background, part = texture(rng, H, W), texture(rng, Y1 - Y0, X1 - X0)
+    frames = []
+    for k in range(FRAMES):
+        place = np.array([[1.0, 0.0, _left(k)], [0.0, 1.0, Y0]])
+        warped = cv2.warpAffine(part, place, (W, H), flags=cv2.INTER_LINEAR)
+        inside = cv2.warpAffine(np.ones_like(part), place, (W, H), flags=cv2.INTER_NEAREST) > 0
+        frames.append(np.repeat(np.where(inside, warped, background)[:, :, None], 3, axis=2))
+    return frames
+
+
+@pytest.fixture(scope="module")
+def flow() -> VideoFlow:
+    frames = _frames()
+    return VideoFlow(lambda i: frames[i], TIMES)
+
+
+def _records(flow: VideoFlow, detections: list[list[FrameDetection]] | None = None,
+             occluders: list[NDArray[np.bool_] | None] | None = None,
+             config: MotionTrackConfig | None = None) -> list[list[FrameDetection]]:
+    return motion_detections(flow, FRAMES, W, H, detections or [[] for _ in range(FRAMES)], occluders,
+                             list(range(100, 100 + FRAMES)), config)
+
+
+def _moves(p: int, flow: VideoFlow) -> bool:
+    q = flow.partner(p)
+    return q is not None and _left(q) != _left(p)
+
+
+def test_the_sliding_rectangle_is_found_where_it_moves(flow: VideoFlow) -> None:
+    out = _records(flow)
+    assert len(out) == FRAMES
+    for p, frame in enumerate(out):
+        if not _moves(p, flow):  # pairs 0-3 (the rectangle rests until 6) and the last frame (no partner)
+            assert frame == [], p
+            continue
+        assert len(frame) == 1, p
+        rec = frame[0]
+        assert rec.frame_index == 100 + p and rec.score == MotionTrackConfig().score and rec.kind == "rotation"
+        part = (_left(p), float(Y0), _left(p) + (X1 - X0), float(Y1))  # where it is in the pair's first frame
+        assert float(box_iou([rec.box_xyxy_px], [part])[0, 0]) > 0.5, (p, rec.box_xyxy_px, part)
+        assert rec.mask is not None and rle_to_mask(rec.mask).shape == (H, W)
+        # no detection to borrow a plane from: one facing the camera at the default depth
+        assert rec.plane_normal == (0.0, 0.0, 1.0) and rec.plane_offset_m == MotionTrackConfig().default_depth_m
+    assert sum(bool(frame) for frame in out) == sum(_moves(p, flow) for p in range(FRAMES))  # pairs 4-12
+
+
+def test_a_person_covering_the_rectangle_removes_it(flow: VideoFlow) -> None:
+    person = np.zeros((H, W), dtype=bool)
+    person[Y0 - 5:Y1 + 5, X0 - 5:X1 + 40] = True  # the rectangle over its whole slide
+    assert all(frame == [] for frame in _records(flow, occluders=[person] * FRAMES))
+
+
+def test_a_moving_region_must_be_near_a_person_when_there_is_one(flow: VideoFlow) -> None:
+    far, near = np.zeros((H, W), dtype=bool), np.zeros((H, W), dtype=bool)
+    far[:, W - 10:] = True  # the right edge: 40+ px from the rectangle (reach: 12 % of the diagonal, 36 px)
+    near[Y1:Y1 + 10, X0:X1] = True  # a hand just below it
+    assert all(frame == [] for frame in _records(flow, occluders=[far] * FRAMES))
+    found = _records(flow, occluders=[near] * FRAMES)
+    assert [bool(frame) for frame in found] == [_moves(p, flow) for p in range(FRAMES)]
+
+
+def test_the_plane_of_an_overlapping_detection_is_borrowed(flow: VideoFlow) -> None:
+    part = FrameDetection(frame_index=0, box_xyxy_px=(float(X0), float(Y0), float(X1 + 30), float(Y1)), score=0.9,
+                          kind="translation", plane_normal=(0.6, 0.0, 0.8), plane_offset_m=1.5)
+    elsewhere = FrameDetection(frame_index=0, box_xyxy_px=(0.0, 0.0, 30.0, 30.0), score=0.9, kind="rotation",
+                               plane_normal=(0.0, 0.0, 1.0), plane_offset_m=3.0)
+    dets = [[dataclasses.replace(elsewhere, frame_index=100 + p), dataclasses.replace(part, frame_index=100 + p)]
+            for p in range(FRAMES)]
+    out = _records(flow, detections=dets)
+    moving = [frame[0] for frame in out if frame]
+    assert moving and all(r.plane_normal == (0.6, 0.0, 0.8) and r.plane_offset_m == 1.5 for r in moving)
+
+
+def test_disabled_candidates_are_none(flow: VideoFlow) -> None:
+    assert _records(flow, config=MotionTrackConfig(enabled=False)) == [[] for _ in range(FRAMES)]
+
+
+@pytest.mark.parametrize("kwargs", [{"min_flow_px": 0.0}, {"min_area_frac": 1.0}, {"score": 0.0},
+                                    {"default_depth_m": -1.0}, {"person_reach_frac": 0.0}])
+def test_config_rejects_bad_values(kwargs: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match="MotionTrackConfig: min_flow_px > 0"):
+        MotionTrackConfig(**kwargs)  # type: ignore[arg-type]
