@@ -210,3 +210,28 @@ def test_shipped_models_carry_their_run_threshold():
     assert Detector.load("lite-real-v2").run_score_threshold == pytest.approx(0.3)
     assert Detector.load("lite-synth-v1").run_score_threshold is None
     assert RunConfig().score_threshold is None
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_bf16_autocast_only_where_the_cpu_runs_bf16(lite_model, native: bool, monkeypatch: pytest.MonkeyPatch):
+    """The lite preset asks for bf16 autocast; it is used on a CPU with native bf16 and not on one that would
+    emulate it (~10x slower than fp32 on an AVX2-only CPU)."""
+    from arti3d.detect import detector as detector_module
+
+    det = Detector(lite_model)
+    assert det.config.autocast_cpu_bf16
+    monkeypatch.setattr(detector_module, "cpu_runs_bf16", lambda: native)
+    with torch.inference_mode(), det._autocast():
+        out = torch.nn.functional.linear(torch.ones(1, 4), torch.ones(2, 4))
+    assert out.dtype == (torch.bfloat16 if native else torch.float32)
+
+
+def test_cpu_runs_bf16_follows_the_cpu_probes(monkeypatch: pytest.MonkeyPatch):
+    from arti3d.detect import precision
+
+    for avx512_bf16, amx, expected in ((False, False, False), (True, False, True), (False, True, True)):
+        precision.cpu_runs_bf16.cache_clear()
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v, raising=False)
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v, raising=False)
+        assert precision.cpu_runs_bf16() is expected
+    precision.cpu_runs_bf16.cache_clear()

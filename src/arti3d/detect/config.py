@@ -115,7 +115,8 @@ class DetectorConfig:
     box_loss_beta: float = 0.0
     """Smooth-L1 beta of the box-regression loss (0 = L1 as detectron2)."""
     autocast_cpu_bf16: bool = False
-    """Run inference under bfloat16 autocast on CPU."""
+    """Run inference under bfloat16 autocast on CPU, where the CPU runs bf16 natively
+    (:func:`arti3d.detect.precision.cpu_runs_bf16`; elsewhere emulated bf16 is ~10x slower than fp32)."""
 
     def __post_init__(self) -> None:
         positive_ints = ("fpn_channels", "size_divisibility", "rpn_pre_nms_top_n_train", "rpn_pre_nms_top_n_test",

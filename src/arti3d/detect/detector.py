@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from arti3d.conventions import official_to_camera
 from arti3d.detect.config import LABEL_TO_KIND, DetectorConfig
 from arti3d.detect.model import ArtiRCNN
+from arti3d.detect.precision import cpu_runs_bf16
 from arti3d.detect.weights import model_from_payload, read_weights
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import rescale_line
@@ -139,7 +140,7 @@ class Detector:
         return max(1, round(width * s)), max(1, round(height * s))
 
     def _autocast(self) -> contextlib.AbstractContextManager[object]:
-        if self.config.autocast_cpu_bf16 and self.device.type == "cpu":
+        if self.config.autocast_cpu_bf16 and self.device.type == "cpu" and cpu_runs_bf16():
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return contextlib.nullcontext()
 

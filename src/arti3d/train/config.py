@@ -146,7 +146,8 @@ class TrainConfig:
     device: str = "cpu"
     """``cpu``, ``cuda`` or ``cuda:N``."""
     bf16: bool = True
-    """bfloat16 autocast for the forward pass (CPU and CUDA)."""
+    """bfloat16 autocast for the forward pass: on CUDA, and on CPUs that run bf16 natively
+    (:func:`arti3d.detect.precision.cpu_runs_bf16`); other CPUs train in fp32."""
     num_threads: int | None = None
     """CPU threads for torch (None: torch's default). 1 is much faster on an oversubscribed machine."""
     checkpoint_every: int = 100

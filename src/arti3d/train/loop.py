@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from arti3d.detect.config import PRESETS, DetectorConfig, renamed_keys
 from arti3d.detect.model import ArtiRCNN, build_model
+from arti3d.detect.precision import cpu_runs_bf16
 from arti3d.detect.weights import load_model, save_weights
 from arti3d.errors import InputError
 from arti3d.io.atomic import atomic_write
@@ -112,7 +113,7 @@ def _save_checkpoint(path: Path, model: nn.Module, opt: torch.optim.Optimizer, s
 
 
 def _autocast(device: torch.device, enabled: bool) -> contextlib.AbstractContextManager[object]:
-    if not enabled:
+    if not enabled or (device.type == "cpu" and not cpu_runs_bf16()):  # emulated bf16 is ~10x slower than fp32
         return contextlib.nullcontext()
     return torch.autocast(device.type, dtype=torch.bfloat16)
 
