@@ -136,9 +136,12 @@ def test_schema_1_1_round_trips_the_new_fields(rng: np.random.Generator, tmp_pat
     res = dataclasses.replace(
         res, detections=tuple(tuple(dataclasses.replace(d, video_score=0.125 * (i + 1)) for d in frame)
                               for i, frame in enumerate(res.detections)),
-        articulations=tuple(dataclasses.replace(a, source="motion", method="flow") for a in res.articulations))
+        articulations=tuple(dataclasses.replace(a, source="motion", method="flow",
+                                                part_outline_px=((10.0, 20.0), (30.5, 20.0), (30.5, 41.0)))
+                            for a in res.articulations))
     back = VideoResult.load(res.save(tmp_path / "r.json"))
     assert back == res
+    assert back.articulations[0].part_outline_px == ((10.0, 20.0), (30.5, 20.0), (30.5, 41.0))
     assert [d.video_score for frame in back.detections for d in frame] == [0.125, 0.25, 0.375]
     assert (back.articulations[0].source, back.articulations[0].method) == ("motion", "flow")
 

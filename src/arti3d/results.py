@@ -11,7 +11,8 @@ schema for every 1.x version. Versions:
 
 * 1.0: the first layout.
 * 1.1: adds ``video_score`` to each detection (the video-level recognition score, or null), and ``source``
-  ("detector" or "motion") and ``method`` ("flow", "masks" or null) to each articulation. Only additions,
+  ("detector" or "motion"), ``method`` ("flow", "masks" or null) and ``part_outline_px`` (the part's outline at
+  the reference frame, for motion-sourced articulations; else null) to each articulation. Only additions,
   so 1.0 files still load: the new fields take their defaults (no video score, source "detector", method
   unknown) and the loaded record is version 1.1, as is any file it is saved to.
 """
@@ -331,6 +332,9 @@ class Articulation:
             or ``"motion"`` (a moving region where the detector found nothing).
         method: what explained the track: ``"flow"`` (its optical flow) or ``"masks"`` (the paper's fit of
             its masks); None when not recorded (schema 1.0 files, ground truth).
+        part_outline_px: the part's outline polygon at ``reference_frame`` ((u, v) pixels), for articulations
+            whose track has no detections in the result (``source="motion"``: the moving region's outline);
+            None otherwise (the exports take the outline from the track's detection).
     """
 
     track_id: int
@@ -350,8 +354,11 @@ class Articulation:
     confidence: float
     source: ArticulationSource = "detector"
     method: ArticulationMethod | None = None
+    part_outline_px: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.part_outline_px is not None and len(self.part_outline_px) < 3:
+            raise ValueError(f"Articulation.part_outline_px needs at least 3 points. Got {len(self.part_outline_px)}")
         if self.source not in ARTICULATION_SOURCES:
             raise ValueError(f"Articulation.source must be one of {ARTICULATION_SOURCES}. Got {self.source!r}")
         if self.method is not None and self.method not in ARTICULATION_METHODS:
@@ -407,6 +414,7 @@ class Articulation:
             "moving_frames": None if self.moving_frames is None else list(self.moving_frames),
             "fit": self.fit.to_dict(), "confidence": self.confidence, "source": self.source,
             "method": self.method,
+            "part_outline_px": None if self.part_outline_px is None else [list(p) for p in self.part_outline_px],
         }
 
     @classmethod
@@ -430,6 +438,8 @@ class Articulation:
                 fit=FitStats.from_dict(d["fit"]), confidence=float(d["confidence"]),
                 source=cast(ArticulationSource, d.get("source", "detector")),
                 method=cast("ArticulationMethod | None", d.get("method")),
+                part_outline_px=_opt(d.get("part_outline_px"), lambda v: tuple(
+                    cast(tuple[float, float], _floats(p, 2, "part_outline_px")) for p in v)),
             )
         except KeyError as exc:
             raise SchemaError(f"articulation: missing field {exc.args[0]!r}") from exc

@@ -3,6 +3,7 @@ real DIS flow), and ``one_per_part``, which keeps one articulation per moving pa
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
@@ -11,7 +12,7 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
-from arti3d.articulate.video import one_per_part
+from arti3d.articulate.video import _both_moving, _contradicts, one_per_part
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -106,7 +107,9 @@ def test_turning_door_is_one_rotation_about_its_hinge(small_camera: Camera) -> N
     assert float(np.linalg.norm(hinge_offset - (hinge_offset @ direction) * direction)) < 0.05
     assert art.angle_deg is not None and art.frames == tuple(range(N))
     assert float(np.ptp(art.angle_deg)) == pytest.approx(OPENING_DEG, rel=0.15)  # measured: 38.9 degrees
-    assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] == N - 1
+    # the window is where the flow moves and the fitted angle changes: the angle's window ends at the first frame
+    # at the end value (the median of the last three values), two frames before the clip's end on this ramp
+    assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] >= N - 3
     assert flow.stats.pairs == N - 1  # one flow per frame, shared by the fit and the motion candidates
     # the explained detections get the 2D axis re-projected from the 3D one: now near vertical, (sin t, cos t) ~ (0, 1)
     for frame in out.detections:
@@ -168,3 +171,32 @@ def test_an_articulation_without_a_moving_window_overlaps_every_other() -> None:
     still, moving = _articulation(0, 0.4, None), _articulation(1, 0.7, (5, 19))
     assert one_per_part([still, moving], {0: PART, 1: SAME_PART}, iou_min=0.3) == [moving]
     assert one_per_part([], {}, iou_min=0.3) == []
+
+
+# --------------------------------------------------------------------------------------------- motion vs detector
+def _translation(track_id: int, moving: tuple[int, int] | None) -> Articulation:
+    art = _articulation(track_id, 0.5, moving)
+    n = len(art.frames)
+    return dataclasses.replace(art, kind="translation", angle_deg=None,
+                               displacement_m=tuple(0.01 * i for i in range(n)))
+
+
+@pytest.mark.parametrize(("motion_kind", "moving", "box", "dropped"), [
+    ("translation", (5, 19), SAME_PART, True),  # the moving share of the door, called a translation: dropped
+    ("rotation", (5, 19), SAME_PART, False),  # agrees with the detector's track: one_per_part decides
+    ("translation", (13, 19), SAME_PART, False),  # after the detector's part stopped moving
+    ("translation", (5, 19), ELSEWHERE, False),  # another part
+    ("translation", (5, 19), None, True),  # no box: time alone decides
+], ids=["contradicts", "same-type", "later", "elsewhere", "no-box"])
+def test_a_motion_region_inside_a_part_explained_otherwise_is_dropped(
+        motion_kind: str, moving: tuple[int, int], box: tuple[float, float, float, float] | None,
+        dropped: bool) -> None:
+    detector = _articulation(0, 0.4, (0, 12))
+    motion = _translation(5, moving) if motion_kind == "translation" else _articulation(5, 0.5, moving)
+    assert _contradicts(motion, box, [detector], {0: PART}, overlap_min=0.3) is dropped
+
+
+def test_moving_window_is_where_the_flow_moves_and_the_values_change() -> None:
+    assert _both_moving((0, 120), (90, 140)) == (90, 120)  # a hand passes over the lid before it turns
+    assert _both_moving((10, 20), None) == (10, 20)  # values never change: the flow's window
+    assert _both_moving((10, 20), (30, 40)) == (10, 20)  # they do not meet: the flow's window

@@ -106,3 +106,23 @@ def test_part_model_falls_back_to_the_box_for_a_mask_of_another_size(caplog: pyt
     np.testing.assert_allclose(part.outline_px, [[x1, y1], [x2, y1], [x2, y2], [x1, y2]])
     # the box is the mask's pixel-edge extent: within a pixel of the true outline
     assert outline_error_px(part.vertices_m, scene.corners_ref_m, r.camera) < 1.5
+
+
+def test_part_model_of_a_motion_track_comes_from_its_recorded_outline(caplog: pytest.LogCaptureFixture) -> None:
+    """A motion-sourced articulation has no detections in the result; its ``part_outline_px`` (the part at the
+    reference frame) is lifted instead, and gives the same part as the detections would."""
+    scene = door_scene()
+    r = scene.result
+    art = r.articulations[0]
+    j = art.frames.index(art.reference_frame)
+    T_ref = state_transforms(art)[j]  # noqa: N806 - transform name
+    corners = scene.corners_ref_m @ T_ref[:3, :3].T + T_ref[:3, 3]
+    outline = tuple((float(u), float(v)) for u, v in r.camera.project(corners))
+    motion = dataclasses.replace(art, track_id=42, source="motion", part_outline_px=outline)
+    no_tracks = dataclasses.replace(r, tracks=(), articulations=(motion,))
+    part = build_part_model(no_tracks, motion)
+    assert part is not None and "no detection" not in caplog.text
+    assert r.video.frame_indices[part.texture_position] == art.reference_frame
+    assert outline_error_px(part.vertices_m, scene.corners_ref_m, r.camera) < OUTLINE_TOL_PX
+    without = dataclasses.replace(motion, part_outline_px=None)
+    assert build_part_model(dataclasses.replace(no_tracks, articulations=(without,)), without) is None

@@ -51,7 +51,13 @@ class MotionTrackConfig:
         min_moving_pairs: fewest moving frame pairs a motion track needs to be explained at all (more than a
             track of detections needs: a moving region is weaker evidence of a part than a detection).
         confidence_factor: its articulation's confidence is multiplied by this, so that where the detector found
-            the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident).
+            the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident,
+            and the most confident articulation is the video's answer).
+        contradiction_overlap: a motion track's articulation is dropped when a detector track's articulation of
+            the other type moves at the same time and the motion region's box lies at least this share inside
+            that part's box (the region is then the moving share of that part, or of the hand moving it: one
+            hand moves one part at a time; see ``articulate.video``). The region's box often reaches past the
+            part's, over the arm: 0.29 inside the door's box on a3d_teaser_microwave.
     """
 
     enabled: bool = True
@@ -64,15 +70,18 @@ class MotionTrackConfig:
     default_depth_m: float = 2.0
     score: float = 0.5
     min_moving_pairs: int = 10
-    confidence_factor: float = 0.5
+    confidence_factor: float = 0.25
+    contradiction_overlap: float = 0.1
 
     def __post_init__(self) -> None:
         if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
                 and self.person_grow_frac >= 0 and self.person_reach_frac > 0 and self.default_depth_m > 0
-                and 0 < self.score <= 1):
+                and 0 < self.score <= 1 and 0 < self.confidence_factor <= 1
+                and 0 <= self.contradiction_overlap <= 1):
             raise ValueError("MotionTrackConfig: min_flow_px > 0, noise_factor >= 0, 0 < min_area_frac < 1, "
                              "person_grow_frac >= 0, person_reach_frac > 0, default_depth_m > 0 and "
-                             "0 < score <= 1 are needed")
+                             "0 < score <= 1, 0 < confidence_factor <= 1 and 0 <= contradiction_overlap <= 1 "
+                             "are needed")
 
 
 def _resized(mask: NDArray[np.bool_], width: int, height: int) -> NDArray[np.bool_]:

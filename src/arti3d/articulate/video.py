@@ -14,6 +14,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,6 +29,7 @@ from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
 from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import mask_to_polygons
 from arti3d.results import Articulation, ArticulationMethod, FrameDetection, Track
 from arti3d.track import build_tracks, detection_frame_indices
 
@@ -127,11 +129,22 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         if sol is None:
             return None
     art = build_articulation(obs, sol, camera, cfg, method=method)
-    if stretch is not None:  # the flow says when the part's pixels move: that is the moving window
+    if stretch is not None:  # the part moves where its pixels move (flow) and its fitted state changes (values)
         frames = span_frames[list(stretch)]
-        art = dataclasses.replace(art, moving_frames=(int(frames[0]), int(frames[1])))
+        art = dataclasses.replace(art, moving_frames=_both_moving((int(frames[0]), int(frames[1])),
+                                                                  art.moving_frames))
     _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
     return art
+
+
+def _both_moving(flow_window: tuple[int, int], value_window: tuple[int, int] | None) -> tuple[int, int]:
+    """The moving window of a flow-explained track: where the flow says its pixels move and its fitted values
+    change (flow alone also moves with a hand passing over a still part); the flow's window when the values
+    never change or the two do not meet."""
+    if value_window is None:
+        return flow_window
+    lo, hi = max(flow_window[0], value_window[0]), min(flow_window[1], value_window[1])
+    return (lo, hi) if lo <= hi else flow_window
 
 
 def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_frames: NDArray[np.int64],
@@ -156,9 +169,50 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
         if art is not None:
             box = _part_box(art, records, motion_tracks, positions)
             art = dataclasses.replace(art, source="motion",
-                                      confidence=art.confidence * cfg.motion_tracks.confidence_factor)
+                                      confidence=art.confidence * cfg.motion_tracks.confidence_factor,
+                                      part_outline_px=_reference_outline(art, track, records, positions))
             out.append((art, box))
     return out
+
+
+def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequence[FrameDetection]],
+                       frame_positions: dict[int, int]) -> tuple[tuple[float, float], ...] | None:
+    """The outline polygon of a motion track's record at the articulation's reference frame (largest outer
+    polygon, simplified to 1 px), or None when the track has no record there."""
+    if art.reference_frame not in track.frames:
+        return None
+    j = track.detection_indices[track.frames.index(art.reference_frame)]
+    mask = records[frame_positions[art.reference_frame]][j].mask
+    polygons = [] if mask is None else mask_to_polygons(mask.decode())
+    if not polygons:
+        return None
+    simple = cv2.approxPolyDP(polygons[0].astype(np.float32).reshape(-1, 1, 2), 1.0, True).reshape(-1, 2)
+    return tuple((float(u), float(v)) for u, v in simple) if len(simple) >= 3 else None
+
+
+def _contradicts(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
+                 boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float) -> bool:
+    """Whether a motion track's articulation is the moving share of a part that a detector track explained as the
+    other motion type: their moving windows overlap and the motion region's box lies at least ``overlap_min``
+    inside the part's box (a region of moving pixels leaves out a door's still hinge side, so it can look like a
+    translation; the detector's track holds the whole part and decides)."""
+    for other in found:
+        if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
+            continue
+        ob = boxes.get(other.track_id)
+        if box is None or ob is None or _inside_share(box, ob) >= overlap_min:
+            return True
+        _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
+                   np.round(box).tolist(), _inside_share(box, ob), other.track_id, np.round(ob).tolist())
+    return False
+
+
+def _inside_share(box: tuple[float, float, float, float], outer: tuple[float, float, float, float]) -> float:
+    """The share of ``box``'s area inside ``outer``."""
+    w = max(0.0, min(box[2], outer[2]) - max(box[0], outer[0]))
+    h = max(0.0, min(box[3], outer[3]) - max(box[1], outer[1]))
+    area = max((box[2] - box[0]) * (box[3] - box[1]), 1e-9)
+    return w * h / area
 
 
 def one_per_part(articulations: Sequence[Articulation],
@@ -246,8 +300,13 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     if use_flow and flow is not None and cfg.motion_tracks.enabled:
         boxes = {a.track_id: _part_box(a, detections, tracks, frame_positions) for a in articulations}
         first_id = max((t.track_id for t in tracks), default=-1) + 1
+        found = list(articulations)
         for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,
                                               first_id):
+            if _contradicts(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap):
+                _LOG.debug("motion track %d: %s contradicts a detector track's articulation; dropped", art.track_id,
+                           art.kind)
+                continue
             articulations.append(art)
             boxes[art.track_id] = box
         articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min)

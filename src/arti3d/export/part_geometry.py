@@ -159,12 +159,18 @@ def _pick_texture_frame(art: Articulation, dets: dict[int, FrameDetection]) -> i
 def build_part_model(result: VideoResult, art: Articulation) -> PartModel | None:
     """The part of ``art`` as a textured polygon, or None (logged) when it cannot be built.
 
-    It cannot be built when the articulation's track has no detection on any articulation frame, or when
+    The outline is the track's detection's (at the reference frame if it has one, else at its best-scoring
+    frame), or the articulation's own ``part_outline_px`` for a track without detections (motion tracks).
+    It cannot be built when there is neither, or when
     fewer than three outline points lift onto the part's plane in front of the camera.
     """
     dets = _track_detections(result, art)
     frame = _pick_texture_frame(art, dets)
-    if frame is None:
+    outline = None if frame is None else _outline_px(dets[frame], result.camera)
+    if frame is None and art.part_outline_px is not None and art.reference_frame in art.frames \
+            and art.reference_frame in result.video.frame_indices:  # a motion track: its recorded outline
+        frame, outline = art.reference_frame, np.asarray(art.part_outline_px, dtype=np.float64)
+    if frame is None or outline is None:
         _LOG.warning("articulation of track %d: no detection of its track on its frames; no 3D part", art.track_id)
         return None
     transforms = state_transforms(art)
@@ -172,7 +178,6 @@ def build_part_model(result: VideoResult, art: Articulation) -> PartModel | None
     T_f = transforms[j]  # noqa: N806 - transform name
     ref = art.plane
     plane_f = Plane.from_point_normal(transform_points(T_f, ref.n[None] * ref.offset_m)[0], T_f[:3, :3] @ ref.n)
-    outline = _outline_px(dets[frame], result.camera)
     pts_f = lift_pixels_to_plane(outline, plane_f, result.camera)
     ok = np.all(np.isfinite(pts_f), axis=1)
     if int(ok.sum()) < 3:
