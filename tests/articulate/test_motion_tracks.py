@@ -58,8 +58,19 @@ def _moves(p: int, flow: VideoFlow) -> bool:
     return q is not None and _left(q) != _left(p)
 
 
+ANYWHERE = MotionTrackConfig()  # the default: frames without a person take any moving region
+PERSON_NEEDED = MotionTrackConfig(require_person=True)
+
+
+def test_with_require_person_no_region_is_a_candidate_without_a_person_in_view(flow: VideoFlow) -> None:
+    assert any(_records(flow))  # by default the rectangle is found without any person mask
+    assert all(frame == [] for frame in _records(flow, config=PERSON_NEEDED))  # no person masks at all
+    nobody = [np.zeros((H, W), dtype=bool)] * FRAMES
+    assert all(frame == [] for frame in _records(flow, occluders=nobody, config=PERSON_NEEDED))  # empty masks
+
+
 def test_the_sliding_rectangle_is_found_where_it_moves(flow: VideoFlow) -> None:
-    out = _records(flow)
+    out = _records(flow, config=ANYWHERE)
     assert len(out) == FRAMES
     for p, frame in enumerate(out):
         if not _moves(p, flow):  # pairs 0-3 (the rectangle rests until 6) and the last frame (no partner)
@@ -98,7 +109,7 @@ def test_the_plane_of_an_overlapping_detection_is_borrowed(flow: VideoFlow) -> N
                                plane_normal=(0.0, 0.0, 1.0), plane_offset_m=3.0)
     dets = [[dataclasses.replace(elsewhere, frame_index=100 + p), dataclasses.replace(part, frame_index=100 + p)]
             for p in range(FRAMES)]
-    out = _records(flow, detections=dets)
+    out = _records(flow, detections=dets, config=ANYWHERE)
     moving = [frame[0] for frame in out if frame]
     assert moving and all(r.plane_normal == (0.6, 0.0, 0.8) and r.plane_offset_m == 1.5 for r in moving)
 

@@ -4,10 +4,10 @@ For every analysed frame with a flow partner, the camera-compensated flow magnit
 the pixels that move relative to the room: above ``min_flow_px`` and ``noise_factor`` times the frame's median,
 on textured pixels, outside people (their masks grown, as flow bleeds across an arm's outline). After a
 morphological closing, each connected region larger than ``min_area_frac`` of the image that touches the
-neighbourhood of a person (when the frame has a person mask: parts are moved by hands; without one, any
-region) becomes a detection-like record: its box and mask, the plane of the detector's best-overlapping
-detection in that frame when there is one, else a plane facing the camera at ``default_depth_m``. These
-records are tracked like detections and explained by their flow like any track
+neighbourhood of a person (parts are moved by hands; in a frame without a person mask any region counts,
+unless ``require_person``) becomes a detection-like record: its box and mask, the plane of the detector's
+best-overlapping detection in that frame when there is one, else a plane facing the camera at
+``default_depth_m``. These records are tracked like detections and explained by their flow like any track
 (:func:`arti3d.articulate.flow_track.solve_track_by_flow`); their articulations say ``source="motion"``.
 
 A region of moving pixels is the moving share of the part (pixels near a hinge move little), which is what the
@@ -46,6 +46,10 @@ class MotionTrackConfig:
             are removed.
         person_reach_frac: a region must come within this fraction of the image diagonal of a person, when the
             frame has a person mask.
+        require_person: only frames with a person in view (a non-empty person mask) give records. Off by
+            default: the person segmenter often misses a lone arm or hand (rbo_ikeasmall01, itaco_room_storage),
+            and requiring a person there lost 9 of 23 right translation directions on the real dev set for one
+            negative frame fewer (benchmarks/RESULTS.md). Off: frames without a person mask take any region.
         default_depth_m: depth of the plane given to a region that overlaps no detection.
         score: the score of the records (they are not detections: tracking needs one).
         min_moving_pairs: fewest moving frame pairs a motion track needs to be explained at all (more than a
@@ -67,6 +71,7 @@ class MotionTrackConfig:
     min_area_frac: float = 0.015
     person_grow_frac: float = 0.02
     person_reach_frac: float = 0.12
+    require_person: bool = False
     default_depth_m: float = 2.0
     score: float = 0.5
     min_moving_pairs: int = 10
@@ -148,6 +153,8 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
         reach = None
         if grown is not None and grown.any():
             reach = _dilated(grown, max(1, round(cfg.person_reach_frac * diagonal / sx)))
+        elif cfg.require_person:
+            continue
         for label in range(1, stats.shape[0]):
             x, y, bw, bh, area = (int(v) for v in stats[label])
             if area < cfg.min_area_frac * w * h:
