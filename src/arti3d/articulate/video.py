@@ -4,6 +4,13 @@
 re-scoring: detections of tracks without an accepted explanation, and detections in no track, keep
 their data but have their score multiplied by ``unexplained_score_factor`` (spec 5.2, exactly once).
 Detections of explained tracks optionally get the 2D axis re-projected from the 3D axis.
+
+With the flow method (``config.method == "flow"`` and a flow given), each track is explained by the flow of its
+pixels (``flow_track.py``) and its moving window is where that flow moves and its fitted values change. Then
+moving regions the detector missed become motion tracks (``motion_tracks.py``), explained the same way
+(``source="motion"``, confidence x ``MotionTrackConfig.confidence_factor``). A motion articulation that
+contradicts a detector track's articulation (the other type, at the same time, over the same part) is dropped.
+Finally ``one_per_part`` keeps one articulation per moving part.
 """
 
 from __future__ import annotations
@@ -277,7 +284,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
             ``config.method`` is ``"flow"``; without it tracks are explained by their masks.
 
     Returns:
-        Tracks, accepted articulations (in track order) and the re-scored detections.
+        Tracks of detections, accepted articulations (detector tracks in track order, then motion tracks; their
+        tracks are not in ``tracks``) and the re-scored detections.
 
     Raises:
         InputError: occluders/timestamps of the wrong length or shape, masks of the wrong size,
