@@ -12,7 +12,7 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
-from arti3d.articulate.video import _both_moving, _contradicts, one_per_part
+from arti3d.articulate.video import _contradicts, moving_window, one_per_part
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -197,6 +197,13 @@ def test_a_motion_region_inside_a_part_explained_otherwise_is_dropped(
 
 
 def test_moving_window_is_where_the_flow_moves_and_the_values_change() -> None:
-    assert _both_moving((0, 120), (90, 140)) == (90, 120)  # a hand passes over the lid before it turns
-    assert _both_moving((10, 20), None) == (10, 20)  # values never change: the flow's window
-    assert _both_moving((10, 20), (30, 40)) == (10, 20)  # they do not meet: the flow's window
+    span = np.arange(0, 200, dtype=np.int64)
+    assert moving_window((0, 120), (90, 140), span, 3) == (90, 120)  # a hand passes over the lid before it turns
+    assert moving_window((10, 20), None, span, 3) == (10, 20)  # values never change: the flow's window
+    assert moving_window((10, 20), (30, 40), span, 3) == (10, 20)  # they do not meet: the flow's window
+    # they meet on one frame only: fewer than 3 analysed frames move, nothing to report
+    assert moving_window((10, 44), (44, 60), span, 3) is None
+    # the count is of analysed frames: with stride 4, frames 40-48 hold 3 of them (40, 44, 48)
+    assert moving_window((40, 48), None, np.arange(0, 200, 4, dtype=np.int64), 3) == (40, 48)
+    assert moving_window((41, 48), None, np.arange(0, 200, 4, dtype=np.int64), 3) is None
+

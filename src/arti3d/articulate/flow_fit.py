@@ -136,7 +136,9 @@ class FlowTrackConfig:
         min_range_deg: least range of the fitted angle for a rotating part, degrees.
         min_range_m: least range of the fitted displacement for a translating part, metres.
         min_explained: least share of the part's flow the chosen candidate must predict.
-        min_moving_pairs: fewest frame pairs in which the part moves for it to be articulated at all.
+        min_moving_pairs: fewest frame pairs in which the part moves for it to be articulated at all; its moving
+            window (where the flow moves and the fitted values change, ``articulate.video``) must also span at
+            least this many analysed frames.
         evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.

@@ -138,20 +138,29 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     art = build_articulation(obs, sol, camera, cfg, method=method)
     if stretch is not None:  # the part moves where its pixels move (flow) and its fitted state changes (values)
         frames = span_frames[list(stretch)]
-        art = dataclasses.replace(art, moving_frames=_both_moving((int(frames[0]), int(frames[1])),
-                                                                  art.moving_frames))
+        least = cfg.flow.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
+        window = moving_window((int(frames[0]), int(frames[1])), art.moving_frames, span_frames, least)
+        if window is None:  # flow and values agree on no real motion
+            _LOG.debug("track %d: its flow and its values move together over < %d analysed frames; "
+                       "no articulation", track.track_id, least)
+            return None
+        art = dataclasses.replace(art, moving_frames=window)
     _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
     return art
 
 
-def _both_moving(flow_window: tuple[int, int], value_window: tuple[int, int] | None) -> tuple[int, int]:
+def moving_window(flow_window: tuple[int, int], value_window: tuple[int, int] | None,
+                  span_frames: NDArray[np.int64], least_frames: int) -> tuple[int, int] | None:
     """The moving window of a flow-explained track: where the flow says its pixels move and its fitted values
     change (flow alone also moves with a hand passing over a still part); the flow's window when the values
-    never change or the two do not meet."""
-    if value_window is None:
-        return flow_window
-    lo, hi = max(flow_window[0], value_window[0]), min(flow_window[1], value_window[1])
-    return (lo, hi) if lo <= hi else flow_window
+    never change or the two do not meet. None when that window holds fewer than ``least_frames`` of the
+    analysed ``span_frames``: no motion worth reporting."""
+    window = flow_window
+    if value_window is not None:
+        lo, hi = max(flow_window[0], value_window[0]), min(flow_window[1], value_window[1])
+        window = (lo, hi) if lo <= hi else flow_window
+    count = int(np.count_nonzero((span_frames >= window[0]) & (span_frames <= window[1])))
+    return window if count >= least_frames else None
 
 
 def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_frames: NDArray[np.int64],
