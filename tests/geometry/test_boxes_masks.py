@@ -8,7 +8,15 @@ from hypothesis import given
 from hypothesis.extra.numpy import arrays
 
 from arti3d.geometry.boxes import box_area, box_center, box_iou, mask_to_box
-from arti3d.geometry.masks import Rle, mask_iou, mask_to_polygons, mask_to_rle, polygon_to_mask, rle_to_mask
+from arti3d.geometry.masks import (
+    Rle,
+    mask_iou,
+    mask_to_polygons,
+    mask_to_rle,
+    polygon_to_mask,
+    rle_to_mask,
+    simplified_outline,
+)
 
 
 def _slow_box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -92,3 +100,17 @@ def test_polygon_to_mask_pixel_centres() -> None:
     expect = np.zeros((6, 6), bool)
     expect[2:4, 2:5] = True
     np.testing.assert_array_equal(m, expect)
+
+
+def test_simplified_outline_keeps_a_square_and_caps_a_disc() -> None:
+    square = np.zeros((40, 40), dtype=bool)
+    square[10:30, 5:25] = True
+    corners = simplified_outline(square, 0.75)
+    assert corners is not None and len(corners) == 4
+    assert {tuple(p) for p in corners.astype(int).tolist()} == {(5, 10), (24, 10), (24, 29), (5, 29)}
+    yy, xx = np.mgrid[:200, :200]
+    disc = (xx - 100) ** 2 + (yy - 100) ** 2 < 90**2
+    fine = simplified_outline(disc, 0.1)
+    capped = simplified_outline(disc, 0.1, max_vertices=12)
+    assert fine is not None and capped is not None and len(fine) > 12 >= len(capped) >= 3
+    assert simplified_outline(np.zeros((8, 8), dtype=bool), 0.75) is None

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.geometry.boxes import box_iou
-from arti3d.geometry.masks import mask_to_rle
+from arti3d.geometry.masks import mask_to_rle, resize_mask
 from arti3d.results import FrameDetection
 
 __all__ = ["MotionTrackConfig", "motion_detections"]
@@ -89,10 +89,6 @@ class MotionTrackConfig:
                              "are needed")
 
 
-def _resized(mask: NDArray[np.bool_], width: int, height: int) -> NDArray[np.bool_]:
-    return np.asarray(cv2.resize(mask.astype(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0)
-
-
 def _dilated(mask: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:
     if radius <= 0:
         return mask
@@ -111,7 +107,7 @@ def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTr
     moving = (magnitude > threshold) & (texture >= cfg.min_texture)
     grown = None
     if person is not None:
-        grown = _dilated(_resized(person, w, h), max(1, round(cfg.person_grow_frac * diagonal * scale)))
+        grown = _dilated(resize_mask(person, w, h), max(1, round(cfg.person_grow_frac * diagonal * scale)))
         moving &= ~grown
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
     closed = cv2.morphologyEx(moving.astype(np.uint8), cv2.MORPH_CLOSE, kernel)
@@ -163,7 +159,7 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
             if reach is not None and not (region & reach).any():
                 continue
             box = (x * sx, y * sy, min((x + bw) * sx, width), min((y + bh) * sy, height))
-            mask = _resized(region, width, height)
+            mask = resize_mask(region, width, height)
             normal, offset = _borrowed_plane(box, detections[p], cfg.default_depth_m)
             out[p].append(FrameDetection(frame_index=int(frame_indices[p]), box_xyxy_px=box, score=cfg.score,
                                          kind="rotation", mask=mask_to_rle(mask), plane_normal=normal,

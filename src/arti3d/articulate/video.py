@@ -21,7 +21,6 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -36,7 +35,7 @@ from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
 from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.camera import Camera
-from arti3d.geometry.masks import mask_to_polygons
+from arti3d.geometry.masks import simplified_outline
 from arti3d.results import Articulation, ArticulationMethod, FrameDetection, Track
 from arti3d.track import build_tracks, detection_frame_indices
 
@@ -167,7 +166,7 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
                           camera: Camera, cfg: ArticulationConfig,
                           occluders: Sequence[NDArray[np.bool_] | None] | None,
                           timestamps_s: Sequence[float] | None, flow: PairSource,
-                          first_id: int) -> list[tuple[Articulation, tuple[float, float, float, float] | None]]:
+                          first_id: int) -> list[tuple[Articulation, tuple[float, float, float, float]]]:
     """Articulations of the tracks of moving regions (``arti3d.articulate.motion_tracks``), ``source="motion"``,
     each with its part's box.
 
@@ -183,7 +182,7 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
                        cfg.motion_tracks.min_moving_pairs)
         if art is not None:
-            box = _part_box(art, records, motion_tracks, positions)
+            box = _part_box(art, track, records, positions)
             art = dataclasses.replace(art, source="motion",
                                       confidence=art.confidence * cfg.motion_tracks.confidence_factor,
                                       part_outline_px=_reference_outline(art, track, records, positions))
@@ -199,11 +198,8 @@ def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequen
         return None
     j = track.detection_indices[track.frames.index(art.reference_frame)]
     mask = records[frame_positions[art.reference_frame]][j].mask
-    polygons = [] if mask is None else mask_to_polygons(mask.decode())
-    if not polygons:
-        return None
-    simple = cv2.approxPolyDP(polygons[0].astype(np.float32).reshape(-1, 1, 2), 1.0, True).reshape(-1, 2)
-    return tuple((float(u), float(v)) for u, v in simple) if len(simple) >= 3 else None
+    simple = None if mask is None else simplified_outline(mask.decode(), 1.0)
+    return None if simple is None else tuple((float(u), float(v)) for u, v in simple)
 
 
 def _contradicts(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
@@ -216,10 +212,13 @@ def _contradicts(art: Articulation, box: tuple[float, float, float, float] | Non
         if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
             continue
         ob = boxes.get(other.track_id)
-        if box is None or ob is None or _inside_share(box, ob) >= overlap_min:
+        if box is None or ob is None:
+            return True
+        share = _inside_share(box, ob)
+        if share >= overlap_min:
             return True
         _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
-                   np.round(box).tolist(), _inside_share(box, ob), other.track_id, np.round(ob).tolist())
+                   np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
     return False
 
 
@@ -259,12 +258,9 @@ def _windows_overlap(a: tuple[int, int] | None, b: tuple[int, int] | None) -> bo
     return a[0] <= b[1] and b[0] <= a[1]
 
 
-def _part_box(art: Articulation, detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Track],
-              frame_positions: dict[int, int]) -> tuple[float, float, float, float] | None:
+def _part_box(art: Articulation, track: Track, detections: Sequence[Sequence[FrameDetection]],
+              frame_positions: dict[int, int]) -> tuple[float, float, float, float]:
     """The median box of the track's records inside the articulation's moving window (all of them if none)."""
-    track = next((t for t in tracks if t.track_id == art.track_id), None)
-    if track is None:
-        return None
     lo, hi = art.moving_frames if art.moving_frames is not None else (track.frames[0], track.frames[-1])
     boxes = [detections[frame_positions[f]][j].box_xyxy_px for f, j in zip(track.frames, track.detection_indices,
                                                                           strict=True) if lo <= f <= hi]
@@ -315,7 +311,9 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         if art is not None:
             articulations.append(art)
     if use_flow and flow is not None and cfg.motion_tracks.enabled:
-        boxes = {a.track_id: _part_box(a, detections, tracks, frame_positions) for a in articulations}
+        by_id = {t.track_id: t for t in tracks}
+        boxes: dict[int, tuple[float, float, float, float] | None] = {
+            a.track_id: _part_box(a, by_id[a.track_id], detections, frame_positions) for a in articulations}
         first_id = max((t.track_id for t in tracks), default=-1) + 1
         found = list(articulations)
         for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from arti3d.export.frames import FrameProvider
 from arti3d.geometry.camera import Camera
-from arti3d.geometry.masks import mask_to_polygons, polygon_to_mask
+from arti3d.geometry.masks import polygon_to_mask, simplified_outline
 from arti3d.geometry.motion import rotation_4x4, translation_4x4
 from arti3d.geometry.plane import Plane, lift_pixels_to_plane
 from arti3d.results import Articulation, FrameDetection, VideoResult
@@ -132,16 +132,9 @@ def _outline_px(det: FrameDetection, camera: Camera) -> NDArray[np.float64]:
         _LOG.warning("frame %d: mask size %dx%d is not the camera's %dx%d; using the box as the part's outline",
                      det.frame_index, det.mask.width, det.mask.height, camera.width, camera.height)
     elif det.mask is not None:
-        polys = mask_to_polygons(det.mask.decode())
-        if polys:
-            poly = polys[0].astype(np.float32).reshape(-1, 1, 2)
-            eps = 0.75
-            simple = cv2.approxPolyDP(poly, eps, True).reshape(-1, 2)
-            while len(simple) > MAX_OUTLINE_VERTICES:
-                eps *= 1.5
-                simple = cv2.approxPolyDP(poly, eps, True).reshape(-1, 2)
-            if len(simple) >= 3:
-                return simple.astype(np.float64)
+        simple = simplified_outline(det.mask.decode(), 0.75, MAX_OUTLINE_VERTICES)
+        if simple is not None:
+            return simple
     x1, y1, x2, y2 = det.box_xyxy_px
     return np.array([[x1, y1], [x2, y1], [x2, y2], [x1, y2]], dtype=np.float64)
 

@@ -13,7 +13,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pycocotools import mask as coco_mask
 
-__all__ = ["Rle", "mask_iou", "resize_mask", "mask_to_polygons", "mask_to_rle", "polygon_to_mask", "rle_to_mask"]
+__all__ = ["Rle", "mask_iou", "resize_mask", "mask_to_polygons", "mask_to_rle", "polygon_to_mask", "rle_to_mask",
+           "simplified_outline"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +113,23 @@ def mask_to_polygons(mask: ArrayLike, min_area_px: float = 1.0) -> list[NDArray[
     scored = [(area, poly) for area, poly in scored if area >= min_area_px]
     scored.sort(key=lambda item: -item[0])
     return [poly for _, poly in scored]
+
+
+def simplified_outline(mask: ArrayLike, epsilon_px: float, max_vertices: int | None = None
+                       ) -> NDArray[np.float64] | None:
+    """The largest outer polygon of ``mask`` simplified by Douglas-Peucker at ``epsilon_px`` (the tolerance grown
+    1.5x at a time until at most ``max_vertices`` remain, when given), (K, 2) (u, v); None when no polygon of at
+    least 3 vertices remains."""
+    polygons = mask_to_polygons(mask)
+    if not polygons:
+        return None
+    poly = polygons[0].astype(np.float32).reshape(-1, 1, 2)
+    eps = epsilon_px
+    simple = cv2.approxPolyDP(poly, eps, True).reshape(-1, 2)
+    while max_vertices is not None and len(simple) > max_vertices:
+        eps *= 1.5
+        simple = cv2.approxPolyDP(poly, eps, True).reshape(-1, 2)
+    return simple.astype(np.float64) if len(simple) >= 3 else None
 
 
 def polygon_to_mask(polygon_px: ArrayLike, height: int, width: int) -> NDArray[np.bool_]:
