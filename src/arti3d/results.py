@@ -281,6 +281,10 @@ class FitStats:
         inlier_fraction: fraction of observed frames whose reprojection IoU exceeds the inlier threshold.
         mean_iou: mean reprojection IoU over observed frames.
         score: the hypothesis-selection score (documented by the optimizer).
+        hinge_stillness: for a rotation explained by its flow, how still the part's flow is along the reported
+            hinge against its flow farthest from it (``arti3d.articulate.flow_fit.hinge_stillness``: 1 = the hinge
+            does not move at all, 0 = it moves as much as the free edge); None otherwise. Optional in
+            result.json (schema 1.1).
     """
 
     r2: float
@@ -289,18 +293,24 @@ class FitStats:
     inlier_fraction: float
     mean_iou: float
     score: float
+    hinge_stillness: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict."""
-        return {"r2": self.r2, "slope": self.slope, "slope_unit": self.slope_unit,
-                "inlier_fraction": self.inlier_fraction, "mean_iou": self.mean_iou, "score": self.score}
+        """JSON-ready dict (``hinge_stillness`` only when known)."""
+        out: dict[str, Any] = {"r2": self.r2, "slope": self.slope, "slope_unit": self.slope_unit,
+                               "inlier_fraction": self.inlier_fraction, "mean_iou": self.mean_iou,
+                               "score": self.score}
+        if self.hinge_stillness is not None:
+            out["hinge_stillness"] = self.hinge_stillness
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> FitStats:
         """Inverse of :meth:`to_dict`."""
+        still = d.get("hinge_stillness")
         return cls(r2=float(d["r2"]), slope=float(d["slope"]), slope_unit=str(d["slope_unit"]),
                    inlier_fraction=float(d["inlier_fraction"]), mean_iou=float(d["mean_iou"]),
-                   score=float(d["score"]))
+                   score=float(d["score"]), hinge_stillness=None if still is None else float(still))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

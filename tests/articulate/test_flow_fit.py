@@ -17,6 +17,7 @@ from arti3d.articulate.flow_fit import (
     fit_flow,
     flow_gradient,
     flow_hinge,
+    hinge_stillness,
     integrate_increments,
     model_for_axis,
     plane_basis,
@@ -247,6 +248,30 @@ def test_flow_hinge_finds_the_hinge_image(camera: Camera, rng: np.random.Generat
     spurious = flow_hinge(slide, slide.moving(1.0, 3.0))
     assert spurious is None or spurious.pairs <= 3
     assert flow_hinge(door, np.zeros(door.sources.size, dtype=bool)) is None
+
+
+def test_hinge_stillness_prefers_the_hinge_over_the_other_edges(camera: Camera, rng: np.random.Generator) -> None:
+    door = _observe(_door(30.0)[0], camera, rng).samples
+    moving = door.moving(1.0, 3.0)
+    corners = camera.project(np.array([HINGE_POINT + s * 0.4 * HINGE_DIRECTION for s in (-1, 1)]))
+    free = camera.project(rotate_points(np.array([HINGE_POINT + [0.6, 0, 0] + s * 0.4 * HINGE_DIRECTION
+                                                  for s in (-1, 1)]), HINGE_POINT, HINGE_DIRECTION,
+                                        [math.radians(-30.0)])[0])
+    hinge = hinge_stillness(door, moving, corners.reshape(4))
+    assert hinge is not None and hinge > 0.7  # measured 0.90: the points by the hinge barely move
+    top = hinge_stillness(door, moving, np.concatenate([corners[0], free[0]]))
+    across = hinge_stillness(door, moving, np.concatenate([0.5 * (corners[0] + free[0]),
+                                                           0.5 * (corners[1] + free[1])]))
+    far = hinge_stillness(door, moving, free.reshape(4))
+    assert top is not None and across is not None and far is not None
+    assert max(top, across, far) < 0.3  # measured: 0.0 for all three
+    # a slide moves alike everywhere: no line is still
+    slide = _observe(_drawer((1.0, 0.0, 0.0)), camera, rng).samples
+    side = camera.project(np.array([[-0.12, 0.2, 1.9], [-0.12, 0.4, 1.9]]))
+    value = hinge_stillness(slide, slide.moving(1.0, 3.0), side.reshape(4))
+    assert value is not None and value < 0.2  # measured 0.002
+    assert hinge_stillness(door, np.zeros(door.sources.size, dtype=bool), corners.reshape(4)) is None
+    assert hinge_stillness(door, moving, np.zeros(4)) is None
 
 
 # --------------------------------------------------------------------------------------------- FlowSamples

@@ -167,6 +167,36 @@ def test_articulations_apart_in_time_or_space_are_both_kept(moving: tuple[tuple[
     assert one_per_part([first, second], {3: boxes[0], 7: boxes[1]}, iou_min=0.3) == [first, second]  # type: ignore[dict-item]
 
 
+def _with_stillness(art: Articulation, stillness: float | None, kind: str = "rotation") -> Articulation:
+    fit = dataclasses.replace(art.fit, hinge_stillness=stillness)
+    if kind == "translation":
+        values = tuple(0.01 * v for v in art.angle_deg or ())
+        return dataclasses.replace(art, kind="translation", angle_deg=None, displacement_m=values, fit=fit)
+    return dataclasses.replace(art, fit=fit)
+
+
+def test_fragments_of_one_door_report_the_stillest_hinge_with_the_best_confidence() -> None:
+    confident = _with_stillness(_articulation(0, 0.7, (0, 12)), 0.3)
+    still_hinge = _with_stillness(_articulation(1, 0.4, (5, 19)), 0.8)
+    unknown = _with_stillness(_articulation(2, 0.5, (3, 15)), None)
+    boxes = {0: PART, 1: SAME_PART, 2: PART}
+    (kept,) = one_per_part([confident, still_hinge, unknown], boxes, iou_min=0.3)
+    assert kept.track_id == 1 and kept.confidence == 0.7 and kept.fit.hinge_stillness == 0.8
+    # without any stillness the most confident stays, as for every other group
+    plain = [_with_stillness(a, None) for a in (confident, still_hinge)]
+    assert one_per_part(plain, boxes, iou_min=0.3) == [plain[0]]
+    # the group's type is its most confident member's: a stiller rotation does not replace a translation
+    slide = _with_stillness(_articulation(0, 0.7, (0, 12)), None, kind="translation")
+    assert one_per_part([slide, still_hinge], boxes, iou_min=0.3) == [slide]
+
+
+def test_hinge_stillness_round_trips_and_stays_optional_in_json() -> None:
+    art = _with_stillness(_articulation(0, 0.7, (0, 12)), 0.625)
+    assert FitStats.from_dict(art.fit.to_dict()) == art.fit
+    assert "hinge_stillness" not in _articulation(0, 0.7, (0, 12)).fit.to_dict()
+    assert FitStats.from_dict(_articulation(0, 0.7, (0, 12)).fit.to_dict()).hinge_stillness is None
+
+
 def test_an_articulation_without_a_moving_window_overlaps_every_other() -> None:
     still, moving = _articulation(0, 0.4, None), _articulation(1, 0.7, (5, 19))
     assert one_per_part([still, moving], {0: PART, 1: SAME_PART}, iou_min=0.3) == [moving]
@@ -207,3 +237,32 @@ def test_moving_window_is_where_the_flow_moves_and_the_values_change() -> None:
     assert moving_window((40, 48), None, np.arange(0, 200, 4, dtype=np.int64), 3) == (40, 48)
     assert moving_window((41, 48), None, np.arange(0, 200, 4, dtype=np.int64), 3) is None
 
+
+
+def _side_matches(side: NDArray[np.float64], a: tuple[float, float], b: tuple[float, float], tol_px: float) -> bool:
+    ends = side.reshape(2, 2)
+    return bool(min(np.abs(ends - [a, b]).max(), np.abs(ends - [b, a]).max()) <= tol_px)
+
+
+def test_outline_sides_are_the_quadrilateral_of_a_part_seen_in_perspective() -> None:
+    from arti3d.articulate.flow_track import outline_sides
+    from arti3d.articulate.hypotheses import mask_outline_px
+
+    corners = [(200.0, 100.0), (420.0, 130.0), (410.0, 330.0), (210.0, 380.0)]
+    mask = polygon_to_mask(np.array(corners), 480, 640)
+    outline = mask_outline_px(mask)
+    assert outline is not None
+    sides = outline_sides(outline)
+    assert len(sides) == 4
+    for i in range(4):  # each true side found to within the mask's pixel rounding
+        assert any(_side_matches(s, corners[i], corners[(i + 1) % 4], 3.0) for s in sides)
+    # a rounded front (an ellipse) still gives four sides: its minimum-area box when no four corners stand out
+    yy, xx = np.mgrid[0:480, 0:640]
+    blob = ((xx - 320) / 120.0) ** 2 + ((yy - 240) / 60.0) ** 2 <= 1.0
+    blob_outline = mask_outline_px(blob)
+    assert blob_outline is not None
+    rounded = outline_sides(blob_outline)
+    assert len(rounded) == 4
+    ends = np.concatenate([s.reshape(2, 2) for s in rounded])
+    assert np.all(np.abs(ends[:, 0] - 320) <= 125) and np.all(np.abs(ends[:, 1] - 240) <= 65)
+    assert outline_sides(np.zeros((2, 2))) == []

@@ -46,8 +46,8 @@ from arti3d.geometry.plane import Plane
 from arti3d.results import MotionType
 
 __all__ = ["FlowFitConfig", "FlowFitResult", "FlowGradient", "FlowHinge", "FlowModel", "FlowSamples", "FlowTrackConfig",
-           "PairFlowLike", "PairSource", "fit_flow", "flow_gradient", "flow_hinge", "integrate_increments",
-           "model_for_axis", "plane_basis", "projection_jacobians"]
+           "PairFlowLike", "PairSource", "fit_flow", "flow_gradient", "flow_hinge", "hinge_stillness",
+           "integrate_increments", "model_for_axis", "plane_basis", "projection_jacobians"]
 
 
 class PairSource(Protocol):
@@ -145,6 +145,13 @@ class FlowTrackConfig:
         stretch_gap_s: moving pairs closer in time than this form one stretch of motion; an articulation's
             ``moving_frames`` is its stretch with the most flow (``flow_track.moving_stretch``).
         mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
+        still_edge_weight: among the rotation candidates (once the type is decided by the ranking above), the
+            reported one maximises that score plus ``still_edge_weight`` times its hinge's stillness
+            (:func:`hinge_stillness`: the part's flow next to the hinge line against its flow farthest from it).
+            The flow agreement of a rotation depends on the detector's plane, which is often tens of degrees off
+            on real footage; a hinge's stillness is read off the 2D flow alone. 0 turns it off.
+        outline_sides: also try hinges along the sides of the quadrilateral fitted to the reference mask's outline
+            (a door's or lid's hinge is one of its edges) whose stillness is at least ``side_stillness_min``.
         rotation_uniformity, translation_uniformity: the type is decided by how uniform the part's flow is
             (:class:`FlowGradient`: low / high magnitude across the part) when it is below the first (rotation:
             the flow grows from a still edge) or above the second (translation); in between by the candidates'
@@ -159,6 +166,9 @@ class FlowTrackConfig:
     min_moving_pairs: int = 3
     evidence_pairs: float = 10.0
     mask_weight: float = 1.0
+    still_edge_weight: float = 1.0
+    outline_sides: bool = True
+    side_stillness_min: float = 0.5
     rotation_uniformity: float = 0.4
     stretch_gap_s: float = 0.5
     translation_uniformity: float = 0.55
@@ -656,6 +666,44 @@ def flow_hinge(samples: FlowSamples, moving: NDArray[np.bool_], min_gradient_px:
     line = (float(foot[0] - 100 * along[0]), float(foot[1] - 100 * along[1]),
             float(foot[0] + 100 * along[0]), float(foot[1] + 100 * along[1]))
     return FlowHinge(line_px=line, rank_one=float(np.average(ranks, weights=w)), pairs=len(weights))
+
+
+def hinge_stillness(samples: FlowSamples, moving: NDArray[np.bool_], line_px: NDArray[np.float64],
+                    band: float = 0.2) -> float | None:
+    """How still a part's flow is along a 2D line compared with its flow farthest from it, camera and plane free.
+
+    Per moving pair: the part's points are ranked by their distance to the (infinite) line; the ratio of the median
+    flow magnitude of the nearest ``band`` of them to that of the farthest ``band``. Every point of a door or lid
+    turning about a hinge moves in proportion to its distance from it, so the ratio is small for the hinge's own
+    line (the points on it do not move), about 1 for a line across the part and above 1 for its free edge.
+    Returns ``1 - ratio`` clipped to [0, 1], the pairs' median weighted by their median flow; None without a
+    moving pair of at least 10 points.
+    """
+    ends = np.asarray(line_px, dtype=np.float64).reshape(2, 2)
+    along = ends[1] - ends[0]
+    length = float(np.linalg.norm(along))
+    if length < 1e-9:
+        return None
+    normal = np.array([-along[1], along[0]]) / length
+    values, weights = [], []
+    for i in np.flatnonzero(moving):
+        u, r = samples.points_px[i], samples.residuals_px[i]
+        if u.shape[0] < 10:
+            continue
+        dist = np.abs((u - ends[0]) @ normal)
+        mag = np.linalg.norm(r, axis=1)
+        order = np.argsort(dist, kind="stable")
+        k = max(3, round(band * u.shape[0]))
+        far = float(np.median(mag[order[-k:]]))
+        if far <= 1e-9:
+            continue
+        values.append(float(np.clip(1.0 - float(np.median(mag[order[:k]])) / far, 0.0, 1.0)))
+        weights.append(float(np.median(mag)))
+    if not values or sum(weights) <= 0:
+        return None
+    order = np.argsort(values)
+    cum = np.cumsum(np.asarray(weights)[order])
+    return float(np.asarray(values)[order][np.searchsorted(cum, 0.5 * cum[-1])])
 
 
 def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: NDArray[np.float64],

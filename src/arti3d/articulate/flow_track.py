@@ -36,6 +36,7 @@ from arti3d.articulate.flow_fit import (
     fit_flow,
     flow_gradient,
     flow_hinge,
+    hinge_stillness,
     model_for_axis,
 )
 from arti3d.articulate.hypotheses import Hypothesis, mask_outline_px
@@ -51,20 +52,21 @@ from arti3d.results import MotionType
 
 _LOG = logging.getLogger(__name__)
 
-__all__ = ["FlowTrackFit", "flow_agreement", "move_points", "moved_outlines_points", "solve_track_by_flow",
-           "track_flow_samples"]
+__all__ = ["FlowTrackFit", "flow_agreement", "move_points", "moved_outlines_points", "outline_sides",
+           "solve_track_by_flow", "track_flow_samples"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class FlowTrackFit:
     """A track's flow fit: the raw result, the :class:`Solution` it gives (None when rejected) and why, and the
     (first, last) analysed positions of the main stretch in which the part's pixels move
-    (:func:`moving_stretch`)."""
+    (:func:`moving_stretch`), and for a rotation the stillness of its hinge (:func:`hinge_stillness`)."""
 
     result: FlowFitResult | None
     solution: Solution | None
     reason: str
     moving_positions: tuple[int, int] | None = None
+    hinge_stillness: float | None = None
 
 
 def _grid_points(mask: NDArray[np.bool_], max_points: int, origin: tuple[int, int]) -> NDArray[np.float64]:
@@ -305,15 +307,37 @@ def move_points(hyp: Hypothesis, points_m: NDArray[np.float64], value: float) ->
     return np.asarray(points_m + value * hyp.axis.d, dtype=np.float64)
 
 
-def _hinge_model(samples: FlowSamples, moving: NDArray[np.bool_], plane: Plane, centroid: NDArray[np.float64],
-                 reference_position: int, camera: Camera, span_first: int, span_count: int,
-                 cfg: FlowTrackConfig) -> FlowModel | None:
-    """The rotation about the 2D flow hinge (:func:`flow_hinge`) lifted onto the reference plane."""
-    hinge = flow_hinge(samples, moving)
-    if hinge is None:
-        return None
+def outline_sides(outline_px: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The four sides (x1, y1, x2, y2) of a quadrilateral fitted to a convex outline (image pixels): the
+    outline simplified (``cv2.approxPolyDP``) with the smallest tolerance that leaves four corners, else its
+    minimum-area rectangle. A door's, lid's or drawer front's outline is a rectangle seen in perspective, its
+    hinge one of these sides; an occluded corner or a rounded mask changes the quadrilateral little."""
+    pts = np.asarray(outline_px, dtype=np.float32).reshape(-1, 1, 2)
+    if pts.shape[0] < 3:
+        return []
+    size = float(np.linalg.norm(pts.max(axis=(0, 1)) - pts.min(axis=(0, 1))))
+    corners = None
+    lo, hi = 0.0, 0.5 * size
+    for _ in range(20):
+        eps = 0.5 * (lo + hi)
+        approx = cv2.approxPolyDP(pts, eps, True)
+        if approx.shape[0] > 4:
+            lo = eps
+        else:
+            hi = eps
+            if approx.shape[0] == 4:
+                corners = approx.reshape(4, 2).astype(np.float64)
+    if corners is None:
+        corners = np.asarray(cv2.boxPoints(cv2.minAreaRect(pts)), dtype=np.float64)
+    return [np.concatenate([corners[i], corners[(i + 1) % 4]]) for i in range(4)]
+
+
+def _line_model(line_px: NDArray[np.float64], samples: FlowSamples, plane: Plane, centroid: NDArray[np.float64],
+                reference_position: int, camera: Camera, span_first: int, span_count: int,
+                cfg: FlowTrackConfig) -> FlowModel | None:
+    """The rotation about a 2D line lifted onto the reference plane, its values fitted to the flow."""
     try:
-        axis = lift_axis_to_plane(np.asarray(hinge.line_px, dtype=np.float64), plane, camera)
+        axis = lift_axis_to_plane(np.asarray(line_px, dtype=np.float64), plane, camera)
     except ValueError:
         return None
     point = axis.closest_point_to(centroid)
@@ -372,9 +396,17 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     gradient = flow_gradient(samples, moving)
     kinds = _kinds_from_gradient(gradient, cfg)
     models = [("flow axis", m) for m in result.models]
-    hinge = _hinge_model(samples, moving, plane, centroid, ref_pos, camera, first, obs.span_positions.size, cfg)
+    lines = []
+    hinge = flow_hinge(samples, moving)
     if hinge is not None:
-        models.append(("2D flow hinge", hinge))
+        lines.append(("2D flow hinge", np.asarray(hinge.line_px, dtype=np.float64)))
+    if cfg.outline_sides and "rotation" in kinds:  # a side is a hinge candidate only where the flow is still
+        lines += [(f"outline side {n}", side) for n, side in enumerate(outline_sides(outline))
+                  if (hinge_stillness(samples, moving, side) or 0.0) >= cfg.side_stillness_min]
+    for source, line in lines:
+        model = _line_model(line, samples, plane, centroid, ref_pos, camera, first, obs.span_positions.size, cfg)
+        if model is not None:
+            models.append((source, model))
     candidates: list[tuple[str, Solution]] = []
     for source, model in models:
         hyp = _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera)
@@ -395,21 +427,32 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
             continue
         agree = flow_agreement(sol, obs, samples, moving, camera, result.scale_px)
         iou = float(np.clip(np.mean(sol.fit.iou), 0.0, 1.0))
-        _LOG.debug("track %d candidate %s (%s): flow %.3f, mask IoU %.3f, range %.3f", obs.track.track_id,
-                   sol.hypothesis.kind, name, agree, iou, _spread(sol))
-        scored.append((agree + cfg.mask_weight * iou, agree, sol))
+        still = 0.0
+        if sol.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
+            still = hinge_stillness(samples, moving, np.asarray(sol.hypothesis.axis_px, dtype=np.float64)) or 0.0
+        _LOG.debug("track %d candidate %s (%s): flow %.3f, mask IoU %.3f, still edge %.3f, range %.3f",
+                   obs.track.track_id, sol.hypothesis.kind, name, agree, iou, still, _spread(sol))
+        scored.append((agree + cfg.mask_weight * iou, agree, still, sol))
     if not scored:
         return FlowTrackFit(result, None, "static: no candidate moves the part")
     scored.sort(key=lambda item: -item[0])
-    total, agree, best = scored[0]
+    total, agree, _, best = scored[0]
     if agree < cfg.min_explained:
         return FlowTrackFit(result, None, f"the best candidate predicts {agree:.2f} of the flow")
-    others = [t for t, _, sol in scored if sol.hypothesis.kind != best.hypothesis.kind]
+    others = [t for t, _, _, sol in scored if sol.hypothesis.kind != best.hypothesis.kind]
     lead = float(np.clip((total - max(others)) / max(total, 1e-9), 0.0, 1.0)) if others else 1.0
     evidence = 1.0 - math.exp(-float(moving.sum()) / cfg.evidence_pairs)
     confidence = float(np.clip(agree * (0.5 + 0.5 * lead) * evidence, 0.0, 1.0))
+    stillness = None
+    if best.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
+        # the type (and the confidence in it) is decided; the hinge reported is the rotation whose axis line is
+        # also the stillest
+        chosen = max((item for item in scored if item[3].hypothesis.kind == "rotation"),
+                     key=lambda item: item[0] + cfg.still_edge_weight * item[2])
+        best, stillness = chosen[3], chosen[2]
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
-    return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)))
+    return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
+                        stillness)
 
 
 def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:

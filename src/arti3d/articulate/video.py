@@ -123,10 +123,10 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
     if obs is None:
         return None
-    stretch = None
+    stretch = stillness = None
     if flow is not None:
         fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs)
-        sol, stretch = fit.solution, fit.moving_positions
+        sol, stretch, stillness = fit.solution, fit.moving_positions, fit.hinge_stillness
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
             return None
@@ -144,6 +144,8 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
                        "no articulation", track.track_id, least)
             return None
         art = dataclasses.replace(art, moving_frames=window)
+    if stillness is not None:
+        art = dataclasses.replace(art, fit=dataclasses.replace(art.fit, hinge_stillness=stillness))
     _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
     return art
 
@@ -232,22 +234,36 @@ def _inside_share(box: tuple[float, float, float, float], outer: tuple[float, fl
 
 def one_per_part(articulations: Sequence[Articulation],
                  boxes: dict[int, tuple[float, float, float, float] | None], iou_min: float) -> list[Articulation]:
-    """The articulations with the duplicates of a moving part removed: of two whose moving windows overlap and
-    whose parts' boxes (``boxes[track_id]``: the median box of the track's records in the moving window) overlap
-    with an IoU above ``iou_min``, the more confident is kept. The order of ``articulations`` is kept."""
-    kept: list[Articulation] = []
+    """The articulations with the duplicates of a moving part removed: two are duplicates when their moving
+    windows overlap and their parts' boxes (``boxes[track_id]``: the median box of the track's records in the
+    moving window) overlap with an IoU above ``iou_min``. Taken from the most confident down, each articulation
+    joins the first group whose most confident member it duplicates, or starts a group; a group's type is its
+    most confident member's. Of a rotation group's rotations the one whose hinge is the stillest
+    (``fit.hinge_stillness``, when known) is reported, with the group's best confidence: the tracker's fragments
+    of one door share its evidence, and the fragment that saw the hinge best describes it. Other groups report
+    their most confident member. The order of ``articulations`` is kept."""
+    groups: list[list[Articulation]] = []
     for art in sorted(articulations, key=lambda a: -a.confidence):
         box = boxes[art.track_id]
-        duplicate = False
-        for other in kept:
-            if not _windows_overlap(art.moving_frames, other.moving_frames):
-                continue
-            ob = boxes[other.track_id]
-            if box is not None and ob is not None and float(box_iou([box], [ob])[0, 0]) > iou_min:
-                duplicate = True
+        home = None
+        for group in groups:
+            ob = boxes[group[0].track_id]
+            if (_windows_overlap(art.moving_frames, group[0].moving_frames) and box is not None and ob is not None
+                    and float(box_iou([box], [ob])[0, 0]) > iou_min):
+                home = group
                 break
-        if not duplicate:
-            kept.append(art)
+        if home is None:
+            groups.append([art])
+        else:
+            home.append(art)
+    kept = []
+    for group in groups:
+        lead = group[0]
+        same = [a for a in group if a.kind == lead.kind]
+        pick = lead
+        if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
+            pick = max(same, key=lambda a: -1.0 if a.fit.hinge_stillness is None else a.fit.hinge_stillness)
+        kept.append(pick if pick is lead else dataclasses.replace(pick, confidence=lead.confidence))
     order = {a.track_id: i for i, a in enumerate(articulations)}
     return sorted(kept, key=lambda a: order[a.track_id])
 
