@@ -401,8 +401,12 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     if hinge is not None:
         lines.append(("2D flow hinge", np.asarray(hinge.line_px, dtype=np.float64)))
     if cfg.outline_sides and "rotation" in kinds:  # a side is a hinge candidate only where the flow is still
-        lines += [(f"outline side {n}", side) for n, side in enumerate(outline_sides(outline))
-                  if (hinge_stillness(samples, moving, side) or 0.0) >= cfg.side_stillness_min]
+        for n, side in enumerate(outline_sides(outline)):
+            still = hinge_stillness(samples, moving, side)
+            _LOG.debug("track %d outline side %d %s: still edge %s", obs.track.track_id, n, np.round(side),
+                       "none" if still is None else f"{still:.3f}")
+            if still is not None and still >= cfg.side_stillness_min:
+                lines.append((f"outline side {n}", side))
     for source, line in lines:
         model = _line_model(line, samples, plane, centroid, ref_pos, camera, first, obs.span_positions.size, cfg)
         if model is not None:
