@@ -60,6 +60,16 @@ def test_moving_span() -> None:
     values = np.concatenate([np.zeros(10), np.linspace(0, 1.0, 11)[1:], np.ones(10)])
     assert moving_span(values, frames, 0.02) == (109, 119)  # last frame at rest, first frame at the end value
     assert moving_span(np.zeros(30), frames, 0.02) is None
+    # a wiggle of 0.05 before the real motion: part of the motion by the absolute tolerance, not by a tenth of
+    # the range (0.1)
+    wiggle = values.copy()
+    wiggle[2:6] = [0.05, 0.05, -0.05, -0.05]
+    assert moving_span(wiggle, frames, 0.02) == (101, 119)
+    # by a tenth of the range the wiggle is gone, and so are the ramp's first and last tenths
+    assert moving_span(wiggle, frames, 0.02, range_fraction=0.1) == (110, 118)
+    # below tolerance / fraction the absolute tolerance rules alone
+    small = values * 0.03
+    assert moving_span(small, frames, 0.02, range_fraction=0.1) == moving_span(small, frames, 0.02) == (115, 115)
 
 
 def test_projected_line_is_clipped_to_the_image(camera: Camera) -> None:

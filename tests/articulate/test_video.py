@@ -133,7 +133,8 @@ def test_output_covers_gaps_and_follows_the_schema(camera: Camera) -> None:
     assert all(art.interpolated[f] and art.iou[f] == 0.0 for f in missing)
     assert art.fit.slope_unit == "deg/s"
     assert art.fit.slope == pytest.approx(70.0 / 59 * 30.0, rel=0.05)
-    assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] >= 56
+    # the first and last 5 % of the 70 degrees (ArticulationConfig.moving_range_fraction) count as rest (measured: 4-56)
+    assert art.moving_frames is not None and art.moving_frames[0] <= 5 and art.moving_frames[1] >= 54
     assert all(line is not None for line in art.axis_lines_px)
     # the plane is the part's plane at the first frame (the zero state)
     c = scene.corners_at(float(scene.values[0]))

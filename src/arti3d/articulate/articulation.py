@@ -82,15 +82,19 @@ def project_line_px(point_m: NDArray[np.float64], direction: NDArray[np.float64]
     return project_lines_px(np.asarray(point_m, dtype=np.float64)[None], direction, camera, half_length_m)[0]
 
 
-def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], tolerance: float) -> tuple[int, int] | None:
+def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], tolerance: float,
+                range_fraction: float = 0.0) -> tuple[int, int] | None:
     """(first, last) frame of the motion: from the last frame still at the start value to the first at the end.
 
-    "At" means within ``tolerance`` of the median of the first (or last)
-    three values. None when the range does not exceed ``tolerance``.
+    "At" means within ``max(tolerance, range_fraction * range of the values)`` of the median of the first (or
+    last) three values: with a fraction, the motion is where the part has moved more than that share of its
+    range away from rest (as a rise time), so a wiggle of a few degrees long before a lid closes by 80 is not
+    part of it, nor is the slow noisy creep of integrated flow at either end. None when the range does not
+    exceed ``tolerance``.
     """
     if values.size == 0 or float(np.ptp(values)) <= tolerance:
         return None
-    eps = tolerance
+    eps = max(tolerance, range_fraction * float(np.ptp(values)))
     start, end = float(np.median(values[:3])), float(np.median(values[-3:]))
     away = np.flatnonzero(np.abs(values - start) > eps)
     before = np.flatnonzero(np.abs(values - end) > eps)
@@ -206,5 +210,5 @@ def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera, co
         displacement_m=values_out if hyp.kind == "translation" else None,
         interpolated=tuple(bool(x) for x in interpolated), inliers=tuple(bool(x) for x in inliers),
         iou=tuple(float(x) for x in iou), axis_lines_px=lines,
-        moving_frames=moving_span(values, obs.span_frames, tol), fit=stats,
+        moving_frames=moving_span(values, obs.span_frames, tol, config.moving_range_fraction), fit=stats,
         confidence=float(np.clip(sol.summary.score, 0.0, 1.0)), method=method)

@@ -108,7 +108,8 @@ class ArticulationConfig:
             (the official code overwrites them with the reference frame's line).
         moving_tolerance_deg, moving_tolerance_m: a frame counts as moved away from the track's start
             (or not yet at its end) when its value differs by more than this from the median of the
-            first (last) three values (``Articulation.moving_frames``).
+            first (last) three values (``Articulation.moving_frames``), or by more than
+            ``moving_range_fraction`` of the values' whole range where that is larger.
     """
 
     method: Literal["flow", "masks"] = "flow"
@@ -152,6 +153,7 @@ class ArticulationConfig:
     rewrite_explained_axes: bool = True
     moving_tolerance_deg: float = 2.0
     moving_tolerance_m: float = 0.01
+    moving_range_fraction: float = 0.05
 
     def __post_init__(self) -> None:
         if self.method not in ("flow", "masks"):
@@ -168,6 +170,9 @@ class ArticulationConfig:
         for name in ("rotation_grid_step_deg", "translation_grid_step_m", "moving_tolerance_deg",
                      "moving_tolerance_m"):
             _check_positive(name, getattr(self, name))
+        if not 0.0 <= self.moving_range_fraction < 0.5:
+            raise ValueError(f"ArticulationConfig.moving_range_fraction must be in [0, 0.5). "
+                             f"Got {self.moving_range_fraction}")
         if self.rotation_grid_stop_deg <= self.rotation_grid_start_deg:
             raise ValueError("ArticulationConfig.rotation_grid_stop_deg must exceed rotation_grid_start_deg. "
                              f"Got {self.rotation_grid_start_deg}, {self.rotation_grid_stop_deg}")
