@@ -269,8 +269,16 @@ def test_hinge_stillness_prefers_the_hinge_over_the_other_edges(camera: Camera, 
     slide = _observe(_drawer((1.0, 0.0, 0.0)), camera, rng).samples
     side = camera.project(np.array([[-0.12, 0.2, 1.9], [-0.12, 0.4, 1.9]]))
     value = hinge_stillness(slide, slide.moving(1.0, 3.0), side.reshape(4))
-    assert value is not None and value < 0.2  # measured 0.002
+    assert value is not None and value < 0.2  # measured 0.01
     assert hinge_stillness(door, np.zeros(door.sources.size, dtype=bool), corners.reshape(4)) is None
+    # the door turning in a third of the moving pairs only, the others moved alike all over (an arm crossing it, a
+    # reflection): its hinge still shows as still
+    alike = tuple(np.tile([float(np.median(np.linalg.norm(r, axis=1))), 0.0], (r.shape[0], 1))
+                  + rng.normal(0.0, NOISE_PX, r.shape) for r in door.residuals_px[9:])
+    mixed = FlowSamples(sources=door.sources, targets=door.targets, points_px=door.points_px,
+                        residuals_px=door.residuals_px[:9] + alike)
+    value = hinge_stillness(mixed, np.ones(door.sources.size, dtype=bool), corners.reshape(4))
+    assert value is not None and value > 0.7  # measured 0.86; the pairs' median would be about 0
     assert hinge_stillness(door, moving, np.zeros(4)) is None
 
 

@@ -676,8 +676,10 @@ def hinge_stillness(samples: FlowSamples, moving: NDArray[np.bool_], line_px: ND
     flow magnitude of the nearest ``band`` of them to that of the farthest ``band``. Every point of a door or lid
     turning about a hinge moves in proportion to its distance from it, so the ratio is small for the hinge's own
     line (the points on it do not move), about 1 for a line across the part and above 1 for its free edge.
-    Returns ``1 - ratio`` clipped to [0, 1], the pairs' median weighted by their median flow; None without a
-    moving pair of at least 10 points.
+    Returns ``1 - ratio`` clipped to [0, 1], the upper quartile of the pairs' values weighted by their median
+    flow: a part turns about its hinge during only some of the pairs in which its pixels move (a hand reaching
+    for it, an arm crossing it, a reflection), so the hinge must be still in a good share of them, not in most;
+    None without a moving pair of at least 10 points.
     """
     ends = np.asarray(line_px, dtype=np.float64).reshape(2, 2)
     along = ends[1] - ends[0]
@@ -703,7 +705,7 @@ def hinge_stillness(samples: FlowSamples, moving: NDArray[np.bool_], line_px: ND
         return None
     order = np.argsort(values)
     cum = np.cumsum(np.asarray(weights)[order])
-    return float(np.asarray(values)[order][np.searchsorted(cum, 0.5 * cum[-1])])
+    return float(np.asarray(values)[order][np.searchsorted(cum, 0.75 * cum[-1])])
 
 
 def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: NDArray[np.float64],
