@@ -554,6 +554,14 @@ def _linear_magnitude(points: NDArray[np.float64], magnitude: NDArray[np.float64
     return np.asarray(coef, dtype=np.float64)
 
 
+def _weighted_quantile(values: Sequence[float] | NDArray[np.float64], weights: Sequence[float] | NDArray[np.float64],
+                       q: float) -> float:
+    """The smallest of ``values`` whose cumulative weight (values sorted) reaches ``q`` of the total."""
+    order = np.argsort(values)
+    cum = np.cumsum(np.asarray(weights)[order])
+    return float(np.asarray(values)[order][np.searchsorted(cum, q * cum[-1])])
+
+
 def flow_gradient(samples: FlowSamples, moving: NDArray[np.bool_]) -> FlowGradient | None:
     """The :class:`FlowGradient` of the moving pairs; None without any."""
     ratios, weights, stacked_u, stacked_m = [], [], [], []
@@ -573,9 +581,7 @@ def flow_gradient(samples: FlowSamples, moving: NDArray[np.bool_]) -> FlowGradie
         stacked_m.append(m / max(float(np.median(m)), 1e-6))
     if not ratios:
         return None
-    order = np.argsort(ratios)
-    cum = np.cumsum(np.asarray(weights)[order])
-    uniformity = float(np.asarray(ratios)[order][np.searchsorted(cum, 0.5 * cum[-1])])
+    uniformity = _weighted_quantile(ratios, weights, 0.5)
     coef = _linear_magnitude(np.concatenate(stacked_u), np.concatenate(stacked_m))
     line = None
     if coef is not None and math.hypot(coef[1], coef[2]) > 1e-9:
@@ -658,9 +664,7 @@ def flow_hinge(samples: FlowSamples, moving: NDArray[np.bool_], min_gradient_px:
         ni = np.array([math.cos(ang), math.sin(ang)])
         foot = cen - (float(ni @ cen) - c) * ni
         projected.append(float(n @ foot))
-    order = np.argsort(projected)
-    cum = np.cumsum(w[order])
-    offset = float(np.asarray(projected)[order][np.searchsorted(cum, 0.5 * cum[-1])])
+    offset = _weighted_quantile(projected, w, 0.5)
     foot = centre - (float(n @ centre) - offset) * n
     along = np.array([-n[1], n[0]])
     line = (float(foot[0] - 100 * along[0]), float(foot[1] - 100 * along[1]),
@@ -703,9 +707,7 @@ def hinge_stillness(samples: FlowSamples, moving: NDArray[np.bool_], line_px: ND
         weights.append(float(np.median(mag)))
     if not values or sum(weights) <= 0:
         return None
-    order = np.argsort(values)
-    cum = np.cumsum(np.asarray(weights)[order])
-    return float(np.asarray(values)[order][np.searchsorted(cum, 0.75 * cum[-1])])
+    return _weighted_quantile(values, weights, 0.75)
 
 
 def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: NDArray[np.float64],

@@ -411,19 +411,21 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         model = _line_model(line, samples, plane, centroid, ref_pos, camera, first, obs.span_positions.size, cfg)
         if model is not None:
             models.append((source, model))
-    candidates: list[tuple[str, Solution]] = []
+    candidates: list[tuple[str, str, Solution]] = []  # (axis source, values, solution)
     for source, model in models:
         hyp = _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera)
-        candidates.append((f"{source}, flow values", _flow_solution(model, hyp, obs, camera)))
+        candidates.append((source, "flow values", _flow_solution(model, hyp, obs, camera)))
         masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
-        candidates.append((f"{source}, mask values",
+        candidates.append((source, "mask values",
                            _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window)))
     detected = solve_track(obs, camera, acfg)
     if detected is not None:
-        candidates.append(("detector axis, mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,
-                                                                   camera, acfg.smoothing_window)))
+        candidates.append(("detector axis", "mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,
+                                                                     camera, acfg.smoothing_window)))
+    stillness_of: dict[str, float] = {}  # per axis source: its two candidates share one hinge line
     scored = []
-    for name, sol in candidates:
+    for source, values_from, sol in candidates:
+        name = f"{source}, {values_from}"
         if sol.hypothesis.kind not in kinds:
             continue
         limit = math.radians(cfg.min_range_deg) if sol.hypothesis.kind == "rotation" else cfg.min_range_m
@@ -433,7 +435,10 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         iou = float(np.clip(np.mean(sol.fit.iou), 0.0, 1.0))
         still = 0.0
         if sol.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
-            still = hinge_stillness(samples, moving, np.asarray(sol.hypothesis.axis_px, dtype=np.float64)) or 0.0
+            if source not in stillness_of:
+                stillness_of[source] = hinge_stillness(
+                    samples, moving, np.asarray(sol.hypothesis.axis_px, dtype=np.float64)) or 0.0
+            still = stillness_of[source]
         _LOG.debug("track %d candidate %s (%s): flow %.3f, mask IoU %.3f, still edge %.3f, range %.3f",
                    obs.track.track_id, sol.hypothesis.kind, name, agree, iou, still, _spread(sol))
         scored.append((agree + cfg.mask_weight * iou, agree, still, sol))
