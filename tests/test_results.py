@@ -121,11 +121,11 @@ def test_a_schema_1_0_file_still_loads_and_is_upgraded(tmp_path: Path) -> None:
     text = (DATA / "result_v1_0.json").read_text(encoding="utf-8")
     assert '"schema_version": "1.0"' in text and "video_score" not in text and '"method"' not in text
     old = VideoResult.load(DATA / "result_v1_0.json")
-    assert old.schema_version == "1.1"
+    assert old.schema_version == "1.2"
     assert all(d.video_score is None for frame in old.detections for d in frame)
-    assert [(a.source, a.method) for a in old.articulations] == [("detector", None)]
+    assert [(a.source, a.method, a.part_boxes_px) for a in old.articulations] == [("detector", None, None)]
     again = json.loads(old.save(tmp_path / "again.json").read_text(encoding="utf-8"))
-    assert again["schema_version"] == "1.1" and again["detections"][0][0]["video_score"] is None
+    assert again["schema_version"] == "1.2" and again["detections"][0][0]["video_score"] is None
     assert again["articulations"][0]["source"] == "detector" and again["articulations"][0]["method"] is None
     validate_result_dict(again)
     assert VideoResult.load(tmp_path / "again.json") == old
@@ -137,18 +137,22 @@ def test_schema_1_1_round_trips_the_new_fields(rng: np.random.Generator, tmp_pat
         res, detections=tuple(tuple(dataclasses.replace(d, video_score=0.125 * (i + 1)) for d in frame)
                               for i, frame in enumerate(res.detections)),
         articulations=tuple(dataclasses.replace(a, source="motion", method="flow",
-                                                part_outline_px=((10.0, 20.0), (30.5, 20.0), (30.5, 41.0)))
+                                                part_outline_px=((10.0, 20.0), (30.5, 20.0), (30.5, 41.0)),
+                                                part_boxes_px=tuple(None if k == 0 else (1.0, 2.0, 30.5, 40.25)
+                                                                    for k in range(len(a.frames))))
                             for a in res.articulations))
     back = VideoResult.load(res.save(tmp_path / "r.json"))
     assert back == res
     assert back.articulations[0].part_outline_px == ((10.0, 20.0), (30.5, 20.0), (30.5, 41.0))
+    boxes = back.articulations[0].part_boxes_px
+    assert boxes is not None and boxes[0] is None and boxes[-1] == (1.0, 2.0, 30.5, 40.25)
     assert [d.video_score for frame in back.detections for d in frame] == [0.125, 0.25, 0.375]
     assert (back.articulations[0].source, back.articulations[0].method) == ("motion", "flow")
 
 
 def test_schema_1_1_requires_the_new_fields_and_checks_them(rng: np.random.Generator) -> None:
     good = _result(rng).to_dict()
-    assert good["schema_version"] == "1.1"
+    assert good["schema_version"] == "1.2"
     for path, key in ((("detections", 0, 0), "video_score"), (("articulations", 0), "source"),
                       (("articulations", 0), "method")):
         data = json.loads(json.dumps(good))
@@ -177,3 +181,20 @@ def test_new_fields_are_validated_in_python() -> None:
         dataclasses.replace(art, source="hand")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="method"):
         dataclasses.replace(art, method="guess")  # type: ignore[arg-type]
+
+
+def test_schema_1_2_requires_part_boxes_and_1_1_files_still_load(rng: np.random.Generator) -> None:
+    good = _result(rng).to_dict()
+    assert "part_boxes_px" in good["articulations"][0]
+    data = json.loads(json.dumps(good))
+    del data["articulations"][0]["part_boxes_px"]
+    with pytest.raises(SchemaError, match="'part_boxes_px' is a required property"):
+        validate_result_dict(data)
+    data["schema_version"] = "1.1"  # written before the field existed
+    validate_result_dict(data)
+    old = VideoResult.from_dict(data)
+    assert old.schema_version == "1.2" and old.articulations[0].part_boxes_px is None
+    data = json.loads(json.dumps(good))
+    data["articulations"][0]["part_boxes_px"] = [[0, 0, 1]] * len(data["articulations"][0]["frames"])
+    with pytest.raises(SchemaError, match="part_boxes_px"):
+        validate_result_dict(data)

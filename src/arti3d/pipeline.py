@@ -253,8 +253,14 @@ def _scale_detection(det: FrameDetection, sx: float, sy: float, width: int, heig
 
 
 def _scale_articulation(art: Articulation, sx: float, sy: float) -> Articulation:
-    lines = tuple(None if a is None else (a[0] * sx, a[1] * sy, a[2] * sx, a[3] * sy) for a in art.axis_lines_px)
-    return replace(art, axis_lines_px=lines)
+    """The articulation's pixel fields (axis lines, part boxes, part outline) in the video's own pixels."""
+    def xyxy(a: tuple[float, float, float, float] | None) -> tuple[float, float, float, float] | None:
+        return None if a is None else (a[0] * sx, a[1] * sy, a[2] * sx, a[3] * sy)
+
+    boxes = None if art.part_boxes_px is None else tuple(xyxy(b) for b in art.part_boxes_px)
+    outline = None if art.part_outline_px is None else tuple((u * sx, v * sy) for u, v in art.part_outline_px)
+    return replace(art, axis_lines_px=tuple(xyxy(a) for a in art.axis_lines_px), part_boxes_px=boxes,
+                   part_outline_px=outline)
 
 
 # --------------------------------------------------------------------------------------------- frames

@@ -15,6 +15,8 @@ schema for every 1.x version. Versions:
   the reference frame, for motion-sourced articulations; else null) to each articulation. Only additions,
   so 1.0 files still load: the new fields take their defaults (no video score, source "detector", method
   unknown) and the loaded record is version 1.1, as is any file it is saved to.
+* 1.2: adds ``part_boxes_px`` to each articulation (per frame, the box of the part where the fitted model puts
+  it, or null; the whole field is null in older files). Older files load as version 1.2.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ __all__ = [
     "validate_result_dict",
 ]
 
-SCHEMA_VERSION = "1.1"
+SCHEMA_VERSION = "1.2"
 MotionType = Literal["rotation", "translation"]
 MOTION_TYPES: tuple[MotionType, ...] = ("rotation", "translation")
 #: Where an articulation's track came from: detections of the detector, or motion where the detector missed.
@@ -345,6 +347,9 @@ class Articulation:
         part_outline_px: the part's outline polygon at ``reference_frame`` ((u, v) pixels), for articulations
             whose track has no detections in the result (``source="motion"``: the moving region's outline);
             None otherwise (the exports take the outline from the track's detection).
+        part_boxes_px: per frame, the xyxy box of the part's reference outline moved by that frame's value by
+            the fitted 3D model and projected (clipped to the image; None where it cannot be), also on frames
+            where the track has no detection; None when not recorded (files before schema 1.2).
     """
 
     track_id: int
@@ -365,6 +370,7 @@ class Articulation:
     source: ArticulationSource = "detector"
     method: ArticulationMethod | None = None
     part_outline_px: tuple[tuple[float, float], ...] | None = None
+    part_boxes_px: tuple[Box | None, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.part_outline_px is not None and len(self.part_outline_px) < 3:
@@ -380,8 +386,8 @@ class Articulation:
         if values is None or other is not None:
             raise ValueError(f"Articulation of kind {self.kind!r} needs exactly "
                              f"{'angle_deg' if self.kind == 'rotation' else 'displacement_m'}")
-        for name in ("interpolated", "inliers", "iou", "axis_lines_px"):
-            if len(getattr(self, name)) != n:
+        for name in ("interpolated", "inliers", "iou", "axis_lines_px", "part_boxes_px"):
+            if getattr(self, name) is not None and len(getattr(self, name)) != n:
                 raise ValueError(f"Articulation.{name} must have one entry per frame ({n}). "
                                  f"Got {len(getattr(self, name))}")
         if len(values) != n:
@@ -425,6 +431,8 @@ class Articulation:
             "fit": self.fit.to_dict(), "confidence": self.confidence, "source": self.source,
             "method": self.method,
             "part_outline_px": None if self.part_outline_px is None else [list(p) for p in self.part_outline_px],
+            "part_boxes_px": None if self.part_boxes_px is None else [None if b is None else list(b)
+                                                                      for b in self.part_boxes_px],
         }
 
     @classmethod
@@ -450,6 +458,8 @@ class Articulation:
                 method=cast("ArticulationMethod | None", d.get("method")),
                 part_outline_px=_opt(d.get("part_outline_px"), lambda v: tuple(
                     cast(tuple[float, float], _floats(p, 2, "part_outline_px")) for p in v)),
+                part_boxes_px=_opt(d.get("part_boxes_px"), lambda v: tuple(
+                    None if b is None else cast(Box, _floats(b, 4, "part_boxes_px")) for b in v)),
             )
         except KeyError as exc:
             raise SchemaError(f"articulation: missing field {exc.args[0]!r}") from exc

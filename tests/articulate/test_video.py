@@ -10,6 +10,7 @@ import pytest
 
 from arti3d.articulate import ArticulationConfig, articulate_video, optimize
 from arti3d.errors import InputError
+from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult, validate_result_dict
@@ -245,3 +246,21 @@ def test_two_stroke_fit_hand_computed() -> None:
     assert linear_fit(times, values)[2] < 0.1
     assert two_stroke_fit(times[:5], values[:5]) is None
     assert two_stroke_fit(times, np.zeros(12)) is None
+
+
+@pytest.mark.parametrize("name", ["door", "drawer"])
+def test_part_boxes_follow_the_true_part_over_detection_gaps(name: str, camera: Camera) -> None:
+    # the model's box of the part is where the true part is, also on frames without a detection
+    scene = SCENES[name]()
+    dets, _ = render(scene, camera, Noise(missing_frac=0.3), seed=4)
+    missing = [f for f, frame in enumerate(dets) if not frame]
+    (art,) = articulate_video(dets, camera).articulations
+    assert art.part_boxes_px is not None and len(art.part_boxes_px) == len(art.frames) and missing
+    worst = 1.0
+    for f, box in zip(art.frames, art.part_boxes_px, strict=True):
+        assert box is not None
+        px = camera.project(scene.corners_at(float(scene.values[f])))
+        truth = np.array([px[:, 0].min(), px[:, 1].min(), px[:, 0].max(), px[:, 1].max()])
+        worst = min(worst, float(box_iou(np.asarray(box)[None], truth[None])[0, 0]))
+    # measured 0.99 (door) and 0.96 (drawer): the reference outline is the rasterised mask's, not the corners
+    assert worst >= 0.9

@@ -122,6 +122,18 @@ def test_real_checks_pass_and_fail() -> None:
     assert [c.passed for c in checks] == [False] * 4 and checks[0].value == "missed"
 
 
+def test_real_checks_score_the_models_part_box_where_there_is_one() -> None:
+    result = door_scene().result
+    art = result.articulations[0]
+    clip = _clip_matching(result, shift_px=60.0)
+    boxes = {f.index: f.box_xyxy_px for f in clip.frames}
+    moved = replace(art, part_boxes_px=tuple(boxes.get(f) for f in art.frames))
+    with_boxes = replace(result, articulations=(moved,))
+    assert {c.measure: c for c in real_checks(clip, with_boxes)}["box IoU >= 0.5 on annotated frames"].passed
+    unshifted = {c.measure: c for c in real_checks(_clip_matching(result), with_boxes)}
+    assert not unshifted["box IoU >= 0.5 on annotated frames"].passed
+
+
 def test_shipped_real_clip_and_annotation() -> None:
     clip_path, notes = MEDIA_DIR / CLIP_NAME, MEDIA_DIR / "ATTRIBUTION.md"
     assert clip_path.stat().st_size <= 3 * 2**20

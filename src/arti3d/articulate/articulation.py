@@ -20,6 +20,10 @@ Conventions of the output:
 * Axis anchor: rotation: the hinge point closest to the segment's centroid; translation: the centroid.
 * ``axis_lines_px``: the 3D axis projected into every frame and clipped to the image (fixed for a
   rotation; it follows the moving centroid for a translation).
+* ``part_boxes_px``: the part's reference outline moved by each frame's value and projected, its box clipped
+  to the image: where the fitted model puts the part, also on frames where the track has no detection (the
+  detection is only the model's observation there); None where the outline reaches behind the camera or its
+  box misses the image.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.articulate.config import ArticulationConfig
+from arti3d.articulate.hypotheses import Hypothesis
 from arti3d.articulate.observations import TrackObservations
 from arti3d.articulate.solve import Solution
 from arti3d.geometry.axis2d import axis_line_in_image
@@ -39,7 +44,8 @@ from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation, ArticulationMethod, FitStats
 
-__all__ = ["build_articulation", "local_linear_smooth", "moving_span", "project_line_px", "project_lines_px"]
+__all__ = ["build_articulation", "local_linear_smooth", "moving_span", "part_boxes_px", "project_line_px",
+           "project_lines_px"]
 
 #: |d . n| above this (sin 6 deg) makes a translation direction "out of plane" for the sign rule.
 _OUT_OF_PLANE = math.sin(math.radians(6.0))
@@ -103,6 +109,29 @@ def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], toleranc
     first = max(int(away[0]) - 1, 0)
     last = min(int(before[-1]) + 1, values.size - 1)
     return (int(frames[first]), int(frames[max(last, first)]))
+
+
+def part_boxes_px(hyp: Hypothesis, values: NDArray[np.float64], camera: Camera
+                  ) -> tuple[tuple[float, float, float, float] | None, ...]:
+    """Per value (radians or metres, in ``hyp``'s own parametrisation: 0 is the reference state), the xyxy box of
+    ``hyp.outline_m`` moved by it and projected, clipped to the image; None where a vertex is at or behind the
+    camera or the clipped box is empty."""
+    pts = hyp.outline_m
+    if hyp.kind == "rotation":
+        rots = rotation_matrices(hyp.axis.d, np.asarray(values, dtype=np.float64))
+        moved = np.einsum("fij,kj->fki", rots, pts - hyp.axis.p) + hyp.axis.p
+    else:
+        moved = pts[None] + np.asarray(values, dtype=np.float64)[:, None, None] * hyp.axis.d
+    out: list[tuple[float, float, float, float] | None] = []
+    for state in moved:
+        if np.any(state[:, 2] <= 1e-6):
+            out.append(None)
+            continue
+        px = camera.project(state)
+        x1, y1 = max(float(px[:, 0].min()), 0.0), max(float(px[:, 1].min()), 0.0)
+        x2, y2 = min(float(px[:, 0].max()), float(camera.width)), min(float(px[:, 1].max()), float(camera.height))
+        out.append((x1, y1, x2, y2) if x2 > x1 and y2 > y1 else None)
+    return tuple(out)
 
 
 def local_linear_smooth(times: NDArray[np.float64], values: NDArray[np.float64], weights: NDArray[np.float64],
@@ -178,6 +207,7 @@ def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera, co
     hyp = sol.hypothesis
     values, inliers, interpolated, iou = _span_values(obs, sol, config.smoothing_window)
     plane, centroid, point = _zero_state(sol, float(values[0]))
+    boxes = part_boxes_px(hyp, values, camera)
     values = values - values[0]
     direction = hyp.axis.d
     sign = -1.0 if _flip_sign(sol, plane, values) else 1.0
@@ -211,4 +241,4 @@ def build_articulation(obs: TrackObservations, sol: Solution, camera: Camera, co
         interpolated=tuple(bool(x) for x in interpolated), inliers=tuple(bool(x) for x in inliers),
         iou=tuple(float(x) for x in iou), axis_lines_px=lines,
         moving_frames=moving_span(values, obs.span_frames, tol, config.moving_range_fraction), fit=stats,
-        confidence=float(np.clip(sol.summary.score, 0.0, 1.0)), method=method)
+        confidence=float(np.clip(sol.summary.score, 0.0, 1.0)), method=method, part_boxes_px=boxes)

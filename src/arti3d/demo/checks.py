@@ -10,10 +10,11 @@ to make a particular model pass:
   computed only where both exist: a result that covers a third of the motion can have a small RMSE); no false
   articulation.
 * real clip (a 2D annotation, :mod:`arti3d.eval.realvideo`): the most confident articulation has the annotated
-  type; on at least half of the annotated frames its box overlaps the annotated one with IoU >= 0.5 (the
-  paper's detection criterion) and its re-projected axis scores EA >= 0.5 (the paper's +axis criterion; a
-  translation axis within 20 deg, as the strict protocol asks of direction-only annotations); its moving
-  window overlaps the annotated one with IoU >= 0.5. A frame the articulation does not cover counts as a miss.
+  type; on at least half of the annotated frames its box of the part (where its fitted model puts the part,
+  ``Articulation.part_boxes_px``) overlaps the annotated one with IoU >= 0.5 (the paper's detection
+  criterion) and its re-projected axis scores EA >= 0.5 (the paper's +axis criterion; a translation axis
+  within 20 deg, as the strict protocol asks of direction-only annotations); its moving window overlaps the
+  annotated one with IoU >= 0.5. A frame the articulation does not cover counts as a miss.
 """
 
 from __future__ import annotations
@@ -97,7 +98,11 @@ def synthetic_checks(errors: ArticulationErrors, gt: Articulation, pred: Articul
     return checks
 
 
-def _track_box(result: VideoResult, art: Articulation, frame: int) -> tuple[float, float, float, float] | None:
+def _part_box(result: VideoResult, art: Articulation, frame: int) -> tuple[float, float, float, float] | None:
+    """The articulation's box of its part in ``frame``: where its fitted model puts the part
+    (``Articulation.part_boxes_px``), else (files without it) its track's detection box."""
+    if art.part_boxes_px is not None:
+        return art.part_boxes_px[art.frames.index(frame)] if frame in art.frames else None
     position = {f: i for i, f in enumerate(result.video.frame_indices)}
     for track in result.tracks:
         if track.track_id == art.track_id:
@@ -126,7 +131,7 @@ def real_checks(clip: RealVideoClip, result: VideoResult) -> list[Check]:
     positives = [f for f in clip.frames if f.positive and f.box_xyxy_px is not None]
     boxes_ok = axes_ok = 0
     for f in positives:
-        box = None if art is None else _track_box(result, art, f.index)
+        box = None if art is None else _part_box(result, art, f.index)
         if box is not None and box_iou(np.asarray(box), np.asarray(f.box_xyxy_px)) >= IOU_MIN:
             boxes_ok += 1
         if art is None or art.kind != clip.kind or f.axis_px is None or f.index not in art.frames:
