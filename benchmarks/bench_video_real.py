@@ -177,8 +177,8 @@ def _range(window: tuple[int, int] | None) -> str:
 
 def real_table(clips: list[RealVideoClip], scores: list[VideoScore], runs: list[Run]) -> list[str]:
     lines = ["| video | annotated | top articulation | arts | moving (found / annotated) | window IoU | axis hits "
-             "| negatives in motion | frames | wall s | s / 90 f |",
-             "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+             "| box hits (model / detector) | negatives in motion | frames | wall s | s / 90 f |",
+             "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for clip, s, r in zip(clips, scores, runs, strict=True):
         top = "none" if s.top_kind is None else f"{s.top_kind} ({s.top_confidence:.2f})"
         ok = "" if s.type_ok else " ✗"
@@ -186,7 +186,8 @@ def real_table(clips: list[RealVideoClip], scores: list[VideoScore], runs: list[
         lines.append(
             f"| {clip.name} | {clip.kind} | {top}{ok} | {s.articulations} | {_range(s.scored_moving_frames)} / "
             f"{_range(clip.motion_window)} | {s.window_iou:.2f}{'' if s.window_ok else ' ✗'} | "
-            f"{s.axis_hits}/{len(s.axis_frames)} | {len(s.negatives_covered)}/{len(s.negative_frames)} | "
+            f"{s.axis_hits}/{len(s.axis_frames)} | {s.box_hits} / {s.detection_box_hits} of {len(s.box_frames)} | "
+            f"{len(s.negatives_covered)}/{len(s.negative_frames)} | "
             f"{r.frames} | {r.wall_s:.1f} | {_fmt_s(None if e2e is None else e2e / r.frames * 90)} |")
     return lines
 
@@ -213,6 +214,9 @@ def real_totals(summary: dict[str, Any], runs: list[Run]) -> list[str]:
         f"{_met(summary['window_ok'] == n)}; mean IoU {summary['window_iou_mean']:.2f}",
         f"rotation axis EA >= 0.5 at annotated frames: {frac(rot)}",
         f"translation direction within 20 deg at annotated frames: {frac(tra)}",
+        f"part box IoU >= 0.5 at annotated frames (no target; the scored articulation): its model's box "
+        f"{summary['boxes']['hits']}/{summary['boxes']['frames']}, its track's detection box "
+        f"{summary['boxes']['detection_hits']}/{summary['boxes']['frames']}",
         f"negative frames inside an articulation's moving window: {summary['negatives_covered']}/"
         f"{summary['negatives']} (target 0): {_met(summary['negatives_covered'] == 0)}",
         "seconds per 90 frames end to end: " + (

@@ -20,8 +20,8 @@ from arti3d.eval.realvideo_video import (
     summarize_video_scores,
 )
 from arti3d.geometry.axis3d import Axis3D
-from arti3d.results import Articulation, MotionType
-from tests.eval.factories import articulation, video
+from arti3d.results import Articulation, MotionType, Track
+from tests.eval.factories import articulation, det, video
 
 Segment = tuple[float, float, float, float]
 
@@ -124,6 +124,30 @@ def test_stride_uses_the_nearest_covered_frame() -> None:
     result = video("/videos/clip.mp4", [[] for _ in range(0, 60, 3)], list(range(0, 60, 3)), articulations=(door,))
     s = score_video(clip, result)  # tolerance 3 // 2 = 1 frame: 12 -> 13, 20 -> 19, 28 -> 28
     assert s.axis_hits == 3
+
+
+def test_part_boxes_are_scored_beside_the_track_detection_boxes_by_hand() -> None:
+    # annotated box (90, 50, 300, 410) at 12, 20, 28. The model's box equals it at 12 and 20 and is
+    # (90, 50, 195, 410) at 28 (IoU 0.5, a hit); the track's detection exists at 12 (the same box) and 20
+    # (shifted 105 px right: IoU 105 * 360 / (2 * 210 * 360 - 105 * 360) = 1/3), none at 28.
+    clip = _clip("rotation", HINGE)
+    frames = range(10, 31)
+    full, half = (90.0, 50.0, 300.0, 410.0), (90.0, 50.0, 195.0, 410.0)
+    door = dataclasses.replace(_art("rotation", frames, (10, 30), {}, confidence=0.8),
+                               part_boxes_px=tuple(half if f == 28 else full for f in frames))
+    dets: list[list[Any]] = [[] for _ in range(60)]
+    dets[12] = [det(12, full)]
+    dets[20] = [det(20, (195.0, 50.0, 405.0, 410.0))]
+    track = Track(track_id=0, kind="rotation", frames=(12, 20), detection_indices=(0, 0))
+    s = score_video(clip, video("/videos/clip.mp4", dets, tracks=(track,), articulations=(door,)))
+    assert [f.iou for f in s.box_frames] == pytest.approx([1.0, 1.0, 0.5])
+    assert [f.detection_iou for f in s.box_frames] == pytest.approx([1.0, 1 / 3, None])
+    assert (s.box_hits, s.detection_box_hits) == (3, 1)
+    assert summarize_video_scores([s])["boxes"] == {"hits": 3, "detection_hits": 1, "frames": 3}
+    # an older result without part boxes: the model's box is a miss on every frame
+    old = dataclasses.replace(door, part_boxes_px=None)
+    s = score_video(clip, video("/videos/clip.mp4", dets, tracks=(track,), articulations=(old,)))
+    assert [f.iou for f in s.box_frames] == [None] * 3 and s.box_hits == 0 and s.detection_box_hits == 1
 
 
 def test_helpers_by_hand_and_bad_config() -> None:

@@ -24,6 +24,11 @@ of a result, the answer a user reads:
     deg), measured in the video's own pixels as the strict protocol does for ``direction_only`` parts; a hit
     is an error <= ``direction_max_deg`` (20 deg). The sign of the 3D axis is not used: which way is
     "positive" is a convention of the fit (``arti3d.articulate.articulation``), not an image fact.
+* **box**: at each positive annotated frame with a box, the scored articulation's box of its part
+  (``Articulation.part_boxes_px``: where its fitted model puts the part) is a hit when its IoU with the
+  annotated box is >= ``box_iou_min`` (0.5, the paper's detection criterion); its track's detection box in that
+  frame is scored alike for comparison (``detection_iou``: what the detector alone says). Frames without a
+  box, and results without ``part_boxes_px`` (files before schema 1.2), are misses for the model's box.
 * **negatives**: each scored negative frame (``positive: false``, negatives inside ``unannotated_motion``
   already dropped by the reader) is *covered* when any articulation's ``moving_frames`` contains it.
 
@@ -42,10 +47,11 @@ import numpy as np
 from arti3d.datasets.realvideo import RealVideoClip
 from arti3d.eval.ea_score import ea_score, segment_angle_rad
 from arti3d.geometry.axis2d import axis_line_in_image
+from arti3d.geometry.boxes import box_iou
 from arti3d.results import MOTION_TYPES, Articulation, MotionType, VideoResult
 
-__all__ = ["FrameAxisScore", "VideoScore", "VideoScoreConfig", "interval_iou", "line_direction_error_deg",
-           "rotation_axis_ea", "score_video", "summarize_video_scores"]
+__all__ = ["FrameAxisScore", "FrameBoxScore", "VideoScore", "VideoScoreConfig", "interval_iou",
+           "line_direction_error_deg", "rotation_axis_ea", "score_video", "summarize_video_scores"]
 
 Segment = tuple[float, float, float, float]
 
@@ -62,9 +68,11 @@ class VideoScoreConfig:
     """(W, H) in pixels of the image both rotation axes are mapped onto for the EA-score."""
     direction_max_deg: float = 20.0
     """A translation axis frame is a hit when the line angle error is at most this (degrees)."""
+    box_iou_min: float = 0.5
+    """A part box is a hit when its IoU with the annotated box is at least this."""
 
     def __post_init__(self) -> None:
-        for name in ("window_iou_min", "ea_min"):
+        for name in ("window_iou_min", "ea_min", "box_iou_min"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"VideoScoreConfig.{name} must be in [0, 1]. Got {value}")
@@ -93,6 +101,25 @@ class FrameAxisScore:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class FrameBoxScore:
+    """The scored articulation's box of its part at one positive annotated frame with a box.
+
+    Attributes:
+        frame_index: the annotated frame.
+        iou: IoU of the articulation's model box (``part_boxes_px``) with the annotated box (None: no box).
+        detection_iou: IoU of its track's detection box in that frame (None: the track has no detection there).
+        hit: ``iou >= box_iou_min``.
+        detection_hit: ``detection_iou >= box_iou_min``.
+    """
+
+    frame_index: int
+    iou: float | None
+    detection_iou: float | None
+    hit: bool
+    detection_hit: bool
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class VideoScore:
     """Every video-level number of one clip.
 
@@ -110,6 +137,7 @@ class VideoScore:
         axis_frames: one score per positive annotated frame, increasing index.
         negative_frames: the scored negative frames.
         negatives_covered: those inside some articulation's ``moving_frames``.
+        box_frames: one box score per positive annotated frame with a box, increasing index.
     """
 
     clip: str
@@ -125,15 +153,27 @@ class VideoScore:
     axis_frames: tuple[FrameAxisScore, ...]
     negative_frames: tuple[int, ...]
     negatives_covered: tuple[int, ...]
+    box_frames: tuple[FrameBoxScore, ...] = ()
 
     @property
     def axis_hits(self) -> int:
         """Positive annotated frames whose axis is right."""
         return sum(f.hit for f in self.axis_frames)
 
+    @property
+    def box_hits(self) -> int:
+        """Positive annotated frames whose model box of the part is right."""
+        return sum(f.hit for f in self.box_frames)
+
+    @property
+    def detection_box_hits(self) -> int:
+        """Positive annotated frames whose track detection box is right (``box_iou_min`` alike)."""
+        return sum(f.detection_hit for f in self.box_frames)
+
     def to_dict(self) -> dict[str, object]:
-        """JSON-ready dict (the fields, plus ``axis_hits``)."""
-        return {**asdict(self), "axis_hits": self.axis_hits}
+        """JSON-ready dict (the fields, plus ``axis_hits``, ``box_hits`` and ``detection_box_hits``)."""
+        return {**asdict(self), "axis_hits": self.axis_hits, "box_hits": self.box_hits,
+                "detection_box_hits": self.detection_box_hits}
 
 
 def interval_iou(a: tuple[int, int] | None, b: tuple[int, int] | None) -> float:
@@ -195,17 +235,19 @@ def _stride(result: VideoResult) -> int:
     return int(steps.min()) if steps.size else 1
 
 
-def _line_at(art: Articulation, frame: int, tolerance: int) -> Segment | None:
-    """``art``'s axis line at ``frame``, or at the nearest covered frame within ``tolerance``; None if none."""
+def _nearest(frames: Sequence[int], values: Sequence[Segment | None], frame: int, tolerance: int) -> Segment | None:
+    """The value at ``frame``, or at the nearest of ``frames`` within ``tolerance``; None if none."""
     best: tuple[int, Segment | None] | None = None
-    for f, line in zip(art.frames, art.axis_lines_px, strict=True):
+    for f, value in zip(frames, values, strict=True):
         gap = abs(f - frame)
         if gap <= tolerance and (best is None or gap < best[0]):
-            best = (gap, line)
-    if best is None or best[1] is None:
-        return None
-    x1, y1, x2, y2 = best[1]
-    return (float(x1), float(y1), float(x2), float(y2))
+            best = (gap, value)
+    return None if best is None or best[1] is None else tuple(float(v) for v in best[1])  # type: ignore[return-value]
+
+
+def _line_at(art: Articulation, frame: int, tolerance: int) -> Segment | None:
+    """``art``'s axis line at ``frame``, or at the nearest covered frame within ``tolerance``; None if none."""
+    return _nearest(art.frames, art.axis_lines_px, frame, tolerance)
 
 
 def _axis_frames(clip: RealVideoClip, result: VideoResult, art: Articulation | None,
@@ -226,6 +268,39 @@ def _axis_frames(clip: RealVideoClip, result: VideoResult, art: Articulation | N
             err = None if line is None else line_direction_error_deg(line, f.axis_px)
             out.append(FrameAxisScore(frame_index=f.index, ea=None, direction_error_deg=err,
                                       hit=err is not None and err <= cfg.direction_max_deg))
+    return out
+
+
+def _box_frames(clip: RealVideoClip, result: VideoResult, art: Articulation | None,
+                cfg: VideoScoreConfig) -> list[FrameBoxScore]:
+    tolerance = _stride(result) // 2
+    sx, sy = clip.width / result.video.width, clip.height / result.video.height
+    position = {f: i for i, f in enumerate(result.video.frame_indices)}
+    det_frames: list[int] = []
+    det_boxes: list[Segment | None] = []
+    for track in result.tracks if art is not None else ():
+        if art is not None and track.track_id == art.track_id:
+            for t, j in zip(track.frames, track.detection_indices, strict=True):
+                if t in position and j < len(result.detections[position[t]]):
+                    det_frames.append(t)
+                    det_boxes.append(result.detections[position[t]][j].box_xyxy_px)
+
+    def scaled(box: Segment | None) -> Segment | None:
+        return None if box is None else (box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy)
+
+    out = []
+    for f in clip.frames:
+        if not f.positive or f.box_xyxy_px is None:
+            continue
+        truth = tuple(float(v) for v in f.box_xyxy_px)
+        model = None if art is None or art.part_boxes_px is None else scaled(
+            _nearest(art.frames, art.part_boxes_px, f.index, tolerance))
+        det = scaled(_nearest(det_frames, det_boxes, f.index, tolerance))
+        iou = None if model is None else float(box_iou(np.array([model]), np.array([truth]))[0, 0])
+        det_iou = None if det is None else float(box_iou(np.array([det]), np.array([truth]))[0, 0])
+        out.append(FrameBoxScore(frame_index=f.index, iou=iou, detection_iou=det_iou,
+                                 hit=iou is not None and iou >= cfg.box_iou_min,
+                                 detection_hit=det_iou is not None and det_iou >= cfg.box_iou_min))
     return out
 
 
@@ -250,12 +325,13 @@ def score_video(clip: RealVideoClip, result: VideoResult, config: VideoScoreConf
         scored_track_id=None if scored is None else scored.track_id,
         scored_moving_frames=None if scored is None else scored.moving_frames,
         axis_frames=tuple(_axis_frames(clip, result, scored, cfg)), negative_frames=negatives,
-        negatives_covered=covered)
+        negatives_covered=covered, box_frames=tuple(_box_frames(clip, result, scored, cfg)))
 
 
 def summarize_video_scores(scores: Sequence[VideoScore]) -> dict[str, Any]:
     """Totals over clips: ``{"videos", "type_ok", "window_ok", "window_iou_mean", "axis": {kind: {"hits",
-    "frames", "fraction"}}, "negatives", "negatives_covered"}`` (fraction None where a kind has no frames)."""
+    "frames", "fraction"}}, "boxes": {"hits", "detection_hits", "frames"}, "negatives", "negatives_covered"}``
+    (fraction None where a kind has no frames)."""
     axis: dict[str, dict[str, Any]] = {}
     for kind in MOTION_TYPES:
         frames = [f for s in scores if s.kind == kind for f in s.axis_frames]
@@ -268,6 +344,8 @@ def summarize_video_scores(scores: Sequence[VideoScore]) -> dict[str, Any]:
         "window_ok": sum(s.window_ok for s in scores),
         "window_iou_mean": float(np.mean([s.window_iou for s in scores])) if scores else None,
         "axis": axis,
+        "boxes": {"hits": sum(s.box_hits for s in scores), "detection_hits": sum(s.detection_box_hits for s in scores),
+                  "frames": sum(len(s.box_frames) for s in scores)},
         "negatives": sum(len(s.negative_frames) for s in scores),
         "negatives_covered": sum(len(s.negatives_covered) for s in scores),
     }
