@@ -45,14 +45,15 @@ def _door_corners() -> NDArray[np.float64]:
     return np.array([top, top + 0.5 * right, bottom + 0.5 * right, bottom])
 
 
-def _clip(camera: Camera, opening_deg: float, seed: int = 0
+def _clip(camera: Camera, opening_deg: float, seed: int = 0, angles_deg: NDArray[np.float64] | None = None
           ) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
-    """RGB frames of the door turning by ``opening_deg`` over the clip, and one exact detection per frame (mask,
-    box, plane) with a deliberately wrong 2D rotation axis: horizontal through the box centre."""
+    """RGB frames of the door turning by ``opening_deg`` over the clip (or through ``angles_deg``, one per frame),
+    and one exact detection per frame (mask, box, plane) with a deliberately wrong 2D rotation axis: horizontal
+    through the box centre."""
     rng = np.random.default_rng(seed)
     room, panel = _texture(rng, H, W), _texture(rng, 160, 100)
     panel_corners = np.array([[0, 0], [99, 0], [99, 159], [0, 159]], dtype=np.float32)
-    angles = np.radians(np.linspace(0.0, opening_deg, N))
+    angles = np.radians(np.linspace(0.0, opening_deg, N) if angles_deg is None else angles_deg)
     frames, detections = [], []
     for k, angle in enumerate(angles):
         corners = rotate_points(_door_corners(), HINGE_POINT, HINGE_DIRECTION, [angle])[0]
@@ -115,6 +116,38 @@ def test_turning_door_is_one_rotation_about_its_hinge(small_camera: Camera) -> N
     for frame in out.detections:
         assert frame[0].score == 0.9
         assert frame[0].rotation_axis is not None and abs(frame[0].rotation_axis[0]) < math.sin(math.radians(10.0))
+
+
+def test_a_door_the_detector_loses_while_it_turns_is_followed_by_its_flow(small_camera: Camera) -> None:
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    lost = [frame if k < N - 8 else [] for k, frame in enumerate(detections)]  # no detection in frames 22-29
+    flow = _video_flow(frames, detections)
+    out = articulate_video(lost, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow)
+    art = max(out.articulations, key=lambda a: a.confidence)
+    assert art.kind == "rotation" and art.source == "detector" and art.angle_deg is not None
+    # continued over the 8 frames without detections, to the clip's end (the last pair's target)
+    assert art.frames == tuple(range(N)) and all(art.interpolated[N - 8:])
+    assert art.moving_frames is not None and art.moving_frames[1] >= N - 3
+    truth = np.linspace(0.0, OPENING_DEG, N)
+    # the continued angles follow the door (measured: 1.5 deg off at most over frames 22-29), not the last
+    # detection's 29.0 deg held; the part boxes there follow it too
+    assert np.max(np.abs(np.asarray(art.angle_deg[N - 8:]) - truth[N - 8:])) < 4.0
+    assert art.part_boxes_px is not None and all(b is not None for b in art.part_boxes_px)
+    off = dataclasses.replace(ArticulationConfig(), flow=dataclasses.replace(ArticulationConfig().flow,
+                                                                           continue_frames=0))
+    held = max(articulate_video(lost, small_camera, off, timestamps_s=TIMES, flow=flow).articulations,
+               key=lambda a: a.confidence)
+    assert held.frames == tuple(range(N - 8))
+
+
+def test_a_door_lost_after_it_stopped_is_not_continued(small_camera: Camera) -> None:
+    angles = np.concatenate([np.linspace(0.0, OPENING_DEG, 16), np.full(N - 16, OPENING_DEG)])  # still from 15
+    frames, detections = _clip(small_camera, OPENING_DEG, angles_deg=angles)
+    lost = [frame if k < N - 8 else [] for k, frame in enumerate(detections)]
+    out = articulate_video(lost, small_camera, ArticulationConfig(), timestamps_s=TIMES,
+                           flow=_video_flow(frames, detections))
+    art = max(out.articulations, key=lambda a: a.confidence)
+    assert art.kind == "rotation" and art.frames == tuple(range(N - 8))
 
 
 def test_static_door_gets_no_articulation(small_camera: Camera) -> None:

@@ -7,6 +7,8 @@ Conventions of the output:
 * Values cover every frame of the track's span. Frames without an inlier fit (gap frames, and observed
   frames whose IoU is not above the inlier threshold) get values interpolated linearly in time
   between the neighbouring inliers (held constant beyond the first/last one) and ``interpolated=True``.
+  A span continued beyond the track's own frames by its flow (``Solution.span_values``) takes the flow's
+  value changes there, from the nearest frame of the track on.
 * Zero state: values are shifted so that the first frame of the span has value 0, and
   ``Articulation.plane`` is the part's plane in that state (the reference detection that defined the
   hypothesis is still named by ``reference_frame``).
@@ -177,6 +179,16 @@ def _span_values(obs: TrackObservations, sol: Solution,
             if inl[k]:
                 inliers[i] = True
                 values[i] = fitted[k]
+    if sol.span_values is not None:  # beyond the observed frames the flow's own values go on from the nearest one
+        flow = np.asarray(sol.span_values, dtype=np.float64)
+        before = np.flatnonzero(obs.span_positions < obs.positions[0])
+        after = np.flatnonzero(obs.span_positions > obs.positions[-1])
+        if before.size:
+            edge = int(before[-1]) + 1
+            values[before] = values[edge] + flow[before] - flow[edge]
+        if after.size:
+            edge = int(after[0]) - 1
+            values[after] = values[edge] + flow[after] - flow[edge]
     return values, inliers, ~inliers, iou
 
 

@@ -157,6 +157,9 @@ class FlowTrackConfig:
             the flow grows from a still edge) or above the second (translation); in between by the candidates'
             scores.
         normal_window: analysed frames on each side whose detected normals give the reference normal.
+        continue_frames: an accepted articulation is continued over at most this many analysed frames after (and
+            before) its track while its part, where the articulation puts it at the track's last (first) frame,
+            keeps moving (``flow_track.continue_by_flow``); 0 turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -173,8 +176,11 @@ class FlowTrackConfig:
     stretch_gap_s: float = 0.5
     translation_uniformity: float = 0.55
     normal_window: int = 15
+    continue_frames: int = 15
 
     def __post_init__(self) -> None:
+        if self.continue_frames < 0:
+            raise ValueError(f"FlowTrackConfig.continue_frames must be >= 0. Got {self.continue_frames}")
         if not (self.min_range_deg >= 0 and self.min_range_m >= 0 and 0 <= self.min_explained <= 1):
             raise ValueError("FlowTrackConfig: min_range_deg >= 0, min_range_m >= 0 and 0 <= min_explained <= 1 "
                              "are needed")

@@ -10,13 +10,19 @@
 4. The result is accepted when the part moves (the values span at least ``min_range_deg`` or
    ``min_range_m``) and the winning model explains at least ``min_explained`` of the flow energy on the part;
    otherwise the track is static and gets no articulation.
+5. :func:`continue_by_flow`: a detector loses a part while it still moves (a lid turning edge-on as it shuts,
+   a door swinging out of the frame, a drawer front behind the arm that pulls it); an accepted articulation is
+   continued over the analysed frames right after (and before) its track in which its part, where the
+   articulation puts it at the track's last (first) frame, keeps moving; its values there follow that flow
+   about the accepted axis, on the accepted plane.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -41,32 +47,35 @@ from arti3d.articulate.flow_fit import (
 )
 from arti3d.articulate.hypotheses import Hypothesis, mask_outline_px
 from arti3d.articulate.motion_fit import FitSummary, linear_fit
-from arti3d.articulate.observations import TrackObservations
+from arti3d.articulate.observations import TrackObservations, with_span
 from arti3d.articulate.search import FrameFit, moved_outlines, project_outlines
 from arti3d.articulate.solve import Solution, fit_hypothesis, neighbourhood_normal, solve_track
 from arti3d.geometry.axis3d import Axis3D, lift_axis_to_plane
 from arti3d.geometry.camera import Camera
+from arti3d.geometry.masks import polygon_to_mask
 from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane, lift_pixels_to_plane
 from arti3d.results import MotionType
 
 _LOG = logging.getLogger(__name__)
 
-__all__ = ["FlowTrackFit", "flow_agreement", "move_points", "moved_outlines_points", "outline_sides",
-           "solve_track_by_flow", "track_flow_samples"]
+__all__ = ["FlowTrackFit", "continue_by_flow", "flow_agreement", "move_points", "moved_outlines_points",
+           "outline_sides", "solve_track_by_flow", "track_flow_samples"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class FlowTrackFit:
     """A track's flow fit: the raw result, the :class:`Solution` it gives (None when rejected) and why, and the
     (first, last) analysed positions of the main stretch in which the part's pixels move
-    (:func:`moving_stretch`), and for a rotation the stillness of its hinge (:func:`hinge_stillness`)."""
+    (:func:`moving_stretch`), and for a rotation the stillness of its hinge (:func:`hinge_stillness`); the flow
+    samples it was fitted to."""
 
     result: FlowFitResult | None
     solution: Solution | None
     reason: str
     moving_positions: tuple[int, int] | None = None
     hinge_stillness: float | None = None
+    samples: FlowSamples | None = None
 
 
 def _grid_points(mask: NDArray[np.bool_], max_points: int, origin: tuple[int, int]) -> NDArray[np.float64]:
@@ -142,7 +151,8 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
                        occluders: Sequence[NDArray[np.bool_] | None] | None, max_points: int,
                        surround_frac: float = 0.2, occluder_grow_frac: float = 0.02,
                        min_texture: float = 2.0, corner_texture: float = 20.0, band_frac: float = 0.15,
-                       edge_frac: float = 0.01) -> FlowSamples:
+                       edge_frac: float = 0.01, masks_at: Mapping[int, NDArray[np.bool_]] | None = None,
+                       pair_sources: Sequence[int] | None = None) -> FlowSamples:
     """The part's flow over its span relative to its surroundings (step 1 of the module docstring).
 
     The reference motion is an affine map fitted on the flow of a ring around the union of the track's boxes
@@ -157,7 +167,9 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
     motion) and, inside it, only from strongly textured spots (eigenvalue >= ``corner_texture``: handles,
     corners): glass, screens and glossy panels reflect whatever moves in front of them, and their flow follows
     the reflection. The mask is first eroded by ``edge_frac`` of the image diagonal: the flow of pixels on the
-    outline mixes the part's motion with the background's (the flow's patches straddle the edge).
+    outline mixes the part's motion with the background's (the flow's patches straddle the edge). ``masks_at``:
+    the part's mask (in ``obs.crop``) at given positions, instead of the nearest observed one; ``pair_sources``:
+    the pairs' first positions to sample (default: all of the span).
     """
     first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
     sources, targets, points, residuals, noise = [], [], [], [], []
@@ -166,12 +178,12 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
     grow_px = max(1, round(occluder_grow_frac * math.hypot(camera.width, camera.height)))
     edge_px = max(1, round(edge_frac * math.hypot(camera.width, camera.height)))
     rh, rw = ring.shape
-    for p in range(first, last):
+    for p in range(first, last) if pair_sources is None else pair_sources:
         q = flow.partner(p)
         if q is None or q > last:
             continue
-        k = int(np.argmin(np.abs(obs.positions - p)))
-        mask = obs.masks[k]
+        nearest = int(np.argmin(np.abs(obs.positions - p)))
+        mask = masks_at[p] if masks_at is not None and p in masks_at else obs.masks[nearest]
         ring_p = ring
         if occluders is not None and occluders[p] is not None:
             full = _grown(np.asarray(occluders[p], dtype=bool), grow_px)
@@ -461,7 +473,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         best, stillness = chosen[3], chosen[2]
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
-                        stillness)
+                        stillness, samples)
 
 
 def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:
@@ -497,3 +509,98 @@ def _axis_points(axis: Axis3D, camera: Camera, radius_m: float) -> NDArray[np.fl
 def _iou(hyp: Hypothesis, camera: Camera, obs: TrackObservations, values: NDArray[np.float64]) -> NDArray[np.float64]:
     polygons = project_outlines(camera, moved_outlines(hyp, values))
     return np.asarray(obs.evaluator.per_frame(polygons[:, None]), dtype=np.float64)[:, 0]
+
+
+def _subset(samples: FlowSamples, keep: NDArray[np.int64]) -> FlowSamples:
+    """The pairs ``keep`` (indices) of ``samples``."""
+    return FlowSamples(sources=samples.sources[keep], targets=samples.targets[keep],
+                       points_px=tuple(samples.points_px[i] for i in keep),
+                       residuals_px=tuple(samples.residuals_px[i] for i in keep),
+                       noise_px=None if samples.noise_px is None else samples.noise_px[keep])
+
+
+def _concatenated(a: FlowSamples, b: FlowSamples) -> FlowSamples:
+    """The pairs of ``a`` and ``b``, ordered by first position."""
+    sources = np.concatenate([a.sources, b.sources])
+    order = np.argsort(sources, kind="stable")
+    points, residuals = a.points_px + b.points_px, a.residuals_px + b.residuals_px
+    noise = None if a.noise_px is None or b.noise_px is None else np.concatenate([a.noise_px, b.noise_px])[order]
+    return FlowSamples(sources=sources[order], targets=np.concatenate([a.targets, b.targets])[order],
+                       points_px=tuple(points[i] for i in order), residuals_px=tuple(residuals[i] for i in order),
+                       noise_px=noise)
+
+
+def _pairs_within(samples: FlowSamples, first: int, last: int) -> FlowSamples:
+    """The pairs of ``samples`` from and to positions in ``first``..``last``."""
+    return _subset(samples, np.flatnonzero((samples.sources >= first) & (samples.targets <= last)))
+
+
+def _model_mask(hyp: Hypothesis, value: float, obs: TrackObservations, camera: Camera) -> NDArray[np.bool_]:
+    """The part's mask (in ``obs.crop``) where ``hyp`` puts it at ``value``; empty where it cannot be drawn."""
+    crop = obs.crop
+    polygon = project_outlines(camera, moved_outlines(hyp, np.array([value]))[0])
+    if not np.all(np.isfinite(polygon)):
+        return np.zeros((crop.height, crop.width), dtype=bool)
+    return polygon_to_mask(polygon - np.array([crop.col0, crop.row0]), crop.height, crop.width)
+
+
+def continue_by_flow(obs: TrackObservations, sol: Solution, samples: FlowSamples, flow: PairSource, camera: Camera,
+                     occluders: Sequence[NDArray[np.bool_] | None] | None, span_frame_indices: NDArray[np.int64],
+                     timestamps_s: Sequence[float] | None, config: FlowTrackConfig | None = None, *,
+                     before: bool = True, after: bool = True) -> tuple[TrackObservations, Solution] | None:
+    """``obs`` and ``sol`` continued over the analysed frames just beyond the track in which its part keeps moving
+    (step 5 of the module docstring); None when it moves in none of them.
+
+    Up to ``config.continue_frames`` analysed frames after the track's last frame (``after``) and before its first
+    (``before``) are tried, the part's region there being where ``sol`` puts it at that last (first) frame; the
+    continuation stops at the first pair in which that region is still (:meth:`FlowSamples.moving` with
+    ``FlowFitConfig.still_flow_px`` and ``still_noise_factor``: the test by which the flow fit itself holds a
+    pair's value).
+    :func:`model_for_axis` about the solution's own axis, on its plane, over the continued span gives the values
+    there (``Solution.span_values``).
+    """
+    cfg = config or FlowTrackConfig()
+    if cfg.continue_frames <= 0:
+        return None
+    hyp = sol.hypothesis
+    first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
+    wide = with_span(obs, first - cfg.continue_frames, last + cfg.continue_frames, span_frame_indices, timestamps_s)
+    lo, hi = int(wide.span_positions[0]), int(wide.span_positions[-1])
+    masks: dict[int, NDArray[np.bool_]] = {}
+    if before:
+        start_mask = _model_mask(hyp, float(sol.fit.values[0]), obs, camera)
+        masks.update({p: start_mask for p in range(lo, first)})
+    if after:
+        end_mask = _model_mask(hyp, float(sol.fit.values[-1]), obs, camera)
+        masks.update({p: end_mask for p in range(last, hi)})
+    if not masks:
+        return None
+    # the track's own pairs are its fit's; only the pairs reaching beyond the track are sampled here
+    kept = np.flatnonzero(samples.targets <= last)
+    # (pairs from the track's last frames whose partner is beyond it bridge into the continuation)
+    sources = (list(range(lo, first)) if before else []) + (
+        list(range(max(first, last - cfg.continue_frames), hi)) if after else [])
+    extra = track_flow_samples(wide, flow, camera, occluders, cfg.fit.max_points, masks_at=masks,
+                               pair_sources=sources)
+    extra_keep = np.flatnonzero((extra.sources < first) | (extra.targets > last))
+    samples = _concatenated(_subset(samples, kept), _subset(extra, extra_keep))
+    moving = samples.moving(cfg.fit.still_flow_px, cfg.fit.still_noise_factor)
+    forward = {int(p): (int(q), bool(m)) for p, q, m in zip(samples.sources, samples.targets, moving, strict=True)}
+    backward = {int(q): (int(p), bool(m)) for p, q, m in zip(samples.sources, samples.targets, moving, strict=True)}
+    end = last
+    while after and end in forward and forward[end][1]:
+        end = forward[end][0]
+    start = first
+    while before and start in backward and backward[start][1]:
+        start = backward[start][0]
+    if start == first and end == last:
+        return None
+    model = model_for_axis(hyp.kind, hyp.axis.p, hyp.axis.d, _pairs_within(samples, start, end), hyp.plane,
+                           hyp.reference_position, camera, start, end - start + 1, cfg.fit)
+    if model is None:
+        return None
+    _LOG.debug("track %d continued by its flow over positions %d-%d (track %d-%d)", obs.track.track_id, start, end,
+               first, last)
+    values = model.values - model.values[hyp.reference_position - start]
+    return (with_span(obs, start, end, span_frame_indices, timestamps_s),
+            dataclasses.replace(sol, span_values=values))

@@ -8,6 +8,7 @@ other detections of that frame, or interpolated linearly between the neighbourin
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -23,7 +24,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import Rle
 from arti3d.results import FrameDetection, Track
 
-__all__ = ["TrackObservations", "observe_track", "position_frame_indices"]
+__all__ = ["TrackObservations", "observe_track", "position_frame_indices", "with_span"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -75,6 +76,20 @@ def position_frame_indices(known: Sequence[int | None]) -> NDArray[np.int64]:
     out = np.where(all_pos < pos[0], val[0] - (pos[0] - all_pos), out)
     out = np.where(all_pos > pos[-1], val[-1] + (all_pos - pos[-1]), out)
     return np.rint(out).astype(np.int64)
+
+
+def with_span(obs: TrackObservations, first: int, last: int, span_frame_indices: NDArray[np.int64],
+              timestamps_s: Sequence[float] | None) -> TrackObservations:
+    """``obs`` over the span of positions ``first`` to ``last`` (clipped to the analysed frames; it must hold the
+    observed ones): the same observed frames, more (or fewer) gap frames before and after them."""
+    first, last = max(0, int(first)), min(int(span_frame_indices.size) - 1, int(last))
+    if first > int(obs.positions[0]) or last < int(obs.positions[-1]):
+        raise ValueError(f"with_span: positions {first}-{last} do not hold the observed "
+                         f"{int(obs.positions[0])}-{int(obs.positions[-1])}")
+    span = np.arange(first, last + 1, dtype=np.int64)
+    times = (np.asarray(timestamps_s, dtype=np.float64) if timestamps_s is not None
+             else span_frame_indices.astype(np.float64))
+    return dataclasses.replace(obs, span_positions=span, span_frames=span_frame_indices[span], span_times=times[span])
 
 
 def _decode_crop(rle: Rle, rows: slice, cols: slice) -> NDArray[np.bool_]:

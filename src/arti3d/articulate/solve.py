@@ -44,11 +44,17 @@ _LOG = logging.getLogger(__name__)
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Solution:
-    """An accepted hypothesis with its per-frame fit and statistics."""
+    """An accepted hypothesis with its per-frame fit and statistics.
+
+    ``span_values`` (flow explanations only): the hypothesis' values at every span position (same
+    parametrisation as ``fit.values``) integrated from the part's flow, used where the span reaches beyond the
+    observed frames (``flow_track.continue_by_flow``); None: values there are held at the nearest fitted one.
+    """
 
     hypothesis: Hypothesis
     fit: FrameFit
     summary: FitSummary
+    span_values: NDArray[np.float64] | None = None
 
 
 def choose_references(obs: TrackObservations, config: ArticulationConfig) -> list[int]:

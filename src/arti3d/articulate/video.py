@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from arti3d.articulate.articulation import build_articulation
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
-from arti3d.articulate.flow_track import solve_track_by_flow
+from arti3d.articulate.flow_track import continue_by_flow, flow_gap_positions, solve_track_by_flow
 from arti3d.articulate.motion_tracks import motion_detections
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
@@ -118,8 +118,10 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
              span_frames: NDArray[np.int64], camera: Camera, cfg: ArticulationConfig,
              occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
              flow: PairSource | None, method: ArticulationMethod,
-             min_moving_pairs: int | None = None) -> Articulation | None:
-    """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks."""
+             min_moving_pairs: int | None = None, continue_lost: bool = True) -> Articulation | None:
+    """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks;
+    ``continue_lost``: a flow articulation whose motion reaches an end of its track is continued where the track's
+    detections stop (``flow_track.continue_by_flow``; a motion track ends where its region stops moving)."""
     obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
     if obs is None:
         return None
@@ -130,6 +132,18 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
             return None
+        first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
+        gap = flow_gap_positions(obs, cfg.flow)
+        # the detector lost the part while it still moved: its motion reaches an end of the track
+        at_start = continue_lost and stretch is not None and stretch[0] <= first + gap
+        at_end = continue_lost and stretch is not None and stretch[1] >= last - gap
+        continued = None if fit.samples is None or not (at_start or at_end) else continue_by_flow(
+            obs, sol, fit.samples, flow, camera, occluders, span_frames, timestamps_s, cfg.flow, before=at_start,
+            after=at_end)
+        if continued is not None and stretch is not None:
+            obs, sol = continued
+            stretch = (int(obs.span_positions[0]) if at_start else stretch[0],
+                       int(obs.span_positions[-1]) if at_end else stretch[1])
     else:
         sol = solve_track(obs, camera, cfg)
         if sol is None:
@@ -182,7 +196,7 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
                      for k, t in enumerate(build_tracks(records, cfg.motion_tracker))]
     for track in motion_tracks:
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
-                       cfg.motion_tracks.min_moving_pairs)
+                       cfg.motion_tracks.min_moving_pairs, continue_lost=False)
         if art is not None:
             box = _part_box(art, track, records, positions)
             art = dataclasses.replace(art, source="motion",
