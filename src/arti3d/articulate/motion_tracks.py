@@ -90,10 +90,12 @@ class MotionTrackConfig:
 
 
 def _dilated(mask: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:
-    if radius <= 0:
+    """The pixels within ``radius`` (Euclidean, pixel centres) of ``mask``: a dilation by a disc, from the exact
+    distance transform (its cost does not grow with the radius, unlike a disc-shaped structuring element's)."""
+    if radius <= 0 or not mask.any():
         return mask
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    return np.asarray(cv2.dilate(mask.astype(np.uint8), kernel) > 0)
+    distance = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.asarray(distance <= radius)
 
 
 def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTrackConfig,
