@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -73,6 +74,21 @@ def test_overlay_gap_frame_still_shows_the_articulation_axis() -> None:
     img = draw_overlay(scene.frames[gap], scene.result, gap)
     blue = np.asarray(KIND_RGB["rotation"], dtype=float)
     assert np.sum(np.linalg.norm(img.astype(float) - blue, axis=-1) < 30) > 50
+
+
+def test_overlay_gap_frame_draws_the_models_part_box() -> None:
+    scene = door_scene()
+    (gap,) = scene.gap_positions
+    art = scene.result.articulations[0]
+    j = art.frames.index(scene.result.video.frame_indices[gap])
+    box = (30.0, 20.0, 70.0, 60.0)
+    with_box = dataclasses.replace(art, part_boxes_px=tuple(box if k == j else None for k in range(len(art.frames))))
+    blue = np.asarray(KIND_RGB["rotation"], dtype=float)
+    img = draw_overlay(scene.frames[gap], dataclasses.replace(scene.result, articulations=(with_box,)), gap)
+    plain = draw_overlay(scene.frames[gap], scene.result, gap)
+    edge = (slice(20, 61), 70)  # the box's right edge, a column
+    assert np.all(np.linalg.norm(img[edge].astype(float) - blue, axis=-1) < 1.0)
+    assert not np.all(np.linalg.norm(plain[edge].astype(float) - blue, axis=-1) < 1.0)
 
 
 def test_overlay_translation_colour_and_detection_only_result(tmp_path: Path) -> None:

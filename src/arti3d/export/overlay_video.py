@@ -214,6 +214,10 @@ def draw_overlay(rgb: NDArray[np.uint8], result: VideoResult, position: int) -> 
         line = art.axis_lines_px[j]
         if art.track_id not in drawn and line is not None:
             _arrow(img, _oriented_line(art, line, result.camera), KIND_RGB[art.kind], thick)
+        box = None if art.part_boxes_px is None or art.track_id in drawn else art.part_boxes_px[j]
+        if box is not None:  # no detection of the part here: where the fitted model puts it, thinner
+            cv2.rectangle(img, (int(round(box[0])), int(round(box[1]))), (int(round(box[2])), int(round(box[3]))),
+                          KIND_RGB[art.kind], max(1, thick // 2))
         (_, th), base = cv2.getTextSize("Ag", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
         _text(img, _value_text(art, j), (3, h - 2 - base - y), KIND_RGB[art.kind], scale)
         y += th + base + 4
