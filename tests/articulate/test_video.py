@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from arti3d.articulate import ArticulationConfig, articulate_video, optimize
+from arti3d.articulate.observations import observe_track, with_span
 from arti3d.errors import InputError
 from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle
-from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult, validate_result_dict
+from arti3d.results import Articulation, FrameDetection, Track, VideoInfo, VideoResult, validate_result_dict
 
 from .scenes import Noise, Scene, angle_between_deg, door_scene, drawer_scene, lid_scene, render, slide_scene
 
@@ -264,3 +265,18 @@ def test_part_boxes_follow_the_true_part_over_detection_gaps(name: str, camera: 
         worst = min(worst, float(box_iou(np.asarray(box)[None], truth[None])[0, 0]))
     # measured 0.99 (door) and 0.96 (drawer): the reference outline is the rasterised mask's, not the corners
     assert worst >= 0.9
+
+
+def test_a_span_is_widened_around_the_same_observed_frames(camera: Camera) -> None:
+    scene = SCENES["door"](frames=20)
+    dets, _ = render(scene, camera)
+    track = Track(track_id=0, kind="rotation", frames=tuple(range(5, 15)), detection_indices=(0,) * 10)
+    indices = np.arange(20, dtype=np.int64) * 2  # every other frame decoded
+    obs = observe_track(track, dets, {int(f): f for f in range(20)}, indices, camera, ArticulationConfig(), None,
+                        None)
+    assert obs is not None and (int(obs.span_positions[0]), int(obs.span_positions[-1])) == (5, 14)
+    wide = with_span(obs, 2, 40, indices, None)  # clipped to the analysed frames
+    assert wide.span_positions.tolist() == list(range(2, 20)) and wide.span_frames.tolist() == list(range(4, 40, 2))
+    assert wide.positions.tolist() == obs.positions.tolist() and wide.masks is obs.masks
+    with pytest.raises(ValueError, match="do not hold the observed"):
+        with_span(obs, 7, 14, indices, None)
