@@ -24,8 +24,8 @@ Conventions of the output:
   rotation; it follows the moving centroid for a translation).
 * ``part_boxes_px``: the part's reference outline moved by each frame's value and projected, its box clipped
   to the image: where the fitted model puts the part, also on frames where the track has no detection (the
-  detection is only the model's observation there); None where the outline reaches behind the camera or its
-  box misses the image.
+  detection is only the model's observation there); None where the outline comes within 1 cm of the camera's
+  plane or behind it, or its box misses the image.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.hypotheses import Hypothesis
 from arti3d.articulate.observations import TrackObservations
+from arti3d.articulate.search import moved_outlines, project_outlines
 from arti3d.articulate.solve import Solution
 from arti3d.geometry.axis2d import axis_line_in_image
 from arti3d.geometry.axis3d import Axis3D
@@ -116,20 +117,15 @@ def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], toleranc
 def part_boxes_px(hyp: Hypothesis, values: NDArray[np.float64], camera: Camera
                   ) -> tuple[tuple[float, float, float, float] | None, ...]:
     """Per value (radians or metres, in ``hyp``'s own parametrisation: 0 is the reference state), the xyxy box of
-    ``hyp.outline_m`` moved by it and projected, clipped to the image; None where a vertex is at or behind the
-    camera or the clipped box is empty."""
-    pts = hyp.outline_m
-    if hyp.kind == "rotation":
-        rots = rotation_matrices(hyp.axis.d, np.asarray(values, dtype=np.float64))
-        moved = np.einsum("fij,kj->fki", rots, pts - hyp.axis.p) + hyp.axis.p
-    else:
-        moved = pts[None] + np.asarray(values, dtype=np.float64)[:, None, None] * hyp.axis.d
+    ``hyp.outline_m`` moved by it and projected (``search.moved_outlines``, ``search.project_outlines``), clipped
+    to the image; None where the projected outline is not finite (a vertex near or behind the camera) or the
+    clipped box is empty."""
+    polygons = project_outlines(camera, moved_outlines(hyp, np.asarray(values, dtype=np.float64)))
     out: list[tuple[float, float, float, float] | None] = []
-    for state in moved:
-        if np.any(state[:, 2] <= 1e-6):
+    for px in polygons:
+        if not np.all(np.isfinite(px)):
             out.append(None)
             continue
-        px = camera.project(state)
         x1, y1 = max(float(px[:, 0].min()), 0.0), max(float(px[:, 1].min()), 0.0)
         x2, y2 = min(float(px[:, 0].max()), float(camera.width)), min(float(px[:, 1].max()), float(camera.height))
         out.append((x1, y1, x2, y2) if x2 > x1 and y2 > y1 else None)

@@ -182,8 +182,10 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
         q = flow.partner(p)
         if q is None or q > last:
             continue
-        nearest = int(np.argmin(np.abs(obs.positions - p)))
-        mask = masks_at[p] if masks_at is not None and p in masks_at else obs.masks[nearest]
+        if masks_at is not None and p in masks_at:
+            mask = masks_at[p]
+        else:
+            mask = obs.masks[int(np.argmin(np.abs(obs.positions - p)))]
         ring_p = ring
         if occluders is not None and occluders[p] is not None:
             full = _grown(np.asarray(occluders[p], dtype=bool), grow_px)
@@ -575,15 +577,14 @@ def continue_by_flow(obs: TrackObservations, sol: Solution, samples: FlowSamples
         masks.update({p: end_mask for p in range(last, hi)})
     if not masks:
         return None
-    # the track's own pairs are its fit's; only the pairs reaching beyond the track are sampled here
-    kept = np.flatnonzero(samples.targets <= last)
-    # (pairs from the track's last frames whose partner is beyond it bridge into the continuation)
+    # the track's own pairs are its fit's (all inside the track); only the pairs reaching beyond it are sampled
+    # here (pairs from the track's last frames whose partner is beyond it bridge into the continuation)
     sources = (list(range(lo, first)) if before else []) + (
         list(range(max(first, last - cfg.continue_frames), hi)) if after else [])
     extra = track_flow_samples(wide, flow, camera, occluders, cfg.fit.max_points, masks_at=masks,
                                pair_sources=sources)
     extra_keep = np.flatnonzero((extra.sources < first) | (extra.targets > last))
-    samples = _concatenated(_subset(samples, kept), _subset(extra, extra_keep))
+    samples = _concatenated(samples, _subset(extra, extra_keep))
     moving = samples.moving(cfg.fit.still_flow_px, cfg.fit.still_noise_factor)
     forward = {int(p): (int(q), bool(m)) for p, q, m in zip(samples.sources, samples.targets, moving, strict=True)}
     backward = {int(q): (int(p), bool(m)) for p, q, m in zip(samples.sources, samples.targets, moving, strict=True)}

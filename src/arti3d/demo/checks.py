@@ -27,7 +27,13 @@ import numpy as np
 from arti3d.eval.ea_score import ea_score, gt_segment, segment_angle_rad
 from arti3d.eval.ground_truth import gt_part_from_segment
 from arti3d.eval.matching import MatchConfig
-from arti3d.eval.metrics3d import ANGLE_THRESHOLDS_DEG, DISTANCE_THRESHOLDS_M, MOVING_IOU_MIN, ArticulationErrors
+from arti3d.eval.metrics3d import (
+    ANGLE_THRESHOLDS_DEG,
+    DISTANCE_THRESHOLDS_M,
+    MOVING_IOU_MIN,
+    ArticulationErrors,
+    track_boxes,
+)
 from arti3d.eval.realvideo import RealVideoClip
 from arti3d.geometry.boxes import box_iou
 from arti3d.results import Articulation, VideoResult
@@ -103,13 +109,7 @@ def _part_box(result: VideoResult, art: Articulation, frame: int) -> tuple[float
     (``Articulation.part_boxes_px``), else (files without it) its track's detection box."""
     if art.part_boxes_px is not None:
         return art.part_boxes_px[art.frames.index(frame)] if frame in art.frames else None
-    position = {f: i for i, f in enumerate(result.video.frame_indices)}
-    for track in result.tracks:
-        if track.track_id == art.track_id:
-            for f, j in zip(track.frames, track.detection_indices, strict=True):
-                if f == frame and f in position and j < len(result.detections[position[f]]):
-                    return result.detections[position[f]][j].box_xyxy_px
-    return None
+    return track_boxes(result, art.track_id).get(frame)
 
 
 def _line_angle_deg(a: tuple[float, ...], b: tuple[float, ...]) -> float:

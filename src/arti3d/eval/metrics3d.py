@@ -31,7 +31,7 @@ from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.plane import lift_pixels_to_plane
 from arti3d.results import MOTION_TYPES, Articulation, MotionType, VideoResult
 
-__all__ = ["ArticulationErrors", "Metrics3D", "articulation_errors", "metrics_3d"]
+__all__ = ["ArticulationErrors", "Metrics3D", "articulation_errors", "metrics_3d", "track_boxes"]
 
 #: Thresholds of the summaries: degrees for angles, metres for positions / displacements.
 ANGLE_THRESHOLDS_DEG = (5.0, 10.0)
@@ -68,7 +68,8 @@ class Metrics3D:
         return {"summary": self.summary, "per_articulation": [asdict(e) for e in self.per_articulation]}
 
 
-def _track_boxes(result: VideoResult, track_id: int) -> dict[int, Box]:
+def track_boxes(result: VideoResult, track_id: int) -> dict[int, Box]:
+    """Frame index -> box of the track ``track_id``'s detection in that frame (empty for an unknown track)."""
     position = {f: i for i, f in enumerate(result.video.frame_indices)}
     for track in result.tracks:
         if track.track_id == track_id:
@@ -149,10 +150,10 @@ def articulation_errors(clip: str, gt: VideoResult, pred: VideoResult) -> tuple[
     remaining = sorted(pred.articulations, key=lambda a: -a.confidence)
     out = []
     for art in gt.articulations:
-        gt_boxes = _track_boxes(gt, art.track_id)
+        gt_boxes = track_boxes(gt, art.track_id)
         best, best_overlap = None, 0.0
         for cand in remaining:
-            ov = _overlap(gt_boxes, _track_boxes(pred, cand.track_id))
+            ov = _overlap(gt_boxes, track_boxes(pred, cand.track_id))
             if ov > best_overlap:
                 best, best_overlap = cand, ov
         if best is None and remaining:

@@ -46,6 +46,7 @@ import numpy as np
 
 from arti3d.datasets.realvideo import RealVideoClip
 from arti3d.eval.ea_score import ea_score, segment_angle_rad
+from arti3d.eval.metrics3d import track_boxes
 from arti3d.geometry.axis2d import axis_line_in_image
 from arti3d.geometry.boxes import box_iou
 from arti3d.results import MOTION_TYPES, Articulation, MotionType, VideoResult
@@ -275,15 +276,7 @@ def _box_frames(clip: RealVideoClip, result: VideoResult, art: Articulation | No
                 cfg: VideoScoreConfig) -> list[FrameBoxScore]:
     tolerance = _stride(result) // 2
     sx, sy = clip.width / result.video.width, clip.height / result.video.height
-    position = {f: i for i, f in enumerate(result.video.frame_indices)}
-    det_frames: list[int] = []
-    det_boxes: list[Segment | None] = []
-    for track in result.tracks if art is not None else ():
-        if art is not None and track.track_id == art.track_id:
-            for t, j in zip(track.frames, track.detection_indices, strict=True):
-                if t in position and j < len(result.detections[position[t]]):
-                    det_frames.append(t)
-                    det_boxes.append(result.detections[position[t]][j].box_xyxy_px)
+    detected = {} if art is None else track_boxes(result, art.track_id)
 
     def scaled(box: Segment | None) -> Segment | None:
         return None if box is None else (box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy)
@@ -295,7 +288,7 @@ def _box_frames(clip: RealVideoClip, result: VideoResult, art: Articulation | No
         truth = tuple(float(v) for v in f.box_xyxy_px)
         model = None if art is None or art.part_boxes_px is None else scaled(
             _nearest(art.frames, art.part_boxes_px, f.index, tolerance))
-        det = scaled(_nearest(det_frames, det_boxes, f.index, tolerance))
+        det = scaled(_nearest(list(detected), list(detected.values()), f.index, tolerance))
         iou = None if model is None else float(box_iou(np.array([model]), np.array([truth]))[0, 0])
         det_iou = None if det is None else float(box_iou(np.array([det]), np.array([truth]))[0, 0])
         out.append(FrameBoxScore(frame_index=f.index, iou=iou, detection_iou=det_iou,
