@@ -150,6 +150,44 @@ def test_a_door_lost_after_it_stopped_is_not_continued(small_camera: Camera) -> 
     assert art.kind == "rotation" and art.frames == tuple(range(N - 8))
 
 
+def _turned_planes(detections: list[list[FrameDetection]], angle_deg: float) -> list[list[FrameDetection]]:
+    """The detections with their planes turned by ``angle_deg`` about the door's true hinge (a detector whose
+    normal is that far off, the hinge still on the plane)."""
+    turn = rotation_matrices(HINGE_DIRECTION, [math.radians(angle_deg)])[0]
+    out = []
+    for frame in detections:
+        assert frame[0].plane_normal is not None
+        plane = Plane.from_normal_offset(turn @ np.asarray(frame[0].plane_normal),
+                                         float((turn @ np.asarray(frame[0].plane_normal)) @ HINGE_POINT))
+        out.append([dataclasses.replace(frame[0], plane_normal=plane.normal, plane_offset_m=plane.offset_m)])
+    return out
+
+
+def test_a_hinge_on_a_wrong_plane_is_also_tried_on_planes_turned_about_it(small_camera: Camera) -> None:
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    wrong = _turned_planes(detections, -35.0)
+    flow = _video_flow(frames, detections)
+    cfg = ArticulationConfig()
+    (art,) = articulate_video(wrong, small_camera, cfg, timestamps_s=TIMES, flow=flow).articulations
+    assert art.kind == "rotation" and art.angle_deg is not None and art.plane is not None
+    truth = np.asarray(detections[art.reference_frame][0].plane_normal)
+    normal_error_deg = math.degrees(math.acos(min(1.0, abs(float(np.asarray(art.plane.normal) @ truth)))))
+    # the turned plane the flow fits best (the grid's -40 deg, 5 deg from the true -35: measured 3.8 deg) and the
+    # opening it gives (measured 36.2 of 40 deg)
+    assert normal_error_deg < 8.0
+    assert float(np.ptp(art.angle_deg)) == pytest.approx(OPENING_DEG, rel=0.15)
+    off = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, plane_tilts_deg=()))
+    (kept,) = articulate_video(wrong, small_camera, off, timestamps_s=TIMES, flow=flow).articulations
+    assert kept.plane is not None and kept.angle_deg is not None
+    assert float(np.asarray(kept.plane.normal) @ np.asarray(wrong[kept.reference_frame][0].plane_normal)) > 0.999
+    assert float(np.ptp(kept.angle_deg)) > 1.25 * OPENING_DEG  # on the detector's plane: measured 56 deg
+
+
+def test_flow_track_config_refuses_a_plane_turned_edge_on() -> None:
+    with pytest.raises(ValueError, match="plane_tilts_deg"):
+        dataclasses.replace(ArticulationConfig().flow, plane_tilts_deg=(20.0, 90.0))
+
+
 def test_static_door_gets_no_articulation(small_camera: Camera) -> None:
     frames, detections = _clip(small_camera, 0.0)
     out = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES,

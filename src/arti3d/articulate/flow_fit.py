@@ -160,6 +160,11 @@ class FlowTrackConfig:
         continue_frames: an accepted articulation is continued over at most this many analysed frames after (and
             before) its track while its part, where the articulation puts it at the track's last (first) frame,
             keeps moving (``flow_track.continue_by_flow``); 0 turns it off.
+        plane_tilts_deg: every rotation candidate is also tried with the part's plane turned about its hinge by
+            these angles, degrees (the values then fitted to the flow on that plane). A turn about a hinge moves
+            each point of the part along the plane's normal, so on a plane tens of degrees off (the detector's
+            normal on real footage) the right hinge predicts the pixels' motion in the wrong direction, while a
+            translation, whose direction is free, can follow them. Empty turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -177,8 +182,12 @@ class FlowTrackConfig:
     translation_uniformity: float = 0.55
     normal_window: int = 15
     continue_frames: int = 15
+    plane_tilts_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)
 
     def __post_init__(self) -> None:
+        if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.plane_tilts_deg):
+            raise ValueError("FlowTrackConfig.plane_tilts_deg must be non-zero angles strictly between -90 and 90 "
+                             f"degrees. Got {self.plane_tilts_deg}")
         if self.continue_frames < 0:
             raise ValueError(f"FlowTrackConfig.continue_frames must be >= 0. Got {self.continue_frames}")
         if not (self.min_range_deg >= 0 and self.min_range_m >= 0 and 0 <= self.min_explained <= 1):

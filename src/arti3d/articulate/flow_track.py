@@ -6,7 +6,11 @@
 2. Reference: the observed frame with the largest mask; its plane has the normal of a tricube-weighted local
    fit of the detected normals around it (as the mask fit's) and the detected offset there.
 3. :func:`arti3d.articulate.flow_fit.fit_flow` picks rotation or translation and the axis, and integrates the
-   per-pair values.
+   per-pair values. Beside its axis, hinge candidates come from the flow's still 2D line, the reference
+   outline's still sides and the detector; each rotation candidate is also refitted on the reference plane
+   turned about its hinge (``FlowTrackConfig.plane_tilts_deg``, the best-explaining turn kept), since the
+   detected normal decides which way a turn moves the pixels. Candidates are ranked by flow agreement plus mask
+   IoU; among rotations the reported one also has the stillest hinge.
 4. The result is accepted when the part moves (the values span at least ``min_range_deg`` or
    ``min_range_m``) and the winning model explains at least ``min_explained`` of the flow energy on the part;
    otherwise the track is static and gets no articulation.
@@ -359,6 +363,43 @@ def _line_model(line_px: NDArray[np.float64], samples: FlowSamples, plane: Plane
                           span_count, cfg.fit)
 
 
+def _tilted_plane(plane: Plane, model: FlowModel, tilt_rad: float, camera: Camera, outline: NDArray[np.float64]
+                  ) -> tuple[Plane, NDArray[np.float64]] | None:
+    """``plane`` turned by ``tilt_rad`` about the rotation ``model``'s hinge, and ``outline`` lifted onto it;
+    None where the part would then lie behind the camera or nearly edge-on (its outline's rays within 10 deg
+    of the plane)."""
+    normal = rotation_matrices(model.direction, [tilt_rad])[0] @ plane.n
+    tilted = Plane.from_normal_offset(normal, float(normal @ model.point_m))
+    if tilted.offset_m <= 1e-3:
+        return None
+    rays = camera.rays(outline)
+    rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    if float(np.min(np.abs(rays @ tilted.n))) < math.sin(math.radians(10.0)):
+        return None
+    outline_m = lift_pixels_to_plane(outline, tilted, camera)
+    if not np.all(np.isfinite(outline_m)) or float(np.min(outline_m[:, 2])) <= 1e-3:
+        return None
+    return tilted, outline_m
+
+
+def _best_tilt(model: FlowModel, plane: Plane, outline: NDArray[np.float64], samples: FlowSamples,
+               reference_position: int, camera: Camera, span_first: int, span_count: int, cfg: FlowTrackConfig
+               ) -> tuple[float, FlowModel, Plane, NDArray[np.float64]] | None:
+    """Of the rotation ``model``'s hinge on ``plane`` turned by each of ``cfg.plane_tilts_deg``, the turn whose
+    flow fit explains the most flow, if more than on ``plane`` itself: (tilt in degrees, its model, the turned
+    plane, the outline lifted onto it); None otherwise."""
+    best: tuple[float, FlowModel, Plane, NDArray[np.float64]] | None = None
+    for tilt in cfg.plane_tilts_deg:
+        turned = _tilted_plane(plane, model, math.radians(tilt), camera, outline)
+        if turned is None:
+            continue
+        tilted = model_for_axis("rotation", model.point_m, model.direction, samples, turned[0], reference_position,
+                                camera, span_first, span_count, cfg.fit)
+        if tilted is not None and tilted.explained > (model.explained if best is None else best[1].explained):
+            best = (tilt, tilted, turned[0], turned[1])
+    return best
+
+
 def _kinds_from_gradient(gradient: FlowGradient | None, cfg: FlowTrackConfig) -> tuple[MotionType, ...]:
     """The motion types the flow's magnitude pattern leaves open: a part whose flow grows from a still edge
     (uniformity below ``rotation_uniformity``) rotates, one that moves alike all over (above
@@ -432,6 +473,13 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
         candidates.append((source, "mask values",
                            _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window)))
+        if model.kind == "rotation":  # the same hinge on the plane turned about it (FlowTrackConfig)
+            tilted = _best_tilt(model, plane, outline, samples, ref_pos, camera, first, obs.span_positions.size, cfg)
+            if tilted is not None:
+                tilt, tilted_model, turned_plane, turned_outline = tilted
+                hyp = _hypothesis(tilted_model, ref_pos, turned_plane, outline, turned_outline, radius, camera)
+                candidates.append((source, f"flow values, plane turned {tilt:+g} deg",
+                                   _flow_solution(tilted_model, hyp, obs, camera)))
     detected = solve_track(obs, camera, acfg)
     if detected is not None:
         candidates.append(("detector axis", "mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,
