@@ -41,6 +41,7 @@ def test_describe_clip_says_what_the_ground_truth_shows() -> None:
     n = len(r.articulations[0].frames)
     assert "opens from 0.0 to 55.0 deg of opening" in describe_clip(r)
     assert "vertical hinge" in describe_clip(r)
+    assert f"focal length {r.camera.fx:.0f} px" in describe_clip(r)
     closing = _with_values(r, list(np.linspace(40.0, 18.0, n)), (0, n - 1))
     assert "closes from 40.0 to 18.0 deg of opening" in describe_clip(closing)
     both = _with_values(r, list(np.r_[np.linspace(0, 50, n // 2), np.linspace(50, 10, n - n // 2)]), (0, n - 1))
@@ -161,6 +162,10 @@ def test_cli_demo_prints_both_verdicts(tmp_path: Path, model_path: Path,  # noqa
     assert code == 0
     assert text.count("verdict: FAIL") == 2 and "== generated clip (seed" in text and "== real clip ==" in text
     assert json.loads((out / "result.json").read_text())["video"]["source"] == str(out / "input" / "clip.mp4")
+    # the generated clip is analysed with its own camera, which its description names
+    gt_camera = VideoResult.load(out / "input" / "gt.json").camera
+    assert VideoResult.load(out / "result.json").camera == gt_camera
+    assert f"focal length {gt_camera.fx:.0f} px" in text
     kept = out / "real" / "input" / CLIP_NAME  # the real clip's result names the copy it keeps, with its credit
     assert VideoResult.load(out / "real" / "result.json").video.source == str(kept) and kept.is_file()
     assert (kept.parent / "ATTRIBUTION.md").is_file() and (kept.parent / ANNOTATION_NAME).is_file()

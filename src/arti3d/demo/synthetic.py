@@ -5,6 +5,12 @@ trained on, no negatives) into ``OUTDIR/input/``, runs the full pipeline on its 
 the clip really shows (read from its ground truth, :func:`describe_clip`), and grades the result
 (:func:`arti3d.demo.checks.synthetic_checks`).
 
+The pipeline is given the clip's own camera (its ground truth's intrinsics, as ``arti3d run --intrinsics``
+passes a calibrated camera): the generator draws each clip's focal length from 0.8 to 1.25 times the default
+camera's, and a depth recovered under the wrong focal length is off by that ratio, so graded in metres against
+the exact 3D truth the hinge position would measure the guess of the focal length rather than the method
+(clip 2 of the held-out seed 90210: 688 px against the default 572 px). A video of unknown camera runs with the default.
+
 How the clip is chosen: :data:`DEMO_SEED` is the first seed, counting from 0, whose ground truth meets
 :func:`demo_clip_criterion` (a motion a viewer sees at once: one opening or closing stroke of at least 30 deg or
 15 cm, moving for at least a third of the clip). The criterion reads the ground truth only, never a model's
@@ -102,7 +108,8 @@ def describe_clip(gt: VideoResult) -> str:
     40.2 to 18.0 deg of opening, moving during frames 24-67 of 90"."""
     category = str(gt.config.get("category", "part")).replace("_", " ") if isinstance(gt.config, dict) else "part"
     video = gt.video
-    head = f"{len(video.frame_indices)} frames, {video.width}x{video.height}, {video.fps:g} fps"
+    head = (f"{len(video.frame_indices)} frames, {video.width}x{video.height}, {video.fps:g} fps, focal length "
+            f"{gt.camera.fx:.0f} px")
     if not gt.articulations:
         return f"{head}: nothing articulates"
     parts = []
@@ -147,12 +154,13 @@ def run_demo(outdir: str | Path, *, seed: int = DEMO_SEED, model: str | None = N
     its video ``outdir/input/clip.mp4`` (where the clip is kept), not the temporary file it was read from.
     """
     out = prepare_outdir(outdir, overwrite)
-    run_cfg = RunConfig(model=model, device=device)
     if detector is None:
-        detector = load_detector(run_cfg.model, run_cfg.device)  # a bad --model fails before the clip is made
+        detector = load_detector(model, device)  # a bad --model fails before the clip is made
     staging = Path(tempfile.mkdtemp(prefix="arti3d-demo-"))
     try:
         summary = generate_clip(demo_synth_config(num_frames, size), seed=seed, outdir=staging / "synth")
+        cam = VideoResult.load(summary.path / "gt.json").camera  # the clip's own camera (module docstring)
+        run_cfg = RunConfig(model=model, device=device, intrinsics=(cam.fx, cam.fy, cam.cx, cam.cy))
         times = StageTimes()
         shown = Path(outdir) / "input" / "clip.mp4"
         result = analyze(summary.path / "clip.mp4", out, run_cfg, overwrite=True, progress=progress, times=times,
