@@ -22,6 +22,7 @@ from arti3d.articulate.flow_fit import (
     model_for_axis,
     plane_basis,
     projection_jacobians,
+    translation_in_plane,
 )
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.motion import rotate_points, rotation_matrices
@@ -183,6 +184,29 @@ def test_sideways_slide_is_a_translation_in_the_plane(camera: Camera, rng: np.ra
     # on the rim of the half-sphere of directions)
     assert _sign_free_deg(result.direction, np.array([1.0, 0.0, 0.0])) < 5.0
     assert abs(float(result.values[-1])) == pytest.approx(TRAVEL_M, rel=0.05)  # measured: 0.305 m
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0, 100.0])
+def test_translation_in_plane_is_the_slide_within_the_parts_plane(angle_deg: float, camera: Camera,
+                                                                  rng: np.random.Generator) -> None:
+    # the drawer's front (facing the camera: its plane is z = 1.9) slides within its plane, at angle_deg from x
+    a = math.radians(angle_deg)
+    truth = np.array([math.cos(a), math.sin(a), 0.0])
+    part = _observe(_drawer(truth), camera, rng)
+    model = translation_in_plane(part.samples, part.plane, part.centroid_m, part.reference, camera, 0, FRAMES)
+    assert model is not None and model.kind == "translation"
+    assert abs(float(model.direction @ part.plane.n)) < 1e-9  # in the plane by construction
+    # the best of 24 in-plane directions (7.5 degrees apart): measured 0.0, 0.0 and 2.5 degrees off
+    assert _sign_free_deg(model.direction, truth) < 3.75 + 0.5
+    assert model.explained > 0.9 and abs(float(model.values[-1])) == pytest.approx(TRAVEL_M, rel=0.1)
+    # a drawer pulled out along its normal, below and beside the optical axis, expands away from the image
+    # centre, which a slide in its plane partly mimics (measured 0.78 of the flow), but its normal explains it
+    pulled = _observe(_drawer((0.0, 0.0, -1.0)), camera, rng)
+    other = translation_in_plane(pulled.samples, pulled.plane, pulled.centroid_m, 0, camera, 0, FRAMES)
+    normal = model_for_axis("translation", pulled.centroid_m, pulled.plane.n, pulled.samples, pulled.plane, 0,
+                            camera, 0, FRAMES)
+    assert other is not None and normal is not None
+    assert other.explained < 0.85 < 0.95 < normal.explained
 
 
 def test_nothing_moving_gives_no_fit(camera: Camera, rng: np.random.Generator) -> None:

@@ -45,18 +45,21 @@ def _door_corners() -> NDArray[np.float64]:
     return np.array([top, top + 0.5 * right, bottom + 0.5 * right, bottom])
 
 
-def _clip(camera: Camera, opening_deg: float, seed: int = 0, angles_deg: NDArray[np.float64] | None = None
-          ) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
-    """RGB frames of the door turning by ``opening_deg`` over the clip (or through ``angles_deg``, one per frame),
-    and one exact detection per frame (mask, box, plane) with a deliberately wrong 2D rotation axis: horizontal
-    through the box centre."""
+def _clip(camera: Camera, opening_deg: float, seed: int = 0, angles_deg: NDArray[np.float64] | None = None,
+          slide_m: NDArray[np.float64] | None = None) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
+    """RGB frames of the door turning by ``opening_deg`` over the clip (or through ``angles_deg``, one per frame;
+    or, with ``slide_m``, sliding by that 3D vector over the clip instead), and one exact detection per frame
+    (mask, box, plane) with a deliberately wrong 2D rotation axis: horizontal through the box centre."""
     rng = np.random.default_rng(seed)
     room, panel = _texture(rng, H, W), _texture(rng, 160, 100)
     panel_corners = np.array([[0, 0], [99, 0], [99, 159], [0, 159]], dtype=np.float32)
     angles = np.radians(np.linspace(0.0, opening_deg, N) if angles_deg is None else angles_deg)
     frames, detections = [], []
     for k, angle in enumerate(angles):
-        corners = rotate_points(_door_corners(), HINGE_POINT, HINGE_DIRECTION, [angle])[0]
+        if slide_m is None:
+            corners = rotate_points(_door_corners(), HINGE_POINT, HINGE_DIRECTION, [angle])[0]
+        else:
+            corners = _door_corners() + (k / (N - 1)) * np.asarray(slide_m)
         quad = camera.project(corners)
         to_image = cv2.getPerspectiveTransform(panel_corners, quad.astype(np.float32))
         warped = cv2.warpPerspective(panel, to_image, (W, H), flags=cv2.INTER_LINEAR)
@@ -186,6 +189,20 @@ def test_a_hinge_on_a_wrong_plane_is_also_tried_on_planes_turned_about_it(small_
 def test_flow_track_config_refuses_a_plane_turned_edge_on() -> None:
     with pytest.raises(ValueError, match="plane_tilts_deg"):
         dataclasses.replace(ArticulationConfig().flow, plane_tilts_deg=(20.0, 90.0))
+
+
+def test_a_panel_sliding_in_its_plane_is_reported_sliding_in_it(small_camera: Camera) -> None:
+    corners = _door_corners()
+    along = (corners[1] - corners[0]) / np.linalg.norm(corners[1] - corners[0])  # the panel's width, in its plane
+    frames, detections = _clip(small_camera, 0.0, slide_m=0.25 * along)
+    flow = _video_flow(frames, detections)
+    (art,) = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES,
+                              flow=flow).articulations
+    assert art.kind == "translation" and art.plane is not None and art.displacement_m is not None
+    direction = np.asarray(art.axis.direction)
+    assert abs(float(direction @ np.asarray(art.plane.normal))) < 1e-6  # within the plane it reports
+    assert math.degrees(math.acos(min(1.0, abs(float(direction @ along))))) < 8.0
+    assert float(np.ptp(art.displacement_m)) == pytest.approx(0.25, rel=0.2)
 
 
 def test_static_door_gets_no_articulation(small_camera: Camera) -> None:

@@ -46,8 +46,9 @@ from arti3d.geometry.plane import Plane
 from arti3d.results import MotionType
 
 __all__ = ["FlowFitConfig", "FlowFitResult", "FlowGradient", "FlowHinge", "FlowModel", "FlowSamples", "FlowTrackConfig",
-           "PairFlowLike", "PairSource", "fit_flow", "flow_gradient", "flow_hinge", "hinge_stillness",
-           "integrate_increments", "model_for_axis", "plane_basis", "projection_jacobians"]
+           "PairFlowLike", "PairSource", "best_plane_about_axis", "fit_flow", "flow_gradient", "flow_hinge",
+           "hinge_stillness", "integrate_increments", "model_for_axis", "plane_basis", "projection_jacobians",
+           "translation_in_plane"]
 
 
 class PairSource(Protocol):
@@ -160,6 +161,14 @@ class FlowTrackConfig:
         continue_frames: an accepted articulation is continued over at most this many analysed frames after (and
             before) its track while its part, where the articulation puts it at the track's last (first) frame,
             keeps moving (``flow_track.continue_by_flow``); 0 turns it off.
+        slide_share: a part decided to translate is reported sliding within its plane (a sliding door or window:
+            the best in-plane direction, ``translation_in_plane``) where that explains at least this share of the
+            best translation candidate's flow agreement; only a free 3D direction that explains clearly more is
+            reported instead: the flow sees motion in depth weakly, and a free direction takes up whatever depth
+            component fits the noise (the synthetic sliding doors: 40 deg out of their plane). There is no such
+            preference for a pull along the plane's normal (a drawer): that is a single direction, as wrong as the
+            detected normal, tens of degrees on real footage, while an in-plane direction only needs the normal
+            to be perpendicular to it. 1 turns it off.
         plane_tilts_deg: every rotation candidate is also tried with the part's plane turned about its hinge by
             these angles, degrees (the values then fitted to the flow on that plane). A turn about a hinge moves
             each point of the part along the plane's normal, so on a plane tens of degrees off (the detector's
@@ -183,11 +192,14 @@ class FlowTrackConfig:
     normal_window: int = 15
     continue_frames: int = 15
     plane_tilts_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)
+    slide_share: float = 0.97
 
     def __post_init__(self) -> None:
         if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.plane_tilts_deg):
             raise ValueError("FlowTrackConfig.plane_tilts_deg must be non-zero angles strictly between -90 and 90 "
                              f"degrees. Got {self.plane_tilts_deg}")
+        if not 0.0 < self.slide_share <= 1.0:
+            raise ValueError(f"FlowTrackConfig.slide_share must be in (0, 1]. Got {self.slide_share}")
         if self.continue_frames < 0:
             raise ValueError(f"FlowTrackConfig.continue_frames must be >= 0. Got {self.continue_frames}")
         if not (self.min_range_deg >= 0 and self.min_range_m >= 0 and 0 <= self.min_explained <= 1):
@@ -342,14 +354,25 @@ def _fibonacci_half_sphere(count: int) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class _Candidates:
-    """C motion hypotheses of one kind: rotation: hinge points and directions; translation: directions."""
+    """C motion hypotheses of one kind: rotation: hinge points and directions; translation: directions; each on
+    the reference plane, or (rotation) on its own plane through its hinge, of normal ``normals0`` (C, 3)."""
 
     kind: MotionType
     points: NDArray[np.float64]  # (C, 3)
     directions: NDArray[np.float64]  # (C, 3)
+    normals0: NDArray[np.float64] | None = None  # (C, 3)
 
     def take(self, index: int) -> _Candidates:
-        return _Candidates(self.kind, self.points[index:index + 1], self.directions[index:index + 1])
+        normals0 = None if self.normals0 is None else self.normals0[index:index + 1]
+        return _Candidates(self.kind, self.points[index:index + 1], self.directions[index:index + 1], normals0)
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.cross`` of 3-vectors along the last axis, broadcast, without its axis handling (the sweep's hot loop
+    calls it tens of thousands of times on small arrays, where that handling costs more than the products)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _rotation_candidates(centroid: NDArray[np.float64], normal: NDArray[np.float64], phis: NDArray[np.float64],
@@ -376,7 +399,8 @@ def _plane_states(cands: _Candidates, reference: Plane, values: NDArray[np.float
     n0 = reference.n
     if cands.kind == "rotation":  # the hinge lies in the plane (d . n0 = 0): Rodrigues without the d (d . n) term
         c, s = np.cos(values)[:, None], np.sin(values)[:, None]
-        normals = n0[None] * c + np.cross(cands.directions, n0[None]) * s
+        start = np.broadcast_to(n0[None], cands.directions.shape) if cands.normals0 is None else cands.normals0
+        normals = start * c + _cross(cands.directions, start) * s
         return normals, np.einsum("ci,ci->c", normals, cands.points)
     return np.broadcast_to(n0, cands.directions.shape), reference.offset_m + values * (cands.directions @ n0)
 
@@ -392,7 +416,7 @@ def _pair_terms(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArra
     depth = np.where(ok, depth, 1.0)
     x = depth[..., None] * rays[None]  # (C, K, 3)
     if cands.kind == "rotation":
-        vel = np.cross(cands.directions[:, None, :], x - cands.points[:, None, :])
+        vel = _cross(cands.directions[:, None, :], x - cands.points[:, None, :])
     else:
         vel = np.broadcast_to(cands.directions[:, None, :], x.shape)
     z = x[..., 2]
@@ -757,6 +781,53 @@ def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: ND
                                   span_first, span_count, cfg.smoothness)
     return FlowModel(kind=kind, point_m=cands.points[0], direction=cands.directions[0], increments=increments,
                      values=values, explained=float(np.clip(share, 0.0, 1.0)))
+
+
+def best_plane_about_axis(point_m: NDArray[np.float64], direction: NDArray[np.float64], normals: NDArray[np.float64],
+                          samples: FlowSamples, reference_position: int, camera: Camera,
+                          config: FlowFitConfig | None = None) -> int | None:
+    """Of planes through a hinge (unit ``normals`` (C, 3), each perpendicular to ``direction``), the index of the
+    one on which turning about the hinge explains the most flow energy (one least-squares sweep of all C, as the
+    coarse search scores its candidates); None when no pair moves."""
+    cfg = config or FlowFitConfig()
+    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
+    if samples.sources.size == 0 or not np.any(moving):
+        return None
+    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
+    rays = [camera.rays(u) for u in samples.points_px]
+    weights = [np.full(u.shape[0], float(m)) for u, m in zip(samples.points_px, active, strict=True)]
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    count = normals.shape[0]
+    point = np.asarray(point_m, dtype=np.float64)
+    cands = _Candidates("rotation", np.broadcast_to(point, (count, 3)).copy(),
+                        np.broadcast_to(np.asarray(direction, dtype=np.float64), (count, 3)).copy(), normals)
+    reference = Plane.from_normal_offset(normals[0], float(normals[0] @ point))  # unused: each has its own plane
+    sweep = _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving)
+    return int(np.argmax(sweep.explained))
+
+
+def translation_in_plane(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.float64],
+                         reference_position: int, camera: Camera, span_first: int, span_count: int,
+                         config: FlowFitConfig | None = None, steps: int = 24) -> FlowModel | None:
+    """The translation within ``reference`` (a sliding door's or window's) that best explains ``samples``: the
+    best of ``steps`` in-plane directions over 180 degrees on the coarse search's subsample of points, then its
+    values and explained share as :func:`model_for_axis` gives them; None when no pair moves."""
+    cfg = config or FlowFitConfig()
+    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
+    if samples.sources.size == 0 or not np.any(moving):
+        return None
+    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
+    rays = [camera.rays(u) for u in samples.points_px]
+    weights = [np.full(u.shape[0], float(m)) for u, m in zip(samples.points_px, active, strict=True)]
+    e1, e2 = plane_basis(reference.n)
+    phis = np.linspace(0.0, math.pi, steps, endpoint=False)
+    dirs = np.cos(phis)[:, None] * e1[None] + np.sin(phis)[:, None] * e2[None]
+    cands = _Candidates("translation", np.broadcast_to(centroid_m, dirs.shape).copy(), dirs)
+    sweep = _sweep(cands, samples, rays, _subsampled(weights, cfg.search_points), active, reference,
+                   reference_position, camera, moving)
+    best = dirs[int(np.argmax(sweep.explained))]
+    return model_for_axis("translation", centroid_m, best, samples, reference, reference_position, camera,
+                          span_first, span_count, cfg)
 
 
 def _scale(samples: FlowSamples, moving: NDArray[np.bool_], cfg: FlowFitConfig) -> float:

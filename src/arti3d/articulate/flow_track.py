@@ -43,11 +43,13 @@ from arti3d.articulate.flow_fit import (
     FlowTrackConfig,
     PairFlowLike,
     PairSource,
+    best_plane_about_axis,
     fit_flow,
     flow_gradient,
     flow_hinge,
     hinge_stillness,
     model_for_axis,
+    translation_in_plane,
 )
 from arti3d.articulate.hypotheses import Hypothesis, mask_outline_px
 from arti3d.articulate.motion_fit import FitSummary, linear_fit
@@ -385,19 +387,45 @@ def _tilted_plane(plane: Plane, model: FlowModel, tilt_rad: float, camera: Camer
 def _best_tilt(model: FlowModel, plane: Plane, outline: NDArray[np.float64], samples: FlowSamples,
                reference_position: int, camera: Camera, span_first: int, span_count: int, cfg: FlowTrackConfig
                ) -> tuple[float, FlowModel, Plane, NDArray[np.float64]] | None:
-    """Of the rotation ``model``'s hinge on ``plane`` turned by each of ``cfg.plane_tilts_deg``, the turn whose
-    flow fit explains the most flow, if more than on ``plane`` itself: (tilt in degrees, its model, the turned
-    plane, the outline lifted onto it); None otherwise."""
-    best: tuple[float, FlowModel, Plane, NDArray[np.float64]] | None = None
-    for tilt in cfg.plane_tilts_deg:
-        turned = _tilted_plane(plane, model, math.radians(tilt), camera, outline)
-        if turned is None:
-            continue
-        tilted = model_for_axis("rotation", model.point_m, model.direction, samples, turned[0], reference_position,
-                                camera, span_first, span_count, cfg.fit)
-        if tilted is not None and tilted.explained > (model.explained if best is None else best[1].explained):
-            best = (tilt, tilted, turned[0], turned[1])
-    return best
+    """Of the rotation ``model``'s hinge on ``plane`` and on ``plane`` turned about it by each of
+    ``cfg.plane_tilts_deg``, the plane on which the turn explains the most flow
+    (:func:`arti3d.articulate.flow_fit.best_plane_about_axis`): (tilt in degrees, the model fitted there, the
+    turned plane, the outline lifted onto it), or None when ``plane`` itself is best."""
+    turned = [(tilt, _tilted_plane(plane, model, math.radians(tilt), camera, outline)) for tilt in cfg.plane_tilts_deg]
+    options = [(tilt, t) for tilt, t in turned if t is not None]
+    if not options:
+        return None
+    normals = np.stack([plane.n] + [t[0].n for _, t in options])
+    best = best_plane_about_axis(model.point_m, model.direction, normals, samples, reference_position, camera,
+                                 cfg.fit)
+    if not best:  # None (nothing moves) or 0 (the plane itself)
+        return None
+    tilt, (tilted_plane, tilted_outline) = options[best - 1]
+    tilted = model_for_axis("rotation", model.point_m, model.direction, samples, tilted_plane, reference_position,
+                            camera, span_first, span_count, cfg.fit)
+    return None if tilted is None else (tilt, tilted, tilted_plane, tilted_outline)
+
+
+def _preferred_slide(best: Solution, agreements: Sequence[float], obs: TrackObservations, samples: FlowSamples,
+                     moving: NDArray[np.bool_], plane: Plane, outline: NDArray[np.float64],
+                     outline_m: NDArray[np.float64], centroid: NDArray[np.float64], radius: float, camera: Camera,
+                     result: FlowFitResult, cfg: FlowTrackConfig) -> Solution:
+    """The translation reported once the type is decided: the best slide within the part's plane (a sliding door
+    or window, :func:`arti3d.articulate.flow_fit.translation_in_plane`) where its flow values explain at least
+    ``cfg.slide_share`` of the best translation candidate's flow agreement; else ``best``."""
+    first, count = int(obs.span_positions[0]), obs.span_positions.size
+    ref_pos = best.hypothesis.reference_position
+    model = translation_in_plane(samples, plane, centroid, ref_pos, camera, first, count, cfg.fit)
+    if model is None:
+        return best
+    sol = _flow_solution(model, _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera), obs, camera)
+    if _spread(sol) < cfg.min_range_m:
+        return best
+    agree = flow_agreement(sol, obs, samples, moving, camera, result.scale_px)
+    top = max(agreements, default=0.0)
+    _LOG.debug("track %d slide in the plane: flow %.3f of the best translation's %.3f", obs.track.track_id, agree,
+               top)
+    return sol if agree >= cfg.slide_share * top else best
 
 
 def _kinds_from_gradient(gradient: FlowGradient | None, cfg: FlowTrackConfig) -> tuple[MotionType, ...]:
@@ -515,6 +543,10 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     evidence = 1.0 - math.exp(-float(moving.sum()) / cfg.evidence_pairs)
     confidence = float(np.clip(agree * (0.5 + 0.5 * lead) * evidence, 0.0, 1.0))
     stillness = None
+    if best.hypothesis.kind == "translation" and cfg.slide_share < 1.0:
+        best = _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"],
+                                obs, samples, moving, plane, outline, outline_m, centroid, radius, camera, result,
+                                cfg)
     if best.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
         # the type (and the confidence in it) is decided; the hinge reported is the rotation whose axis line is
         # also the stillest
