@@ -508,6 +508,9 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                 hyp = _hypothesis(tilted_model, ref_pos, turned_plane, outline, turned_outline, radius, camera)
                 candidates.append((source, f"flow values, plane turned {tilt:+g} deg",
                                    _flow_solution(tilted_model, hyp, obs, camera)))
+                masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
+                candidates.append((source, f"mask values, plane turned {tilt:+g} deg",
+                                   _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window)))
     detected = solve_track(obs, camera, acfg)
     if detected is not None:
         candidates.append(("detector axis", "mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,
