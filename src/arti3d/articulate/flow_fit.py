@@ -749,18 +749,30 @@ def hinge_stillness(samples: FlowSamples, moving: NDArray[np.bool_], line_px: ND
     return _weighted_quantile(values, weights, 0.75)
 
 
-def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: NDArray[np.float64],
-                   samples: FlowSamples, reference: Plane, reference_position: int, camera: Camera, span_first: int,
-                   span_count: int, config: FlowFitConfig | None = None) -> FlowModel | None:
-    """The per-pair values and explained share of one given axis (a hinge lying in ``reference``, or a motion
-    direction), with the same sweep, re-weighting and scoring as :func:`fit_flow`; None when no pair moves."""
-    cfg = config or FlowFitConfig()
+def _pairs(samples: FlowSamples, camera: Camera, cfg: FlowFitConfig
+           ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], list[NDArray[np.float64]], list[NDArray[np.bool_]]] | None:
+    """What every fit needs of the samples: the moving pairs (which score the candidates), the active ones (not
+    still: solved), each pair's viewing rays, and its points' validity (those of the active pairs); None when no
+    pair moves."""
     moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
     if samples.sources.size == 0 or not np.any(moving):
         return None
     active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
     rays = [camera.rays(u) for u in samples.points_px]
     valid = [np.full(u.shape[0], bool(m)) for u, m in zip(samples.points_px, active, strict=True)]
+    return moving, active, rays, valid
+
+
+def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: NDArray[np.float64],
+                   samples: FlowSamples, reference: Plane, reference_position: int, camera: Camera, span_first: int,
+                   span_count: int, config: FlowFitConfig | None = None) -> FlowModel | None:
+    """The per-pair values and explained share of one given axis (a hinge lying in ``reference``, or a motion
+    direction), with the same sweep, re-weighting and scoring as :func:`fit_flow`; None when no pair moves."""
+    cfg = config or FlowFitConfig()
+    pairs = _pairs(samples, camera, cfg)
+    if pairs is None:
+        return None
+    moving, active, rays, valid = pairs
     scale = _scale(samples, moving, cfg)
     cands = _Candidates(kind, np.asarray(point_m, dtype=np.float64)[None],
                         np.asarray(direction, dtype=np.float64)[None])
@@ -783,27 +795,35 @@ def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: ND
                      values=values, explained=float(np.clip(share, 0.0, 1.0)))
 
 
+def _explained_energies(cands: _Candidates, samples: FlowSamples, reference: Plane, reference_position: int,
+                        camera: Camera, cfg: FlowFitConfig, most_points: int | None = None
+                        ) -> NDArray[np.float64] | None:
+    """Least-squares explained flow energy (C,) of each candidate in one sweep (on about ``most_points`` points a
+    pair when given, as the coarse search); None when no pair moves."""
+    pairs = _pairs(samples, camera, cfg)
+    if pairs is None:
+        return None
+    moving, active, rays, valid = pairs
+    weights = [v.astype(np.float64) for v in valid]
+    if most_points is not None:
+        weights = _subsampled(weights, most_points)
+    return _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving).explained
+
+
 def best_plane_about_axis(point_m: NDArray[np.float64], direction: NDArray[np.float64], normals: NDArray[np.float64],
                           samples: FlowSamples, reference_position: int, camera: Camera,
                           config: FlowFitConfig | None = None) -> int | None:
     """Of planes through a hinge (unit ``normals`` (C, 3), each perpendicular to ``direction``), the index of the
     one on which turning about the hinge explains the most flow energy (one least-squares sweep of all C, as the
     coarse search scores its candidates); None when no pair moves."""
-    cfg = config or FlowFitConfig()
-    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
-    if samples.sources.size == 0 or not np.any(moving):
-        return None
-    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
-    rays = [camera.rays(u) for u in samples.points_px]
-    weights = [np.full(u.shape[0], float(m)) for u, m in zip(samples.points_px, active, strict=True)]
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     count = normals.shape[0]
     point = np.asarray(point_m, dtype=np.float64)
     cands = _Candidates("rotation", np.broadcast_to(point, (count, 3)).copy(),
                         np.broadcast_to(np.asarray(direction, dtype=np.float64), (count, 3)).copy(), normals)
     reference = Plane.from_normal_offset(normals[0], float(normals[0] @ point))  # unused: each has its own plane
-    sweep = _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving)
-    return int(np.argmax(sweep.explained))
+    energies = _explained_energies(cands, samples, reference, reference_position, camera, config or FlowFitConfig())
+    return None if energies is None else int(np.argmax(energies))
 
 
 def translation_in_plane(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.float64],
@@ -813,19 +833,14 @@ def translation_in_plane(samples: FlowSamples, reference: Plane, centroid_m: NDA
     best of ``steps`` in-plane directions over 180 degrees on the coarse search's subsample of points, then its
     values and explained share as :func:`model_for_axis` gives them; None when no pair moves."""
     cfg = config or FlowFitConfig()
-    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
-    if samples.sources.size == 0 or not np.any(moving):
-        return None
-    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
-    rays = [camera.rays(u) for u in samples.points_px]
-    weights = [np.full(u.shape[0], float(m)) for u, m in zip(samples.points_px, active, strict=True)]
     e1, e2 = plane_basis(reference.n)
     phis = np.linspace(0.0, math.pi, steps, endpoint=False)
     dirs = np.cos(phis)[:, None] * e1[None] + np.sin(phis)[:, None] * e2[None]
     cands = _Candidates("translation", np.broadcast_to(centroid_m, dirs.shape).copy(), dirs)
-    sweep = _sweep(cands, samples, rays, _subsampled(weights, cfg.search_points), active, reference,
-                   reference_position, camera, moving)
-    best = dirs[int(np.argmax(sweep.explained))]
+    energies = _explained_energies(cands, samples, reference, reference_position, camera, cfg, cfg.search_points)
+    if energies is None:
+        return None
+    best = dirs[int(np.argmax(energies))]
     return model_for_axis("translation", centroid_m, best, samples, reference, reference_position, camera,
                           span_first, span_count, cfg)
 
@@ -857,12 +872,10 @@ def fit_flow(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.floa
         kinds: the models tried (both by default).
     """
     cfg = config or FlowFitConfig()
-    moving = samples.moving(cfg.min_flow_px, cfg.noise_factor)
-    if samples.sources.size == 0 or not np.any(moving):
+    pairs = _pairs(samples, camera, cfg)
+    if pairs is None:
         return None
-    active = samples.moving(cfg.still_flow_px, cfg.still_noise_factor) | moving
-    rays = [camera.rays(u) for u in samples.points_px]
-    valid = [np.full(u.shape[0], bool(m)) for u, m in zip(samples.points_px, active, strict=True)]
+    moving, active, rays, valid = pairs
     scale = _scale(samples, moving, cfg)
     results = {kind: _fit_kind(kind, samples, rays, valid, active, moving, reference, centroid_m, radius_m,
                                reference_position, camera, cfg, scale) for kind in kinds}
