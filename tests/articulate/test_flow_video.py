@@ -205,6 +205,20 @@ def test_a_panel_sliding_in_its_plane_is_reported_sliding_in_it(small_camera: Ca
     assert float(np.ptp(art.displacement_m)) == pytest.approx(0.25, rel=0.2)
 
 
+def test_a_jolt_shorter_than_a_hands_stroke_is_no_articulation(small_camera: Camera) -> None:
+    # the door jumps by 30 deg over 3 frames (0.1 s at 30 fps) and rests before and after; its moving window is
+    # widened by the flow pairs (0.1 s apart) that straddle the jump: measured 0.2 s (frames 11-17)
+    angles = np.concatenate([np.zeros(13), np.linspace(0.0, 30.0, 4), np.full(N - 17, 30.0)])
+    frames, detections = _clip(small_camera, 30.0, angles_deg=angles)
+    flow = _video_flow(frames, detections)
+    cfg = ArticulationConfig()
+    assert articulate_video(detections, small_camera, cfg, timestamps_s=TIMES, flow=flow).articulations == ()
+    quick = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, min_moving_s=0.0))
+    (art,) = articulate_video(detections, small_camera, quick, timestamps_s=TIMES, flow=flow).articulations
+    assert art.kind == "rotation" and art.moving_frames is not None
+    assert TIMES[art.moving_frames[1]] - TIMES[art.moving_frames[0]] < cfg.flow.min_moving_s
+
+
 def test_static_door_gets_no_articulation(small_camera: Camera) -> None:
     frames, detections = _clip(small_camera, 0.0)
     out = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES,

@@ -140,6 +140,9 @@ class FlowTrackConfig:
         min_moving_pairs: fewest frame pairs in which the part moves for it to be articulated at all; its moving
             window (where the flow moves and the fitted values change, ``articulate.video``) must also span at
             least this many analysed frames.
+        min_moving_s: ... and last at least this many seconds: a hand opens or closes a part over a third of a
+            second or more (the quickest stroke on the real dev set, d3dhoi_oven's door, takes 0.4 s), while a
+            tracker's flicker or a jolt moves a few frames (at 30 fps three frames are 0.07 s).
         evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
@@ -181,6 +184,7 @@ class FlowTrackConfig:
     min_range_m: float = 0.03
     min_explained: float = 0.1
     min_moving_pairs: int = 3
+    min_moving_s: float = 0.25
     evidence_pairs: float = 10.0
     mask_weight: float = 1.0
     still_edge_weight: float = 1.0
@@ -198,6 +202,8 @@ class FlowTrackConfig:
         if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.plane_tilts_deg):
             raise ValueError("FlowTrackConfig.plane_tilts_deg must be non-zero angles strictly between -90 and 90 "
                              f"degrees. Got {self.plane_tilts_deg}")
+        if not (math.isfinite(self.min_moving_s) and self.min_moving_s >= 0):
+            raise ValueError(f"FlowTrackConfig.min_moving_s must be >= 0 seconds. Got {self.min_moving_s}")
         if not 0.0 < self.slide_share <= 1.0:
             raise ValueError(f"FlowTrackConfig.slide_share must be in (0, 1]. Got {self.slide_share}")
         if self.continue_frames < 0:

@@ -157,6 +157,12 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
             _LOG.debug("track %d: its flow and its values move together over < %d analysed frames; "
                        "no articulation", track.track_id, least)
             return None
+        ends = np.searchsorted(span_frames, window)  # the window's analysed positions
+        if timestamps_s is not None and (float(timestamps_s[int(ends[1])])
+                                         - float(timestamps_s[int(ends[0])])) < cfg.flow.min_moving_s:
+            _LOG.debug("track %d: it moves for less than %.2f s (frames %d-%d); no articulation", track.track_id,
+                       cfg.flow.min_moving_s, window[0], window[1])
+            return None
         art = dataclasses.replace(art, moving_frames=window)
     if stillness is not None:
         art = dataclasses.replace(art, fit=dataclasses.replace(art.fit, hinge_stillness=stillness))
