@@ -365,6 +365,15 @@ def _line_model(line_px: NDArray[np.float64], samples: FlowSamples, plane: Plane
                           span_count, cfg.fit)
 
 
+def _value_candidates(source: str, note: str, model: FlowModel, hyp: Hypothesis, obs: TrackObservations,
+                      camera: Camera, acfg: ArticulationConfig) -> list[tuple[str, str, Solution]]:
+    """The two candidates of one axis on one plane, (axis source, values + ``note``, solution): the flow model's
+    own values, and values fitted to the masks (smoothed as the output will be)."""
+    masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
+    return [(source, f"flow values{note}", _flow_solution(model, hyp, obs, camera)),
+            (source, f"mask values{note}", _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window))]
+
+
 def _tilted_plane(plane: Plane, model: FlowModel, tilt_rad: float, camera: Camera, outline: NDArray[np.float64]
                   ) -> tuple[Plane, NDArray[np.float64]] | None:
     """``plane`` turned by ``tilt_rad`` about the rotation ``model``'s hinge, and ``outline`` lifted onto it;
@@ -497,20 +506,14 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     candidates: list[tuple[str, str, Solution]] = []  # (axis source, values, solution)
     for source, model in models:
         hyp = _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera)
-        candidates.append((source, "flow values", _flow_solution(model, hyp, obs, camera)))
-        masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
-        candidates.append((source, "mask values",
-                           _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window)))
+        candidates += _value_candidates(source, "", model, hyp, obs, camera, acfg)
         if model.kind == "rotation":  # the same hinge on the plane turned about it (FlowTrackConfig)
             tilted = _best_tilt(model, plane, outline, samples, ref_pos, camera, first, obs.span_positions.size, cfg)
             if tilted is not None:
                 tilt, tilted_model, turned_plane, turned_outline = tilted
                 hyp = _hypothesis(tilted_model, ref_pos, turned_plane, outline, turned_outline, radius, camera)
-                candidates.append((source, f"flow values, plane turned {tilt:+g} deg",
-                                   _flow_solution(tilted_model, hyp, obs, camera)))
-                masked = fit_hypothesis(hyp, camera, obs.evaluator, obs, acfg)
-                candidates.append((source, f"mask values, plane turned {tilt:+g} deg",
-                                   _smoothed(hyp, masked.fit.values, obs, camera, acfg.smoothing_window)))
+                candidates += _value_candidates(source, f", plane turned {tilt:+g} deg", tilted_model, hyp, obs,
+                                                camera, acfg)
     detected = solve_track(obs, camera, acfg)
     if detected is not None:
         candidates.append(("detector axis", "mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,

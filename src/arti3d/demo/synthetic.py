@@ -159,14 +159,14 @@ def run_demo(outdir: str | Path, *, seed: int = DEMO_SEED, model: str | None = N
     staging = Path(tempfile.mkdtemp(prefix="arti3d-demo-"))
     try:
         summary = generate_clip(demo_synth_config(num_frames, size), seed=seed, outdir=staging / "synth")
-        cam = VideoResult.load(summary.path / "gt.json").camera  # the clip's own camera (module docstring)
+        gt = VideoResult.load(summary.path / "gt.json")
+        cam = gt.camera  # the clip's own camera (module docstring)
         run_cfg = RunConfig(model=model, device=device, intrinsics=(cam.fx, cam.fy, cam.cx, cam.cy))
         times = StageTimes()
         shown = Path(outdir) / "input" / "clip.mp4"
         result = analyze(summary.path / "clip.mp4", out, run_cfg, overwrite=True, progress=progress, times=times,
                          detector=detector, source_name=str(shown))
         add_outputs(out, {f"input/{name}": summary.path / name for name in ("clip.mp4", "gt.json")})
-        gt = VideoResult.load(out / "input" / "gt.json")
         errors, false_arts = articulation_errors(summary.clip_id, gt, result)
         predicted = {a.track_id: a for a in result.articulations}
         checks: list[Check] = []
