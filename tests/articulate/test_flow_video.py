@@ -4,6 +4,7 @@ real DIS flow), and ``one_per_part``, which keeps one articulation per moving pa
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 
 import cv2
@@ -203,6 +204,82 @@ def test_a_panel_sliding_in_its_plane_is_reported_sliding_in_it(small_camera: Ca
     assert abs(float(direction @ np.asarray(art.plane.normal))) < 1e-6  # within the plane it reports
     assert math.degrees(math.acos(min(1.0, abs(float(direction @ along))))) < 8.0
     assert float(np.ptp(art.displacement_m)) == pytest.approx(0.25, rel=0.2)
+
+
+def test_a_vertical_slide_must_explain_clearly_more_than_every_rotation(small_camera: Camera,
+                                                                        caplog: pytest.LogCaptureFixture) -> None:
+    # a panel sliding 0.2 m down in its plane (a sash window): the translation along the camera's y axis is
+    # ranked with its score lowered by vertical_slide_penalty, rotations are tried beside it, and it still wins
+    # (measured: the best rotation scores 32 % less)
+    frames, detections = _clip(small_camera, 0.0, slide_m=np.array([0.0, 0.2, 0.0]))
+    flow = _video_flow(frames, detections)
+    with caplog.at_level(logging.DEBUG, logger="arti3d.articulate.flow_track"):
+        (art,) = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES,
+                                  flow=flow).articulations
+    assert "the best translation is vertical; rotations are tried too" in caplog.text
+    assert art.kind == "translation" and art.displacement_m is not None
+    assert abs(float(np.asarray(art.axis.direction)[1])) > math.cos(math.radians(5.0))
+    assert float(np.ptp(art.displacement_m)) == pytest.approx(0.2, rel=0.2)
+
+
+def _lid_share_clip(camera: Camera, share: float) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
+    """A 0.6 m square panel facing the camera 2.2 m ahead turning 45 deg towards it about its bottom edge (an
+    oven door), detected as its top ``share`` only: the fast-moving share a motion region holds."""
+    rng = np.random.default_rng(0)
+    room, panel = _texture(rng, H, W), _texture(rng, 160, 160)
+    source = np.array([[0, 0], [159, 0], [159, 159], [0, 159]], dtype=np.float32)
+    door = np.array([[-0.3, -0.3, 2.2], [0.3, -0.3, 2.2], [0.3, 0.3, 2.2], [-0.3, 0.3, 2.2]])
+    top = door.copy()
+    top[2:, 1] = -0.3 + 0.6 * share
+    frames, detections = [], []
+    for k, angle in enumerate(np.radians(np.linspace(0.0, 45.0, N))):
+        corners, seen = rotate_points(np.concatenate([door, top]), LID_HINGE_POINT, LID_HINGE_DIRECTION, [angle])[0
+                                      ].reshape(2, 4, 3)
+        to_image = cv2.getPerspectiveTransform(source, camera.project(corners).astype(np.float32))
+        warped = cv2.warpPerspective(panel, to_image, (W, H))
+        cover = cv2.warpPerspective(np.full_like(panel, 255), to_image, (W, H)) / 255.0
+        frames.append(np.repeat((cover * warped + (1 - cover) * room).astype(np.uint8)[:, :, None], 3, axis=2))
+        mask = polygon_to_mask(camera.project(seen), H, W)
+        box = mask_to_box(mask)
+        assert box is not None
+        plane = Plane.from_point_normal(corners.mean(axis=0), np.cross(corners[1] - corners[0],
+                                                                       corners[3] - corners[0]))
+        detections.append([FrameDetection(frame_index=k, box_xyxy_px=box, score=0.9, kind="rotation",
+                                          mask=mask_to_rle(mask), plane_normal=plane.normal,
+                                          plane_offset_m=plane.offset_m)])
+    return frames, detections
+
+
+LID_HINGE_POINT = np.array([0.0, 0.3, 2.2])
+LID_HINGE_DIRECTION = np.array([1.0, 0.0, 0.0])
+
+
+def test_a_lids_fast_share_is_a_rotation_once_its_best_translation_counts_as_vertical(small_camera: Camera) -> None:
+    # the top 40 % of a turning door moves nearly alike (its flow's uniformity leaves translations only): a
+    # translation 53 deg off the camera's y axis explains it (flow 0.99); counted as vertical (vertical_slide_deg
+    # 60 here; 20 by default), rotations are tried, and one about the bottom hinge explains it better still
+    # (measured: flow 0.98 + IoU 0.96 against 0.99 + 0.91; hinge 8 cm off, 46.9 deg)
+    frames, detections = _lid_share_clip(small_camera, 0.4)
+    flow = _video_flow(frames, detections)
+    cfg = ArticulationConfig()
+    (plain,) = articulate_video(detections, small_camera, cfg, timestamps_s=TIMES, flow=flow).articulations
+    assert plain.kind == "translation"
+    wide = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, vertical_slide_deg=60.0))
+    (art,) = articulate_video(detections, small_camera, wide, timestamps_s=TIMES, flow=flow).articulations
+    assert art.kind == "rotation" and art.angle_deg is not None
+    direction = np.asarray(art.axis.direction)
+    assert math.degrees(math.acos(min(1.0, abs(float(direction @ LID_HINGE_DIRECTION))))) < 5.0
+    offset = np.asarray(art.axis.point_m) - LID_HINGE_POINT
+    assert float(np.linalg.norm(offset - (offset @ direction) * direction)) < 0.15
+    assert float(np.ptp(art.angle_deg)) == pytest.approx(45.0, rel=0.15)
+
+
+def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
+    flow = ArticulationConfig().flow
+    with pytest.raises(ValueError, match="vertical_slide_deg"):
+        dataclasses.replace(flow, vertical_slide_deg=90.0)
+    with pytest.raises(ValueError, match="vertical_slide_penalty"):
+        dataclasses.replace(flow, vertical_slide_penalty=1.0)
 
 
 def test_a_jolt_shorter_than_a_hands_stroke_is_no_articulation(small_camera: Camera) -> None:

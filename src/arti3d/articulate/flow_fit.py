@@ -177,6 +177,16 @@ class FlowTrackConfig:
             each point of the part along the plane's normal, so on a plane tens of degrees off (the detector's
             normal on real footage) the right hinge predicts the pixels' motion in the wrong direction, while a
             translation, whose direction is free, can follow them. Empty turns it off.
+        vertical_slide_deg, vertical_slide_penalty: a translation within ``vertical_slide_deg`` of the camera's
+            vertical (its y axis) ranks with its score lowered by this share: household parts slide horizontally
+            (drawers, sliding doors, trays; a sash window is the exception), and a camera pitched down by less
+            than 90 deg minus this angle sees every horizontal direction at least this far from its y axis. When
+            the best translation is vertical, rotations are tried even where the flow's uniformity alone leaves
+            translations only: a uniform flow along the image's vertical is as well the fast-moving share of a
+            part turning about a horizontal hinge beyond it (an oven door, a lid). A vertical slide must then
+            explain clearly more than every rotation: d3dhoi_oven's door (the detector misses it; its moving
+            region is a translation by 1.2 % of score) is a rotation, a rendered panel sliding vertically (a
+            rotation scores 32 % less) a translation. ``vertical_slide_deg`` 0 turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -197,6 +207,8 @@ class FlowTrackConfig:
     continue_frames: int = 15
     plane_tilts_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)
     slide_share: float = 0.97
+    vertical_slide_deg: float = 20.0
+    vertical_slide_penalty: float = 0.1
 
     def __post_init__(self) -> None:
         if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.plane_tilts_deg):
@@ -204,6 +216,12 @@ class FlowTrackConfig:
                              f"degrees. Got {self.plane_tilts_deg}")
         if not (math.isfinite(self.min_moving_s) and self.min_moving_s >= 0):
             raise ValueError(f"FlowTrackConfig.min_moving_s must be >= 0 seconds. Got {self.min_moving_s}")
+        if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):
+            raise ValueError("FlowTrackConfig.vertical_slide_deg must be in [0, 90) degrees. "
+                             f"Got {self.vertical_slide_deg}")
+        if not 0.0 <= self.vertical_slide_penalty < 1.0:
+            raise ValueError("FlowTrackConfig.vertical_slide_penalty must be in [0, 1). "
+                             f"Got {self.vertical_slide_penalty}")
         if not 0.0 < self.slide_share <= 1.0:
             raise ValueError(f"FlowTrackConfig.slide_share must be in (0, 1]. Got {self.slide_share}")
         if self.continue_frames < 0:

@@ -421,7 +421,8 @@ def _preferred_slide(best: Solution, agreements: Sequence[float], obs: TrackObse
                      result: FlowFitResult, cfg: FlowTrackConfig) -> Solution:
     """The translation reported once the type is decided: the best slide within the part's plane (a sliding door
     or window, :func:`arti3d.articulate.flow_fit.translation_in_plane`) where its flow values explain at least
-    ``cfg.slide_share`` of the best translation candidate's flow agreement; else ``best``."""
+    ``cfg.slide_share`` of the best translation candidate's flow agreement and is not vertical unless ``best`` is
+    (``FlowTrackConfig.vertical_slide_deg``); else ``best``."""
     first, count = int(obs.span_positions[0]), obs.span_positions.size
     ref_pos = best.hypothesis.reference_position
     model = translation_in_plane(samples, plane, centroid, ref_pos, camera, first, count, cfg.fit)
@@ -434,6 +435,8 @@ def _preferred_slide(best: Solution, agreements: Sequence[float], obs: TrackObse
     top = max(agreements, default=0.0)
     _LOG.debug("track %d slide in the plane: flow %.3f of the best translation's %.3f", obs.track.track_id, agree,
                top)
+    if _vertical(sol, cfg) and not _vertical(best, cfg):  # the vertical prior ranked best above the vertical ones
+        return best
     return sol if agree >= cfg.slide_share * top else best
 
 
@@ -452,6 +455,104 @@ def _kinds_from_gradient(gradient: FlowGradient | None, cfg: FlowTrackConfig) ->
 
 def _spread(sol: Solution) -> float:
     return float(np.ptp(sol.fit.values)) if sol.fit.values.size else 0.0
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _FitContext:
+    """What every flow candidate of one track is built from (``solve_track_by_flow``)."""
+
+    obs: TrackObservations
+    samples: FlowSamples
+    result: FlowFitResult
+    reference_position: int
+    plane: Plane
+    outline: NDArray[np.float64]
+    outline_m: NDArray[np.float64]
+    centroid: NDArray[np.float64]
+    radius: float
+    camera: Camera
+    cfg: FlowTrackConfig
+    acfg: ArticulationConfig
+
+
+def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str, str, Solution]]:
+    """(axis source, values, solution) of every flow candidate of the types ``kinds``: the flow fit's own axes,
+    and, for rotations, hinges along the flow's still 2D line and the still sides of the reference outline, each
+    also on the plane turned about it (``FlowTrackConfig.plane_tilts_deg``)."""
+    obs, samples, cfg, camera = c.obs, c.samples, c.cfg, c.camera
+    moving = c.result.moving_pairs
+    first, count, ref_pos = int(obs.span_positions[0]), obs.span_positions.size, c.reference_position
+    models = [("flow axis", m) for m in c.result.models if m.kind in kinds]
+    lines = []
+    if "rotation" in kinds:
+        hinge = flow_hinge(samples, moving)
+        if hinge is not None:
+            lines.append(("2D flow hinge", np.asarray(hinge.line_px, dtype=np.float64)))
+        if cfg.outline_sides:  # a side is a hinge candidate only where the flow is still
+            for n, side in enumerate(outline_sides(c.outline)):
+                still = hinge_stillness(samples, moving, side)
+                _LOG.debug("track %d outline side %d %s: still edge %s", obs.track.track_id, n, np.round(side),
+                           "none" if still is None else f"{still:.3f}")
+                if still is not None and still >= cfg.side_stillness_min:
+                    lines.append((f"outline side {n}", side))
+    for source, line in lines:
+        model = _line_model(line, samples, c.plane, c.centroid, ref_pos, camera, first, count, cfg)
+        if model is not None:
+            models.append((source, model))
+    candidates: list[tuple[str, str, Solution]] = []
+    for source, model in models:
+        hyp = _hypothesis(model, ref_pos, c.plane, c.outline, c.outline_m, c.radius, camera)
+        candidates += _value_candidates(source, "", model, hyp, obs, camera, c.acfg)
+        if model.kind == "rotation":  # the same hinge on the plane turned about it (FlowTrackConfig)
+            tilted = _best_tilt(model, c.plane, c.outline, samples, ref_pos, camera, first, count, cfg)
+            if tilted is not None:
+                tilt, tilted_model, turned_plane, turned_outline = tilted
+                hyp = _hypothesis(tilted_model, ref_pos, turned_plane, c.outline, turned_outline, c.radius, camera)
+                candidates += _value_candidates(source, f", plane turned {tilt:+g} deg", tilted_model, hyp, obs,
+                                                camera, c.acfg)
+    return candidates
+
+
+def _vertical(sol: Solution, cfg: FlowTrackConfig) -> bool:
+    """Whether a candidate is a translation along the camera's vertical (within ``cfg.vertical_slide_deg`` of
+    its y axis)."""
+    hyp = sol.hypothesis
+    if hyp.kind != "translation" or cfg.vertical_slide_deg <= 0:
+        return False
+    d = np.asarray(hyp.axis.d, dtype=np.float64)
+    off_vertical = math.acos(min(1.0, abs(float(d[1])) / max(float(np.linalg.norm(d)), 1e-12)))
+    return off_vertical < math.radians(cfg.vertical_slide_deg)
+
+
+def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kinds: tuple[MotionType, ...],
+            stillness_of: dict[str, float]) -> list[tuple[float, float, float, Solution]]:
+    """(ranking score, flow agreement, hinge stillness, solution) of the candidates of the types ``kinds`` that move
+    the part: score = flow agreement + ``mask_weight`` x mean mask IoU, lowered by ``vertical_slide_penalty`` for
+    a translation along the camera's vertical. ``stillness_of`` caches the stillness per axis source (its
+    candidates share one hinge line)."""
+    obs, samples, cfg, moving = c.obs, c.samples, c.cfg, c.result.moving_pairs
+    scored = []
+    for source, values_from, sol in candidates:
+        if sol.hypothesis.kind not in kinds:
+            continue
+        limit = math.radians(cfg.min_range_deg) if sol.hypothesis.kind == "rotation" else cfg.min_range_m
+        if _spread(sol) < limit:
+            continue
+        agree = flow_agreement(sol, obs, samples, moving, c.camera, c.result.scale_px)
+        iou = float(np.clip(np.mean(sol.fit.iou), 0.0, 1.0))
+        still = 0.0
+        if sol.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
+            if source not in stillness_of:
+                stillness_of[source] = hinge_stillness(
+                    samples, moving, np.asarray(sol.hypothesis.axis_px, dtype=np.float64)) or 0.0
+            still = stillness_of[source]
+        vertical = _vertical(sol, cfg)
+        _LOG.debug("track %d candidate %s (%s, %s): flow %.3f, mask IoU %.3f, still edge %.3f, range %.3f%s",
+                   obs.track.track_id, sol.hypothesis.kind, source, values_from, agree, iou, still, _spread(sol),
+                   ", vertical" if vertical else "")
+        total = (agree + cfg.mask_weight * iou) * (1.0 - cfg.vertical_slide_penalty if vertical else 1.0)
+        scored.append((total, agree, still, sol))
+    return scored
 
 
 def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera,
@@ -487,57 +588,18 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         return FlowTrackFit(result, None, f"static: {int(moving.sum())} moving pairs")
     gradient = flow_gradient(samples, moving)
     kinds = _kinds_from_gradient(gradient, cfg)
-    models = [("flow axis", m) for m in result.models]
-    lines = []
-    hinge = flow_hinge(samples, moving)
-    if hinge is not None:
-        lines.append(("2D flow hinge", np.asarray(hinge.line_px, dtype=np.float64)))
-    if cfg.outline_sides and "rotation" in kinds:  # a side is a hinge candidate only where the flow is still
-        for n, side in enumerate(outline_sides(outline)):
-            still = hinge_stillness(samples, moving, side)
-            _LOG.debug("track %d outline side %d %s: still edge %s", obs.track.track_id, n, np.round(side),
-                       "none" if still is None else f"{still:.3f}")
-            if still is not None and still >= cfg.side_stillness_min:
-                lines.append((f"outline side {n}", side))
-    for source, line in lines:
-        model = _line_model(line, samples, plane, centroid, ref_pos, camera, first, obs.span_positions.size, cfg)
-        if model is not None:
-            models.append((source, model))
-    candidates: list[tuple[str, str, Solution]] = []  # (axis source, values, solution)
-    for source, model in models:
-        hyp = _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera)
-        candidates += _value_candidates(source, "", model, hyp, obs, camera, acfg)
-        if model.kind == "rotation":  # the same hinge on the plane turned about it (FlowTrackConfig)
-            tilted = _best_tilt(model, plane, outline, samples, ref_pos, camera, first, obs.span_positions.size, cfg)
-            if tilted is not None:
-                tilt, tilted_model, turned_plane, turned_outline = tilted
-                hyp = _hypothesis(tilted_model, ref_pos, turned_plane, outline, turned_outline, radius, camera)
-                candidates += _value_candidates(source, f", plane turned {tilt:+g} deg", tilted_model, hyp, obs,
-                                                camera, acfg)
+    context = _FitContext(obs, samples, result, ref_pos, plane, outline, outline_m, centroid, radius, camera, cfg,
+                          acfg)
     detected = solve_track(obs, camera, acfg)
-    if detected is not None:
-        candidates.append(("detector axis", "mask values", _smoothed(detected.hypothesis, detected.fit.values, obs,
-                                                                     camera, acfg.smoothing_window)))
-    stillness_of: dict[str, float] = {}  # per axis source: its two candidates share one hinge line
-    scored = []
-    for source, values_from, sol in candidates:
-        name = f"{source}, {values_from}"
-        if sol.hypothesis.kind not in kinds:
-            continue
-        limit = math.radians(cfg.min_range_deg) if sol.hypothesis.kind == "rotation" else cfg.min_range_m
-        if _spread(sol) < limit:
-            continue
-        agree = flow_agreement(sol, obs, samples, moving, camera, result.scale_px)
-        iou = float(np.clip(np.mean(sol.fit.iou), 0.0, 1.0))
-        still = 0.0
-        if sol.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
-            if source not in stillness_of:
-                stillness_of[source] = hinge_stillness(
-                    samples, moving, np.asarray(sol.hypothesis.axis_px, dtype=np.float64)) or 0.0
-            still = stillness_of[source]
-        _LOG.debug("track %d candidate %s (%s): flow %.3f, mask IoU %.3f, still edge %.3f, range %.3f",
-                   obs.track.track_id, sol.hypothesis.kind, name, agree, iou, still, _spread(sol))
-        scored.append((agree + cfg.mask_weight * iou, agree, still, sol))
+    from_detector = [] if detected is None else [("detector axis", "mask values", _smoothed(
+        detected.hypothesis, detected.fit.values, obs, camera, acfg.smoothing_window))]
+    stillness_of: dict[str, float] = {}
+    scored = _scored(context, _candidates(context, kinds) + from_detector, kinds, stillness_of)
+    if kinds == ("translation",) and scored and _vertical(max(scored, key=lambda item: item[0])[3], cfg):
+        # the flow moves alike all over the part, but along the camera's vertical: a horizontal hinge beyond it
+        # (an oven door's fast-moving share, a lid) explains that as well, and parts seldom slide vertically
+        _LOG.debug("track %d: the best translation is vertical; rotations are tried too", obs.track.track_id)
+        scored += _scored(context, _candidates(context, ("rotation",)) + from_detector, ("rotation",), stillness_of)
     if not scored:
         return FlowTrackFit(result, None, "static: no candidate moves the part")
     scored.sort(key=lambda item: -item[0])
