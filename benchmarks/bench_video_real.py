@@ -23,8 +23,10 @@ Totals are printed against the issue's targets (right type 8/8, window IoU >= 0.
 ``--synthetic-dir``, default ``CACHE/synth-90210-6`` or a temporary folder), each analysed and scored by the
 evaluator behind ``arti3d eval --gt DATASET`` (``arti3d.eval.evaluate_paths``): type accuracy, 3D axis
 direction error, hinge position error, angle RMSE, translation direction error, negative clips with an
-articulation; once with the default ``ArticulationConfig`` and once with ``motion_model="linear"`` (the paper's
-single-line fit).
+articulation; once with the default ``ArticulationConfig``, once with ``motion_model="linear"`` (the paper's
+single-line fit), both with the default camera as ``arti3d run`` assumes it, and once more with the default fit
+given each clip's own camera (its ground truth's intrinsics, as ``arti3d run --intrinsics``): the generator draws
+each clip's focal length and principal point, and a wrong focal length scales every recovered depth.
 
 ``--cache DIR`` records the raw detector outputs and person masks per (model file, video, stride) and replays
 them on the next run (``benchmarks/detection_cache.py``), so that only decoding and the stages after detection
@@ -321,6 +323,12 @@ def _num(value: float | None, fmt: str) -> str:
     return "n/a" if value is None else format(value, fmt)
 
 
+def _clip_intrinsics(clip: Path) -> tuple[float, float, float, float]:
+    """(fx, fy, cx, cy) of a generated clip's camera, from its ground truth."""
+    camera = json.loads((clip / "gt.json").read_text())["camera"]
+    return float(camera["fx"]), float(camera["fy"]), float(camera["cx"]), float(camera["cy"])
+
+
 def bench_synthetic(args: argparse.Namespace, runner: Runner, out: Path | None) -> dict[str, Any]:
     folder = args.synthetic_dir or (runner.cache.root / f"synth-{SYNTH_SEED}-{SYNTH_CLIPS}" if runner.cache else None)
     with tempfile.TemporaryDirectory() as tmp:
@@ -328,15 +336,20 @@ def bench_synthetic(args: argparse.Namespace, runner: Runner, out: Path | None) 
         clips = synthetic_clips(data)
         pred_root = out / "results" if out is not None else Path(tmp) / "pred"
         default = ArticulationConfig()
-        variants: list[tuple[str, ArticulationConfig]] = [
-            (f"{default.motion_model} (default)", default),
-            ("linear (paper)", dataclasses.replace(default, motion_model="linear"))]
+        # (label, fit, given the clip's own camera): the default camera is what `arti3d run` assumes of a video;
+        # the generator draws each clip's focal length (0.8-1.25x the default) and principal point, so the row
+        # with the clip's own intrinsics (as `arti3d run --intrinsics` passes a calibrated camera, and as the
+        # demo does) measures the method apart from the focal guess, which scales every depth
+        variants: list[tuple[str, ArticulationConfig, bool]] = [
+            (f"{default.motion_model} (default)", default, False),
+            ("linear (paper)", dataclasses.replace(default, motion_model="linear"), False),
+            (f"{default.motion_model}, the clip's own camera", default, True)]
         rows: dict[str, Any] = {}
-        for label, art_cfg in variants:
-            cfg = run_config(args, articulation=art_cfg)
-            pred = pred_root / art_cfg.motion_model
+        for label, art_cfg, own_camera in variants:
+            pred = pred_root / (art_cfg.motion_model + ("-own-camera" if own_camera else ""))
             runs = {}
             for clip in clips:
+                cfg = run_config(args, articulation=art_cfg, intrinsics=_clip_intrinsics(clip) if own_camera else None)
                 run = runner.run(clip / "clip.mp4", cfg)
                 run.result.save(pred / clip.name / "result.json")
                 runs[clip.name] = run
