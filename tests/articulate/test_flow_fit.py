@@ -18,6 +18,7 @@ from arti3d.articulate.flow_fit import (
     flow_gradient,
     flow_hinge,
     hinge_stillness,
+    hinges_in_view_plane,
     integrate_increments,
     model_for_axis,
     plane_basis,
@@ -381,3 +382,21 @@ def test_projection_jacobians_match_finite_differences(camera: Camera, rng: np.r
 def test_fit_config_rejects_bad_values(kwargs: dict[str, object], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         FlowFitConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_hinges_turned_in_their_view_plane_project_onto_one_line() -> None:
+    camera = Camera.default(320, 240)
+    point, direction = np.array([-0.25, 0.1, 2.2]), np.array([0.0, 1.0, 0.0])
+    normal = np.array([0.0, 0.0, -1.0])
+    points, directions, normals = hinges_in_view_plane(point, direction, normal, [math.radians(-12.0),
+                                                                               math.radians(12.0)])
+    assert points.shape == directions.shape == normals.shape == (3, 3)
+    assert np.allclose(points[0], point) and np.allclose(directions[0], direction)
+    line = camera.project(np.stack([point - 0.4 * direction, point + 0.4 * direction]))
+    a, b = line[0], line[1]
+    offset = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+    for p, d, n, turn in zip(points[1:], directions[1:], normals[1:], (-12.0, 12.0), strict=True):
+        ends = camera.project(np.stack([p - 0.4 * d, p + 0.4 * d]))
+        assert np.max(np.abs((ends - a) @ offset)) < 1e-6  # on the same 2D line
+        assert math.degrees(math.acos(float(d @ direction))) == pytest.approx(abs(turn), abs=1e-6)
+        assert abs(float(n @ d)) < 1e-9  # the part's plane still holds its hinge

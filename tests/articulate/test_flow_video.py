@@ -187,6 +187,27 @@ def test_a_hinge_on_a_wrong_plane_is_also_tried_on_planes_turned_about_it(small_
     assert float(np.ptp(kept.angle_deg)) > 1.25 * OPENING_DEG  # on the detector's plane: measured 56 deg
 
 
+def test_a_hinge_lifted_off_in_depth_is_turned_back_within_its_view_plane(small_camera: Camera) -> None:
+    # the detector's planes turned 10 deg about the normal of the hinge's view plane (the plane through the camera
+    # centre and the hinge): the 2D hinge line lifted onto them runs 10 deg off in depth; the flow picks the turn
+    # within the view plane that puts it back (measured: 2.0 deg off with the turns, 10.0 without)
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    view = np.cross(HINGE_POINT, HINGE_DIRECTION)
+    turn = rotation_matrices(view / np.linalg.norm(view), [math.radians(10.0)])[0]
+    wrong = [[dataclasses.replace(f[0], plane_normal=tuple(float(x) for x in turn @ np.asarray(f[0].plane_normal)))]
+             for f in detections]
+    flow = _video_flow(frames, detections)
+    cfg = ArticulationConfig()
+
+    def direction_error_deg(config: ArticulationConfig) -> float:
+        (art,) = articulate_video(wrong, small_camera, config, timestamps_s=TIMES, flow=flow).articulations
+        assert art.kind == "rotation"
+        return math.degrees(math.acos(min(1.0, abs(float(np.asarray(art.axis.direction) @ HINGE_DIRECTION)))))
+
+    assert direction_error_deg(cfg) < 5.0
+    assert direction_error_deg(dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, view_turns_deg=()))) > 8.0
+
+
 def test_flow_track_config_refuses_a_plane_turned_edge_on() -> None:
     with pytest.raises(ValueError, match="plane_tilts_deg"):
         dataclasses.replace(ArticulationConfig().flow, plane_tilts_deg=(20.0, 90.0))
@@ -280,6 +301,8 @@ def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
         dataclasses.replace(flow, vertical_slide_deg=90.0)
     with pytest.raises(ValueError, match="vertical_slide_penalty"):
         dataclasses.replace(flow, vertical_slide_penalty=1.0)
+    with pytest.raises(ValueError, match="view_turns_deg"):
+        dataclasses.replace(flow, view_turns_deg=(0.0,))
 
 
 def test_a_jolt_shorter_than_a_hands_stroke_is_no_articulation(small_camera: Camera) -> None:

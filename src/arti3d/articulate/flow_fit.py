@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.geometry.camera import Camera
+from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane
 from arti3d.results import MotionType
 
@@ -187,6 +188,11 @@ class FlowTrackConfig:
             explain clearly more than every rotation: d3dhoi_oven's door (the detector misses it; its moving
             region is a translation by 1.2 % of score) is a rotation, a rendered panel sliding vertically (a
             rotation scores 32 % less) a translation. ``vertical_slide_deg`` 0 turns it off.
+        view_turns_deg: the reported hinge is also tried turned by these angles, degrees, within its view plane
+            (the plane through the camera centre and the hinge; :func:`hinges_in_view_plane`), its part's plane
+            turned with it: each turn projects onto the same 2D line, and only the hinge's run in depth changes,
+            which the lifted 2D line takes from the detected plane. The turn whose flow is explained best is
+            refitted and kept where it ranks above the hinge itself. Empty turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -209,11 +215,15 @@ class FlowTrackConfig:
     slide_share: float = 0.97
     vertical_slide_deg: float = 20.0
     vertical_slide_penalty: float = 0.1
+    view_turns_deg: tuple[float, ...] = (-12.0, -6.0, 6.0, 12.0)
 
     def __post_init__(self) -> None:
         if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.plane_tilts_deg):
             raise ValueError("FlowTrackConfig.plane_tilts_deg must be non-zero angles strictly between -90 and 90 "
                              f"degrees. Got {self.plane_tilts_deg}")
+        if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.view_turns_deg):
+            raise ValueError("FlowTrackConfig.view_turns_deg must be non-zero angles strictly between -90 and 90 "
+                             f"degrees. Got {self.view_turns_deg}")
         if not (math.isfinite(self.min_moving_s) and self.min_moving_s >= 0):
             raise ValueError(f"FlowTrackConfig.min_moving_s must be >= 0 seconds. Got {self.min_moving_s}")
         if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):
@@ -846,6 +856,38 @@ def best_plane_about_axis(point_m: NDArray[np.float64], direction: NDArray[np.fl
     cands = _Candidates("rotation", np.broadcast_to(point, (count, 3)).copy(),
                         np.broadcast_to(np.asarray(direction, dtype=np.float64), (count, 3)).copy(), normals)
     reference = Plane.from_normal_offset(normals[0], float(normals[0] @ point))  # unused: each has its own plane
+    energies = _explained_energies(cands, samples, reference, reference_position, camera, config or FlowFitConfig())
+    return None if energies is None else int(np.argmax(energies))
+
+
+def hinges_in_view_plane(point_m: NDArray[np.float64], direction: NDArray[np.float64], normal: NDArray[np.float64],
+                         turns_rad: Sequence[float]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                            NDArray[np.float64]]:
+    """(points, directions, normals), each (1 + K, 3): a hinge (its part's plane normal with it) and the same hinge
+    turned by each of ``turns_rad`` about the normal of its view plane (the plane through the camera centre and
+    the hinge), about the camera centre: every turned hinge lies in that view plane, so all project onto the same
+    2D line; only how the line runs in depth differs, which a lifted 2D line gets from the detected plane."""
+    point = np.asarray(point_m, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    view = np.cross(point, d)
+    norm = float(np.linalg.norm(view))
+    if norm < 1e-9:
+        return point[None], d[None], n[None]
+    rots = rotation_matrices(view / norm, [0.0, *turns_rad])
+    return rots @ point, rots @ d, rots @ n
+
+
+def best_hinge_in_view_plane(point_m: NDArray[np.float64], direction: NDArray[np.float64],
+                             normal: NDArray[np.float64], turns_rad: Sequence[float], samples: FlowSamples,
+                             reference_position: int, camera: Camera, config: FlowFitConfig | None = None
+                             ) -> int | None:
+    """Of a hinge and its turns in its view plane (:func:`hinges_in_view_plane`), the index of the one about which
+    turning explains the most flow energy (one sweep of all, as :func:`best_plane_about_axis`); 0 is the hinge
+    itself; None when no pair moves."""
+    points, directions, normals = hinges_in_view_plane(point_m, direction, normal, turns_rad)
+    cands = _Candidates("rotation", points, directions, normals)
+    reference = Plane.from_normal_offset(normals[0], float(normals[0] @ points[0]))  # unused: each has its own plane
     energies = _explained_energies(cands, samples, reference, reference_position, camera, config or FlowFitConfig())
     return None if energies is None else int(np.argmax(energies))
 

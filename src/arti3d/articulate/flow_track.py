@@ -43,11 +43,13 @@ from arti3d.articulate.flow_fit import (
     FlowTrackConfig,
     PairFlowLike,
     PairSource,
+    best_hinge_in_view_plane,
     best_plane_about_axis,
     fit_flow,
     flow_gradient,
     flow_hinge,
     hinge_stillness,
+    hinges_in_view_plane,
     model_for_axis,
     translation_in_plane,
 )
@@ -555,6 +557,37 @@ def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kin
     return scored
 
 
+def _turned_in_view(best: Solution, score: float, c: _FitContext) -> Solution:
+    """The reported rotation, or its hinge turned within its view plane (``FlowTrackConfig.view_turns_deg``) where
+    the best-explaining turn, refitted, ranks above it (``score``: its ranking score)."""
+    hyp, cfg, camera = best.hypothesis, c.cfg, c.camera
+    turns = [math.radians(t) for t in cfg.view_turns_deg]
+    k = best_hinge_in_view_plane(hyp.axis.p, hyp.axis.d, hyp.plane.n, turns, c.samples, c.reference_position,
+                                 camera, cfg.fit)
+    if not k:
+        return best
+    points, directions, normals = hinges_in_view_plane(hyp.axis.p, hyp.axis.d, hyp.plane.n, turns)
+    plane = Plane.from_normal_offset(normals[k], float(normals[k] @ points[k]))
+    if plane.offset_m <= 1e-3:
+        return best
+    outline_m = lift_pixels_to_plane(c.outline, plane, camera)
+    if not np.all(np.isfinite(outline_m)) or float(np.min(outline_m[:, 2])) <= 1e-3:
+        return best
+    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
+    model = model_for_axis("rotation", points[k], directions[k], c.samples, plane, c.reference_position, camera,
+                           first, count, cfg.fit)
+    if model is None:
+        return best
+    hyp_k = _hypothesis(model, c.reference_position, plane, c.outline, outline_m, c.radius, camera)
+    note = f", turned {cfg.view_turns_deg[k - 1]:+g} deg in its view plane"
+    scored = _scored(c, _value_candidates("reported hinge", note, model, hyp_k, c.obs, camera, c.acfg),
+                     ("rotation",), {})
+    if not scored:
+        return best
+    top = max(scored, key=lambda item: item[0])
+    return top[3] if top[0] > score else best
+
+
 def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera,
                         occluders: Sequence[NDArray[np.bool_] | None] | None,
                         config: FlowTrackConfig | None = None,
@@ -621,6 +654,8 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         chosen = max((item for item in scored if item[3].hypothesis.kind == "rotation"),
                      key=lambda item: item[0] + cfg.still_edge_weight * item[2])
         best, stillness = chosen[3], chosen[2]
+        if cfg.view_turns_deg:
+            best = _turned_in_view(best, chosen[0], context)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
                         stillness, samples)
