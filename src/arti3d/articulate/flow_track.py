@@ -383,16 +383,23 @@ def _tilted_plane(plane: Plane, model: FlowModel, tilt_rad: float, camera: Camer
     of the plane)."""
     normal = rotation_matrices(model.direction, [tilt_rad])[0] @ plane.n
     tilted = Plane.from_normal_offset(normal, float(normal @ model.point_m))
-    if tilted.offset_m <= 1e-3:
+    outline_m = _outline_on(tilted, outline, camera)
+    return None if outline_m is None else (tilted, outline_m)
+
+
+def _outline_on(plane: Plane, outline: NDArray[np.float64], camera: Camera) -> NDArray[np.float64] | None:
+    """``outline`` (image pixels) lifted onto ``plane``; None where the part would then lie behind the camera or
+    nearly edge-on (its outline's rays within 10 deg of the plane)."""
+    if plane.offset_m <= 1e-3:
         return None
     rays = camera.rays(outline)
     rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    if float(np.min(np.abs(rays @ tilted.n))) < math.sin(math.radians(10.0)):
+    if float(np.min(np.abs(rays @ plane.n))) < math.sin(math.radians(10.0)):
         return None
-    outline_m = lift_pixels_to_plane(outline, tilted, camera)
+    outline_m = lift_pixels_to_plane(outline, plane, camera)
     if not np.all(np.isfinite(outline_m)) or float(np.min(outline_m[:, 2])) <= 1e-3:
         return None
-    return tilted, outline_m
+    return outline_m
 
 
 def _best_tilt(model: FlowModel, plane: Plane, outline: NDArray[np.float64], samples: FlowSamples,
@@ -568,10 +575,8 @@ def _turned_in_view(best: Solution, score: float, c: _FitContext) -> Solution:
         return best
     points, directions, normals = hinges_in_view_plane(hyp.axis.p, hyp.axis.d, hyp.plane.n, turns)
     plane = Plane.from_normal_offset(normals[k], float(normals[k] @ points[k]))
-    if plane.offset_m <= 1e-3:
-        return best
-    outline_m = lift_pixels_to_plane(c.outline, plane, camera)
-    if not np.all(np.isfinite(outline_m)) or float(np.min(outline_m[:, 2])) <= 1e-3:
+    outline_m = _outline_on(plane, c.outline, camera)
+    if outline_m is None:
         return best
     first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
     model = model_for_axis("rotation", points[k], directions[k], c.samples, plane, c.reference_position, camera,
