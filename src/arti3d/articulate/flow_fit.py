@@ -47,8 +47,8 @@ from arti3d.geometry.plane import Plane
 from arti3d.results import MotionType
 
 __all__ = ["FlowFitConfig", "FlowFitResult", "FlowGradient", "FlowHinge", "FlowModel", "FlowSamples", "FlowTrackConfig",
-           "PairFlowLike", "PairSource", "best_plane_about_axis", "fit_flow", "flow_gradient", "flow_hinge",
-           "hinge_stillness", "integrate_increments", "model_for_axis", "plane_basis", "projection_jacobians",
+           "PairFlowLike", "PairSource", "best_hinge", "fit_flow", "flow_gradient", "flow_hinge", "hinge_stillness",
+           "hinges_in_view_plane", "integrate_increments", "model_for_axis", "plane_basis", "projection_jacobians",
            "translation_in_plane"]
 
 
@@ -844,18 +844,18 @@ def _explained_energies(cands: _Candidates, samples: FlowSamples, reference: Pla
     return _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving).explained
 
 
-def best_plane_about_axis(point_m: NDArray[np.float64], direction: NDArray[np.float64], normals: NDArray[np.float64],
-                          samples: FlowSamples, reference_position: int, camera: Camera,
-                          config: FlowFitConfig | None = None) -> int | None:
-    """Of planes through a hinge (unit ``normals`` (C, 3), each perpendicular to ``direction``), the index of the
-    one on which turning about the hinge explains the most flow energy (one least-squares sweep of all C, as the
-    coarse search scores its candidates); None when no pair moves."""
-    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    count = normals.shape[0]
-    point = np.asarray(point_m, dtype=np.float64)
-    cands = _Candidates("rotation", np.broadcast_to(point, (count, 3)).copy(),
-                        np.broadcast_to(np.asarray(direction, dtype=np.float64), (count, 3)).copy(), normals)
-    reference = Plane.from_normal_offset(normals[0], float(normals[0] @ point))  # unused: each has its own plane
+def best_hinge(points_m: NDArray[np.float64], directions: NDArray[np.float64], normals: NDArray[np.float64],
+               samples: FlowSamples, reference_position: int, camera: Camera, config: FlowFitConfig | None = None
+               ) -> int | None:
+    """Of C hinges, each on its own plane through it (``points_m``, unit ``directions`` and plane ``normals``,
+    each (C, 3); every normal perpendicular to its direction), the index of the one about which turning explains
+    the most flow energy (one least-squares sweep of all C, as the coarse search scores its candidates); None when
+    no pair moves. The same hinge on planes turned about it (``flow_track``'s plane tilts), or a hinge turned within
+    its view plane (:func:`hinges_in_view_plane`)."""
+    points = np.array(points_m, dtype=np.float64).reshape(-1, 3)  # copies: the callers pass broadcast views
+    normals = np.array(normals, dtype=np.float64).reshape(-1, 3)
+    cands = _Candidates("rotation", points, np.array(directions, dtype=np.float64).reshape(-1, 3), normals)
+    reference = Plane.from_normal_offset(normals[0], float(normals[0] @ points[0]))  # unused: each has its own plane
     energies = _explained_energies(cands, samples, reference, reference_position, camera, config or FlowFitConfig())
     return None if energies is None else int(np.argmax(energies))
 
@@ -876,20 +876,6 @@ def hinges_in_view_plane(point_m: NDArray[np.float64], direction: NDArray[np.flo
         return point[None], d[None], n[None]
     rots = rotation_matrices(view / norm, [0.0, *turns_rad])
     return rots @ point, rots @ d, rots @ n
-
-
-def best_hinge_in_view_plane(point_m: NDArray[np.float64], direction: NDArray[np.float64],
-                             normal: NDArray[np.float64], turns_rad: Sequence[float], samples: FlowSamples,
-                             reference_position: int, camera: Camera, config: FlowFitConfig | None = None
-                             ) -> int | None:
-    """Of a hinge and its turns in its view plane (:func:`hinges_in_view_plane`), the index of the one about which
-    turning explains the most flow energy (one sweep of all, as :func:`best_plane_about_axis`); 0 is the hinge
-    itself; None when no pair moves."""
-    points, directions, normals = hinges_in_view_plane(point_m, direction, normal, turns_rad)
-    cands = _Candidates("rotation", points, directions, normals)
-    reference = Plane.from_normal_offset(normals[0], float(normals[0] @ points[0]))  # unused: each has its own plane
-    energies = _explained_energies(cands, samples, reference, reference_position, camera, config or FlowFitConfig())
-    return None if energies is None else int(np.argmax(energies))
 
 
 def translation_in_plane(samples: FlowSamples, reference: Plane, centroid_m: NDArray[np.float64],

@@ -43,8 +43,7 @@ from arti3d.articulate.flow_fit import (
     FlowTrackConfig,
     PairFlowLike,
     PairSource,
-    best_hinge_in_view_plane,
-    best_plane_about_axis,
+    best_hinge,
     fit_flow,
     flow_gradient,
     flow_hinge,
@@ -407,15 +406,15 @@ def _best_tilt(model: FlowModel, plane: Plane, outline: NDArray[np.float64], sam
                ) -> tuple[float, FlowModel, Plane, NDArray[np.float64]] | None:
     """Of the rotation ``model``'s hinge on ``plane`` and on ``plane`` turned about it by each of
     ``cfg.plane_tilts_deg``, the plane on which the turn explains the most flow
-    (:func:`arti3d.articulate.flow_fit.best_plane_about_axis`): (tilt in degrees, the model fitted there, the
+    (:func:`arti3d.articulate.flow_fit.best_hinge`): (tilt in degrees, the model fitted there, the
     turned plane, the outline lifted onto it), or None when ``plane`` itself is best."""
     turned = [(tilt, _tilted_plane(plane, model, math.radians(tilt), camera, outline)) for tilt in cfg.plane_tilts_deg]
     options = [(tilt, t) for tilt, t in turned if t is not None]
     if not options:
         return None
     normals = np.stack([plane.n] + [t[0].n for _, t in options])
-    best = best_plane_about_axis(model.point_m, model.direction, normals, samples, reference_position, camera,
-                                 cfg.fit)
+    best = best_hinge(np.broadcast_to(model.point_m, normals.shape), np.broadcast_to(model.direction, normals.shape),
+                      normals, samples, reference_position, camera, cfg.fit)
     if not best:  # None (nothing moves) or 0 (the plane itself)
         return None
     tilt, (tilted_plane, tilted_outline) = options[best - 1]
@@ -424,23 +423,22 @@ def _best_tilt(model: FlowModel, plane: Plane, outline: NDArray[np.float64], sam
     return None if tilted is None else (tilt, tilted, tilted_plane, tilted_outline)
 
 
-def _preferred_slide(best: Solution, agreements: Sequence[float], obs: TrackObservations, samples: FlowSamples,
-                     moving: NDArray[np.bool_], plane: Plane, outline: NDArray[np.float64],
-                     outline_m: NDArray[np.float64], centroid: NDArray[np.float64], radius: float, camera: Camera,
-                     result: FlowFitResult, cfg: FlowTrackConfig) -> Solution:
+def _preferred_slide(best: Solution, agreements: Sequence[float], c: _FitContext) -> Solution:
     """The translation reported once the type is decided: the best slide within the part's plane (a sliding door
     or window, :func:`arti3d.articulate.flow_fit.translation_in_plane`) where its flow values explain at least
     ``cfg.slide_share`` of the best translation candidate's flow agreement and is not vertical unless ``best`` is
     (``FlowTrackConfig.vertical_slide_deg``); else ``best``."""
+    obs, camera, cfg = c.obs, c.camera, c.cfg
     first, count = int(obs.span_positions[0]), obs.span_positions.size
     ref_pos = best.hypothesis.reference_position
-    model = translation_in_plane(samples, plane, centroid, ref_pos, camera, first, count, cfg.fit)
+    model = translation_in_plane(c.samples, c.plane, c.centroid, ref_pos, camera, first, count, cfg.fit)
     if model is None:
         return best
-    sol = _flow_solution(model, _hypothesis(model, ref_pos, plane, outline, outline_m, radius, camera), obs, camera)
+    sol = _flow_solution(model, _hypothesis(model, ref_pos, c.plane, c.outline, c.outline_m, c.radius, camera), obs,
+                         camera)
     if _spread(sol) < cfg.min_range_m:
         return best
-    agree = flow_agreement(sol, obs, samples, moving, camera, result.scale_px)
+    agree = flow_agreement(sol, obs, c.samples, c.result.moving_pairs, camera, c.result.scale_px)
     top = max(agreements, default=0.0)
     _LOG.debug("track %d slide in the plane: flow %.3f of the best translation's %.3f", obs.track.track_id, agree,
                top)
@@ -569,11 +567,10 @@ def _turned_in_view(best: Solution, score: float, c: _FitContext) -> Solution:
     the best-explaining turn, refitted, ranks above it (``score``: its ranking score)."""
     hyp, cfg, camera = best.hypothesis, c.cfg, c.camera
     turns = [math.radians(t) for t in cfg.view_turns_deg]
-    k = best_hinge_in_view_plane(hyp.axis.p, hyp.axis.d, hyp.plane.n, turns, c.samples, c.reference_position,
-                                 camera, cfg.fit)
-    if not k:
-        return best
     points, directions, normals = hinges_in_view_plane(hyp.axis.p, hyp.axis.d, hyp.plane.n, turns)
+    k = best_hinge(points, directions, normals, c.samples, c.reference_position, camera, cfg.fit)
+    if not k:  # None (nothing moves) or 0 (the hinge itself)
+        return best
     plane = Plane.from_normal_offset(normals[k], float(normals[k] @ points[k]))
     outline_m = _outline_on(plane, c.outline, camera)
     if outline_m is None:
@@ -651,8 +648,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     stillness = None
     if best.hypothesis.kind == "translation" and cfg.slide_share < 1.0:
         best = _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"],
-                                obs, samples, moving, plane, outline, outline_m, centroid, radius, camera, result,
-                                cfg)
+                                context)
     if best.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
         # the type (and the confidence in it) is decided; the hinge reported is the rotation whose axis line is
         # also the stillest
