@@ -208,6 +208,39 @@ def test_a_hinge_lifted_off_in_depth_is_turned_back_within_its_view_plane(small_
     assert direction_error_deg(dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, view_turns_deg=()))) > 8.0
 
 
+def test_a_hinge_off_the_vertical_snaps_to_the_scenes_up(small_camera: Camera,
+                                                         caplog: pytest.LogCaptureFixture) -> None:
+    # the same planes turned 10 deg within the hinge's view plane, the view-plane turns off: the hinge is 10 deg off
+    # the vertical and a plane turned about it wins with a third of the opening (measured: 10.0 deg, range 10.5 deg).
+    # Given the scene's up direction, the hinge snapped to it on the detected plane turned upright explains more
+    # (measured: 0.0 deg, range 39.8 deg)
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    view = np.cross(HINGE_POINT, HINGE_DIRECTION)
+    turn = rotation_matrices(view / np.linalg.norm(view), [math.radians(10.0)])[0]
+    wrong = [[dataclasses.replace(f[0], plane_normal=tuple(float(x) for x in turn @ np.asarray(f[0].plane_normal)))]
+             for f in detections]
+    flow = _video_flow(frames, detections)
+    cfg = ArticulationConfig()
+    cfg = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, view_turns_deg=()))
+    up = np.array([0.0, -1.0, 0.0])  # the door's hinge is the camera's vertical
+
+    def fitted(config: ArticulationConfig, up_known: bool) -> tuple[float, float]:
+        (art,) = articulate_video(wrong, small_camera, config, timestamps_s=TIMES, flow=flow,
+                                  up_at=(lambda i: up) if up_known else None).articulations
+        assert art.kind == "rotation" and art.angle_deg is not None
+        error = math.degrees(math.acos(min(1.0, abs(float(np.asarray(art.axis.direction) @ HINGE_DIRECTION)))))
+        return error, float(np.ptp(art.angle_deg))
+
+    with caplog.at_level(logging.DEBUG, logger="arti3d.articulate.flow_track"):
+        error, opening = fitted(cfg, True)
+    assert "snapped 10.0 deg to the vertical from the detected plane" in caplog.text
+    assert error < 0.5 and opening == pytest.approx(OPENING_DEG, rel=0.1)
+    error, opening = fitted(cfg, False)
+    assert error > 8.0 and opening < 0.5 * OPENING_DEG
+    off = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, upright_snap_deg=0.0))
+    assert fitted(off, True)[0] > 8.0
+
+
 def test_flow_track_config_refuses_a_plane_turned_edge_on() -> None:
     with pytest.raises(ValueError, match="plane_tilts_deg"):
         dataclasses.replace(ArticulationConfig().flow, plane_tilts_deg=(20.0, 90.0))
@@ -303,6 +336,10 @@ def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
         dataclasses.replace(flow, vertical_slide_penalty=1.0)
     with pytest.raises(ValueError, match="view_turns_deg"):
         dataclasses.replace(flow, view_turns_deg=(0.0,))
+    with pytest.raises(ValueError, match="upright_snap_deg"):
+        dataclasses.replace(flow, upright_snap_deg=-1.0)
+    with pytest.raises(ValueError, match="upright_tolerance"):
+        dataclasses.replace(flow, upright_tolerance=1.0)
 
 
 def test_a_jolt_shorter_than_a_hands_stroke_is_no_articulation(small_camera: Camera) -> None:

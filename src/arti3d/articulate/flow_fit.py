@@ -193,6 +193,14 @@ class FlowTrackConfig:
             turned with it: each turn projects onto the same 2D line, and only the hinge's run in depth changes,
             which the lifted 2D line takes from the detected plane. The turn whose flow is explained best is
             refitted and kept where it ranks above the hinge itself. Empty turns it off.
+        upright_snap_deg, upright_tolerance: where the scene's up direction is known (``arti3d.upright``: the
+            vanishing point of its vertical edges), the reported axis is also tried snapped to the nearest upright
+            direction within ``upright_snap_deg``: a hinge to its plane's vertical or to its plane's horizontal
+            (doors and lids hinge about one or the other), a slide to the horizontal. The snapped axis, through the
+            same point and on the same plane, its values refitted, is reported where its ranking score is at least
+            ``1 - upright_tolerance`` times the axis' own: the flow and the masks rarely fix a hinge's direction
+            to better than 10-25 deg on real footage, the room's edges fix the vertical to a degree or two.
+            ``upright_snap_deg`` 0 turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -216,8 +224,14 @@ class FlowTrackConfig:
     vertical_slide_deg: float = 20.0
     vertical_slide_penalty: float = 0.1
     view_turns_deg: tuple[float, ...] = (-12.0, -6.0, 6.0, 12.0)
+    upright_snap_deg: float = 40.0
+    upright_tolerance: float = 0.1
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.upright_snap_deg) and 0.0 <= self.upright_snap_deg <= 90.0
+                and 0.0 <= self.upright_tolerance < 1.0):
+            raise ValueError("FlowTrackConfig: upright_snap_deg in [0, 90] degrees and upright_tolerance in [0, 1) "
+                             f"are needed. Got {self.upright_snap_deg}, {self.upright_tolerance}")
         if any(not (math.isfinite(t) and 0 < abs(t) < 90) for t in self.plane_tilts_deg):
             raise ValueError("FlowTrackConfig.plane_tilts_deg must be non-zero angles strictly between -90 and 90 "
                              f"degrees. Got {self.plane_tilts_deg}")

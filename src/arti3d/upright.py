@@ -1,0 +1,158 @@
+"""The scene's up direction in the camera frame, from its straight vertical edges. Frame: working pixels; camera
+frame (x right, y down, z forward; ``arti3d.conventions``).
+
+Rooms are built upright: cabinet sides, door and window frames, appliance corners and wall corners are vertical,
+and their images meet at the vertical vanishing point, whose viewing ray is the world's vertical in the camera
+frame. :func:`up_from_segments` finds it from line segments (RANSAC over pairs of segments within
+``max_tilt_deg`` of the image's columns, inliers those whose line passes within ``inlier_deg`` of the candidate
+direction, weighted by length; then the least-squares direction of the inliers). A camera pitched down onto a
+drawer sees its vertical edges converge below the image: the up direction then leans towards the camera
+(negative z), which camera-frame rules (the image's y axis as "vertical") miss.
+
+:class:`SceneUp` detects the segments (OpenCV's LSD) on the analysed frame asked for and its neighbours (the
+camera barely moves among them) and keeps each answer. It returns None where too few segments agree: a scene
+without upright structure gives no prior rather than a wrong one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from arti3d.geometry.camera import Camera
+
+__all__ = ["SceneUp", "UprightConfig", "up_from_segments"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class UprightConfig:
+    """Settings of the up-direction estimate.
+
+    Attributes:
+        enabled: estimate it at all (False: no upright prior anywhere).
+        neighbours: analysed frames on each side of the asked-for one whose segments are pooled with its own.
+        analysis_side_px: segments are detected on frames downscaled to at most this many pixels on the longer
+            side.
+        min_length_frac: shortest segment used, as a fraction of the image diagonal.
+        max_tilt_deg: a segment is a candidate vertical edge when it is within this angle of the image's
+            columns; the up direction found may lean at most this far from the camera's -y axis (a camera pitched
+            down onto a drawer by 45 deg, or rolled).
+        inlier_deg: a segment agrees with a direction when its line's plane through the camera centre passes
+            within this angle of it.
+        min_inliers: fewest agreeing segments for an answer.
+        min_share: least share of the candidate segments' total length that agrees.
+        iterations: RANSAC samples.
+        seed: RANSAC's random seed (the estimate is reproducible).
+    """
+
+    enabled: bool = True
+    neighbours: int = 2
+    analysis_side_px: int = 640
+    min_length_frac: float = 0.04
+    max_tilt_deg: float = 50.0
+    inlier_deg: float = 1.5
+    min_inliers: int = 15
+    min_share: float = 0.25
+    iterations: int = 300
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.neighbours >= 0 and self.analysis_side_px >= 64 and 0 < self.min_length_frac < 1
+                and 0 < self.max_tilt_deg < 90 and 0 < self.inlier_deg < 45 and self.min_inliers >= 2
+                and 0 <= self.min_share <= 1 and self.iterations >= 1):
+            raise ValueError("UprightConfig: neighbours >= 0, analysis_side_px >= 64, 0 < min_length_frac < 1, "
+                             "0 < max_tilt_deg < 90, 0 < inlier_deg < 45, min_inliers >= 2, 0 <= min_share <= 1 "
+                             "and iterations >= 1 are needed")
+
+
+def up_from_segments(segments_px: NDArray[np.float64], camera: Camera,
+                     config: UprightConfig | None = None) -> NDArray[np.float64] | None:
+    """The world's up direction (unit, camera frame, pointing up: negative y) from line segments (N, 4) of
+    (x1, y1, x2, y2) in ``camera``'s pixels; None where fewer than ``min_inliers`` segments, or less than
+    ``min_share`` of the candidates' length, agree (see the module docstring)."""
+    cfg = config or UprightConfig()
+    seg = np.asarray(segments_px, dtype=np.float64).reshape(-1, 4)
+    length = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
+    tilt = np.degrees(np.arctan2(np.abs(seg[:, 2] - seg[:, 0]), np.abs(seg[:, 3] - seg[:, 1])))
+    keep = (length >= cfg.min_length_frac * math.hypot(camera.width, camera.height)) & (tilt <= cfg.max_tilt_deg)
+    seg, length = seg[keep], length[keep]
+    if seg.shape[0] < max(2, cfg.min_inliers):
+        return None
+    ends = np.concatenate([camera.rays(seg[:, :2]), camera.rays(seg[:, 2:])], axis=1).reshape(-1, 2, 3)
+    normals = np.cross(ends[:, 0], ends[:, 1])  # each segment's plane through the camera centre
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    tolerance = math.sin(math.radians(cfg.inlier_deg))
+    lowest_up = math.cos(math.radians(cfg.max_tilt_deg))
+    rng = np.random.default_rng(cfg.seed)
+    best: NDArray[np.bool_] | None = None
+    best_weight = 0.0
+    for _ in range(cfg.iterations):
+        i, j = rng.choice(seg.shape[0], 2, replace=False)
+        v = np.cross(normals[i], normals[j])
+        size = float(np.linalg.norm(v))
+        if size < 1e-9:
+            continue
+        v /= size
+        if abs(float(v[1])) < lowest_up:  # leans too far from the camera's vertical
+            continue
+        inliers = np.abs(normals @ v) < tolerance
+        weight = float(length[inliers].sum())
+        if weight > best_weight:
+            best, best_weight = inliers, weight
+    if best is None or int(best.sum()) < cfg.min_inliers or best_weight < cfg.min_share * float(length.sum()):
+        return None
+    scatter = (normals[best] * length[best, None]).T @ normals[best]
+    up = np.linalg.eigh(scatter)[1][:, 0]  # the direction nearest to every inlier's plane
+    up = -up if up[1] > 0 else up
+    return np.asarray(up / np.linalg.norm(up), dtype=np.float64)
+
+
+class SceneUp:
+    """The up direction at analysed frames, from the segments of each and of its ``neighbours`` (kept once found).
+
+    Args:
+        frame: RGB (H, W, 3) uint8 of analysed frame ``i`` at the working size.
+        count: number of analysed frames.
+        camera: the working camera.
+        config: settings.
+    """
+
+    def __init__(self, frame: Callable[[int], NDArray[np.uint8]], count: int, camera: Camera,
+                 config: UprightConfig | None = None) -> None:
+        self.config = config or UprightConfig()
+        self._frame = frame
+        self._count = count
+        self._camera = camera
+        self._segments: dict[int, NDArray[np.float64]] = {}
+        self._up: dict[int, NDArray[np.float64] | None] = {}
+        self._lsd = cv2.createLineSegmentDetector()
+
+    def _segments_of(self, i: int) -> NDArray[np.float64]:
+        if i not in self._segments:
+            rgb = self._frame(i)
+            h, w = rgb.shape[:2]
+            scale = min(1.0, self.config.analysis_side_px / max(h, w))
+            grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+            if scale < 1.0:
+                grey = cv2.resize(grey, (max(1, round(w * scale)), max(1, round(h * scale))),
+                                  interpolation=cv2.INTER_AREA)
+            found = self._lsd.detect(grey)[0]
+            seg = np.zeros((0, 4)) if found is None else found.reshape(-1, 4).astype(np.float64) / scale
+            # downscaled pixel centre k is working pixel (k + 0.5) / scale - 0.5 (the resize's own mapping)
+            self._segments[i] = seg + 0.5 / scale - 0.5
+        return self._segments[i]
+
+    def __call__(self, i: int) -> NDArray[np.float64] | None:
+        """The up direction at analysed frame ``i`` (camera frame, unit), or None (see the module docstring)."""
+        if not self.config.enabled or not 0 <= i < self._count:
+            return None
+        if i not in self._up:
+            lo, hi = max(0, i - self.config.neighbours), min(self._count - 1, i + self.config.neighbours)
+            segments = np.concatenate([self._segments_of(k) for k in range(lo, hi + 1)])
+            self._up[i] = up_from_segments(segments, self._camera, self.config)
+        return self._up[i]
