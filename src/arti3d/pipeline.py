@@ -47,7 +47,7 @@ from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
 from arti3d.motion_evidence import VideoScoreConfig, video_scores, with_video_scores
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
-from arti3d.upright import SceneUp, UprightConfig
+from arti3d.upright import SceneAxes, UprightConfig
 
 if TYPE_CHECKING:  # torch is imported when a detector is first loaded, so that importing this module stays light
     from arti3d.detect import Detector
@@ -136,8 +136,8 @@ class RunConfig:
             magnitude, normals from the overlapping detections), whose detections replace the detector's.
         flow: settings of the optical flow stage (used by ``method="flow"`` and ``"flow-normal"``).
         flow_normal: settings of the Flow+Normal baseline (used by ``method="flow-normal"``).
-        upright: settings of the scene's up direction (``arti3d.upright``: the vanishing point of its vertical
-            edges), to which ``method="flow"`` snaps axes (``FlowTrackConfig.upright_snap_deg``).
+        upright: settings of the room's axes (``arti3d.upright``: the vanishing points of its vertical and
+            horizontal edges), to which ``method="flow"`` snaps axes (``FlowTrackConfig.upright_snap_deg``).
         articulation: the temporal optimisation's settings.
         video_score: settings of each output detection's ``video_score`` (``arti3d.motion_evidence``: up where an
             accepted articulation explains the detection and the flow shows the part moving at that frame, down
@@ -421,10 +421,10 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         output = _baseline_output(cfg, kept, flow, indices, occluders, info.width, info.height)
     else:
         art_cfg = dataclasses.replace(cfg.articulation, method="flow" if cfg.method == "flow" else "masks")
-        up_at = None if flow is None or not cfg.upright.enabled else SceneUp(
+        axes_at = None if flow is None or not cfg.upright.enabled else SceneAxes(
             store.provider(info.width, info.height), len(indices), work_cam, cfg.upright)
         output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow,
-                                  up_at=up_at)
+                                  axes_at=axes_at)
     if flow is not None:
         st.flow_s += flow.stats.seconds
         st.articulate_s -= flow.stats.seconds

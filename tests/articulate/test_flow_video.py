@@ -23,6 +23,7 @@ from arti3d.geometry.masks import mask_to_rle, polygon_to_mask
 from arti3d.geometry.motion import rotate_points, rotation_matrices
 from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation, FitStats, FrameDetection
+from arti3d.upright import RoomAxes
 
 W, H, N = 320, 240, 30
 TIMES = [k / 30 for k in range(N)]
@@ -222,11 +223,11 @@ def test_a_hinge_off_the_vertical_snaps_to_the_scenes_up(small_camera: Camera,
     flow = _video_flow(frames, detections)
     cfg = ArticulationConfig()
     cfg = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, view_turns_deg=()))
-    up = np.array([0.0, -1.0, 0.0])  # the door's hinge is the camera's vertical
+    room = RoomAxes(up=np.array([0.0, -1.0, 0.0]), horizontal=None)  # the door's hinge is the camera's vertical
 
     def fitted(config: ArticulationConfig, up_known: bool) -> tuple[float, float]:
         (art,) = articulate_video(wrong, small_camera, config, timestamps_s=TIMES, flow=flow,
-                                  up_at=(lambda i: up) if up_known else None).articulations
+                                  axes_at=(lambda i: room) if up_known else None).articulations
         assert art.kind == "rotation" and art.angle_deg is not None
         error = math.degrees(math.acos(min(1.0, abs(float(np.asarray(art.axis.direction) @ HINGE_DIRECTION)))))
         return error, float(np.ptp(art.angle_deg))

@@ -1,4 +1,4 @@
-"""The scene's up direction from the vanishing point of its vertical edges (``arti3d.upright``)."""
+"""The room's axes from the vanishing points of its vertical and horizontal edges (``arti3d.upright``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.geometry.camera import Camera
-from arti3d.upright import SceneUp, UprightConfig, up_from_segments
+from arti3d.upright import SceneAxes, UprightConfig, horizontal_axes, up_from_segments
 
 W, H = 640, 480
 
@@ -22,16 +22,22 @@ def _pitched_down(pitch_deg: float) -> NDArray[np.float64]:
     return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
 
 
-def _segments(camera: Camera, rot: NDArray[np.float64], seed: int = 0, verticals: int = 30, clutter: int = 60
-              ) -> NDArray[np.float64]:
+def _segments(camera: Camera, rot: NDArray[np.float64], seed: int = 0, verticals: int = 30, clutter: int = 60,
+              horizontals: int = 0) -> NDArray[np.float64]:
     """Projected 3D segments before the camera: ``verticals`` world-vertical ones (0.3-1 m long, starting 1.5-4 m
-    ahead at a random pixel) and ``clutter`` in random directions; only those wholly in front of the camera and in
-    the image."""
+    ahead at a random pixel), ``clutter`` in random directions, then ``horizontals`` along the world's x or z axis
+    (in turn); only those wholly in front of the camera and in the image."""
     rng = np.random.default_rng(seed)
     out = []
-    for k in range(verticals + clutter):
+    room = [np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])]
+    for k in range(verticals + clutter + horizontals):
         start = camera.unproject(rng.uniform([0, 0], [W, H]).reshape(1, 2), np.array([rng.uniform(1.5, 4.0)]))[0]
-        d = rot @ np.array([0.0, 1.0, 0.0]) if k < verticals else rng.normal(size=3)
+        if k < verticals:
+            d = rot @ room[0]
+        elif k < verticals + clutter:
+            d = rng.normal(size=3)
+        else:
+            d = rot @ room[1 + k % 2]
         ends = np.stack([start, start + rng.choice([-1.0, 1.0]) * rng.uniform(0.3, 1.0) * d / np.linalg.norm(d)])
         if float(ends[:, 2].min()) < 0.5:
             continue
@@ -59,13 +65,31 @@ def test_up_from_segments_gives_nothing_without_upright_structure() -> None:
     assert up_from_segments(np.zeros((0, 4)), camera) is None
 
 
-def test_scene_up_detects_the_edges_of_a_drawn_room() -> None:
+def test_horizontal_axes_are_the_rooms_among_clutter() -> None:
+    # the room turned 30 deg about its vertical and seen by a camera pitched down 20 deg: both horizontal axes
+    # within 0.5 deg; without horizontal edges there is no answer
+    camera = Camera.default(W, H)
+    yaw = math.radians(30.0)
+    turn = np.array([[math.cos(yaw), 0.0, math.sin(yaw)], [0.0, 1.0, 0.0], [-math.sin(yaw), 0.0, math.cos(yaw)]])
+    rot = _pitched_down(20.0) @ turn
+    segments = _segments(camera, rot, seed=1, clutter=30, horizontals=40)
+    up = up_from_segments(segments, camera)
+    assert up is not None
+    axes = horizontal_axes(segments, camera, up)
+    assert axes is not None
+    for truth in (rot @ np.array([1.0, 0.0, 0.0]), rot @ np.array([0.0, 0.0, 1.0])):
+        assert min(math.degrees(math.acos(min(1.0, abs(float(h @ truth))))) for h in axes) < 0.5
+    assert abs(float(axes[0] @ axes[1])) < 1e-9 and abs(float(axes[0] @ up)) < 1e-9
+    assert horizontal_axes(_segments(camera, rot, seed=1, clutter=30), camera, up) is None
+
+
+def test_scene_axes_detect_the_edges_of_a_drawn_room() -> None:
     # white edges drawn from the projected segments of a camera pitched down 30 deg: LSD finds both sides of every
     # drawn line; the answer is kept per frame
     camera = Camera.default(W, H)
     rot = _pitched_down(30.0)
     image = np.zeros((H, W, 3), dtype=np.uint8)
-    for x1, y1, x2, y2 in _segments(camera, rot, seed=3, clutter=20):
+    for x1, y1, x2, y2 in _segments(camera, rot, seed=3, clutter=20, horizontals=30):
         cv2.line(image, (round(x1), round(y1)), (round(x2), round(y2)), (255, 255, 255), 3, cv2.LINE_AA)
     calls: list[int] = []
 
@@ -73,14 +97,15 @@ def test_scene_up_detects_the_edges_of_a_drawn_room() -> None:
         calls.append(i)
         return image
 
-    scene = SceneUp(frame, 5, camera)
-    up = scene(2)
-    assert up is not None
-    truth = rot @ np.array([0.0, -1.0, 0.0])
-    assert math.degrees(math.acos(min(1.0, float(up @ truth)))) < 1.0
-    assert scene(2) is up and sorted(calls) == [0, 1, 2, 3, 4]  # the frame and its two neighbours on each side
+    scene = SceneAxes(frame, 5, camera)
+    axes = scene(2)
+    assert axes is not None and axes.horizontal is not None
+    assert math.degrees(math.acos(min(1.0, float(axes.up @ (rot @ np.array([0.0, -1.0, 0.0])))))) < 1.0
+    truth = rot @ np.array([1.0, 0.0, 0.0])
+    assert min(math.degrees(math.acos(min(1.0, abs(float(h @ truth))))) for h in axes.horizontal) < 1.0
+    assert scene(2) is axes and sorted(calls) == [0, 1, 2, 3, 4]  # the frame and its two neighbours on each side
     assert scene(7) is None  # not an analysed frame
-    assert SceneUp(frame, 5, camera, UprightConfig(enabled=False))(2) is None
+    assert SceneAxes(frame, 5, camera, UprightConfig(enabled=False))(2) is None
 
 
 def test_upright_config_refuses_bad_values() -> None:
@@ -88,3 +113,5 @@ def test_upright_config_refuses_bad_values() -> None:
         UprightConfig(max_tilt_deg=90.0)
     with pytest.raises(ValueError, match="min_inliers"):
         UprightConfig(min_inliers=1)
+    with pytest.raises(ValueError, match="horizontal_min_share"):
+        UprightConfig(horizontal_min_share=2.0)

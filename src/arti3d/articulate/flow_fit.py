@@ -193,14 +193,16 @@ class FlowTrackConfig:
             turned with it: each turn projects onto the same 2D line, and only the hinge's run in depth changes,
             which the lifted 2D line takes from the detected plane. The turn whose flow is explained best is
             refitted and kept where it ranks above the hinge itself. Empty turns it off.
-        upright_snap_deg, upright_tolerance: where the scene's up direction is known (``arti3d.upright``: the
-            vanishing point of its vertical edges), the reported axis is also tried snapped to the nearest upright
-            direction within ``upright_snap_deg``: a hinge to its plane's vertical or to its plane's horizontal
-            (doors and lids hinge about one or the other), a slide to the horizontal. The snapped axis, through the
-            same point and on the same plane, its values refitted, is reported where its ranking score is at least
-            ``1 - upright_tolerance`` times the axis' own: the flow and the masks rarely fix a hinge's direction
-            to better than 10-25 deg on real footage, the room's edges fix the vertical to a degree or two.
-            ``upright_snap_deg`` 0 turns it off.
+        upright_snap_deg, upright_tolerance: where the room's axes are known (``arti3d.upright``: the vanishing
+            points of its vertical and horizontal edges), the reported axis is also tried snapped to the nearest of
+            them within ``upright_snap_deg``: a hinge to the vertical (its part's plane then turned upright about
+            it: a door hangs vertically) or to one of the room's horizontal axes (a flap, an oven door), a slide to
+            one of the room's horizontal axes (drawers and sliding doors run along their cabinets and walls); where
+            none of these is kept, a hinge along its plane's horizontal or a slide along its horizontal share (a
+            laptop set askew on its desk). The snapped axis, through the same point, its values refitted, is
+            reported where its ranking score is at least ``1 - upright_tolerance`` times the axis' own: the flow
+            and the masks rarely fix a hinge's direction to better than 10-25 deg on real footage, the room's
+            edges fix its axes to a degree or two. ``upright_snap_deg`` 0 turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()

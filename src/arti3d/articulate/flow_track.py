@@ -63,14 +63,14 @@ from arti3d.geometry.masks import polygon_to_mask
 from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane, lift_pixels_to_plane
 from arti3d.results import MotionType
+from arti3d.upright import RoomAxes
 
 _LOG = logging.getLogger(__name__)
 
-#: The scene's up direction (unit, camera frame) at an analysed frame, or None where unknown
-#: (``arti3d.upright.SceneUp``).
-UpAt = Callable[[int], NDArray[np.float64] | None]
+#: The room's axes (camera frame) at an analysed frame, or None where unknown (``arti3d.upright.SceneAxes``).
+AxesAt = Callable[[int], RoomAxes | None]
 
-__all__ = ["FlowTrackFit", "UpAt", "continue_by_flow", "flow_agreement", "move_points", "moved_outlines_points",
+__all__ = ["AxesAt", "FlowTrackFit", "continue_by_flow", "flow_agreement", "move_points", "moved_outlines_points",
            "outline_sides", "solve_track_by_flow", "track_flow_samples"]
 
 
@@ -594,64 +594,92 @@ def _turned_in_view(best: Solution, score: float, c: _FitContext) -> Solution:
     return top[3] if top[0] > score else best
 
 
-def _upright_axes(kind: MotionType, direction: NDArray[np.float64], normal: NDArray[np.float64],
-                  up: NDArray[np.float64]) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
-    """(name, unit direction, unit plane normal) of the upright axes an axis on a plane of ``normal`` may snap to
-    (``FlowTrackConfig.upright_snap_deg``): a hinge along the vertical, the plane then turned upright about it (a
-    door hangs vertically), or along the plane's horizontal (a lid or an oven door; the plane kept); a slide along
-    its horizontal share (the plane kept)."""
+def _upright_axes(kind: MotionType, direction: NDArray[np.float64], normal: NDArray[np.float64], room: RoomAxes
+                  ) -> list[list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]]:
+    """Groups, in order of preference, of (name, unit direction, unit plane normal) of the upright axes an axis on
+    a plane of ``normal`` may snap to (``FlowTrackConfig.upright_snap_deg``): first the room's own axes (a hinge
+    along the vertical or along one of the room's horizontal axes, its plane turned about it to hold it: a door
+    hangs vertically, a cabinet's flap or an oven door turns about an edge along the room; a slide along one of
+    the room's horizontal axes: drawers and sliding doors run along their cabinets and walls); then, without the
+    room's horizontal axes, or for a part set askew (a laptop turned on its desk), a hinge along its plane's
+    horizontal or a slide along its own horizontal share (the plane kept)."""
+    up = room.up
+    horizontal = [] if room.horizontal is None else [("a room axis", h, normal) for h in room.horizontal]
     if kind == "rotation":
-        options = [("the vertical", up, normal - float(normal @ up) * up),
-                   ("its plane's horizontal", np.cross(normal, up), normal)]
+        room_axes = [("the vertical", up, normal)] + horizontal
+        fallback = [("its plane's horizontal", np.cross(normal, up), normal)]
     else:
-        options = [("the horizontal", direction - float(direction @ up) * up, normal)]
-    return [(name, d / float(np.linalg.norm(d)), m / float(np.linalg.norm(m))) for name, d, m in options
-            if float(np.linalg.norm(d)) > 1e-6 and float(np.linalg.norm(m)) > 1e-6]
+        room_axes = horizontal
+        fallback = [("the horizontal", direction - float(direction @ up) * up, normal)]
+    groups = []
+    for group in (room_axes, fallback):
+        options = []
+        for name, d, n in group:
+            d = d / max(float(np.linalg.norm(d)), 1e-12)
+            n = n - float(n @ d) * d if kind == "rotation" else n  # the plane turned about the hinge to hold it
+            if float(np.linalg.norm(d)) > 0.5 and float(np.linalg.norm(n)) > 1e-6:
+                options.append((name, d, n / float(np.linalg.norm(n))))
+        if options:
+            groups.append(options)
+    return groups
 
 
-def _snapped_upright(best: Solution, c: _FitContext, up: NDArray[np.float64] | None) -> Solution:
-    """The reported solution, or its axis snapped to the nearest upright direction where that explains nearly as
-    much (``FlowTrackConfig.upright_snap_deg``, ``upright_tolerance``; ``up``: the scene's up direction). The
-    snap is tried from the reported axis' plane and from the detected one (a plane turned about the hinge,
-    ``plane_tilts_deg``, may have won with the hinge off the vertical)."""
+def _snap_candidates(best: Solution, c: _FitContext, options: Sequence[tuple[str, NDArray[np.float64],
+                                                                                NDArray[np.float64]]],
+                     own_plane: Plane) -> list[tuple[str, str, Solution]]:
+    """The candidates of ``best``'s axis snapped to the nearest of ``options`` within ``upright_snap_deg`` (through
+    the same point, its plane's normal from the option, values refitted), or none."""
     cfg, camera, hyp = c.cfg, c.camera, best.hypothesis
-    if up is None or cfg.upright_snap_deg <= 0:
+    d = np.asarray(hyp.axis.d, dtype=np.float64) / float(np.linalg.norm(hyp.axis.d))
+    name, target, normal = max(options, key=lambda item: abs(float(item[1] @ d)))
+    off_deg = math.degrees(math.acos(min(1.0, abs(float(target @ d)))))
+    if off_deg > cfg.upright_snap_deg or off_deg < 0.5:
+        return []
+    target = target if float(target @ d) > 0 else -target
+    normal = normal if float(normal @ own_plane.n) > 0 else -normal
+    plane = Plane.from_normal_offset(normal, float(normal @ hyp.axis.p)) if hyp.kind == "rotation" else own_plane
+    outline_m = _outline_on(plane, hyp.outline_px, camera)
+    if outline_m is None:
+        return []
+    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
+    model = model_for_axis(hyp.kind, hyp.axis.p, target, c.samples, plane, hyp.reference_position, camera, first,
+                           count, cfg.fit)
+    if model is None:
+        return []
+    snapped = _hypothesis(model, hyp.reference_position, plane, hyp.outline_px, outline_m, c.radius, camera)
+    note = f", snapped {off_deg:.1f} deg to {name}{'' if own_plane is hyp.plane else ' from the detected plane'}"
+    return _value_candidates("upright", note, model, snapped, c.obs, camera, c.acfg)
+
+
+def _snapped_upright(best: Solution, c: _FitContext, room: RoomAxes | None) -> Solution:
+    """The reported solution, or its axis snapped to the nearest upright direction where that explains nearly as
+    much (``FlowTrackConfig.upright_snap_deg``, ``upright_tolerance``; ``room``: the room's axes, see
+    :func:`_upright_axes` for the order in which they are tried). The snap is tried from the reported axis' plane
+    and from the detected one (a plane turned about the hinge, ``plane_tilts_deg``, may have won with the hinge
+    off the vertical)."""
+    cfg, hyp = c.cfg, best.hypothesis
+    if room is None or cfg.upright_snap_deg <= 0:
         return best
     d = np.asarray(hyp.axis.d, dtype=np.float64) / float(np.linalg.norm(hyp.axis.d))
-    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
-    candidates: list[tuple[str, str, Solution]] = []
     planes = [hyp.plane] if np.allclose(hyp.plane.n, c.plane.n) else [hyp.plane, c.plane]
-    for own_plane in planes:
-        options = _upright_axes(hyp.kind, d, np.asarray(own_plane.n, dtype=np.float64), up)
-        if not options:
-            continue
-        name, target, normal = max(options, key=lambda item: abs(float(item[1] @ d)))
-        off_deg = math.degrees(math.acos(min(1.0, abs(float(target @ d)))))
-        if off_deg > cfg.upright_snap_deg or off_deg < 0.5:
-            continue
-        target = target if float(target @ d) > 0 else -target
-        normal = normal if float(normal @ own_plane.n) > 0 else -normal
-        plane = Plane.from_normal_offset(normal, float(normal @ hyp.axis.p)) if hyp.kind == "rotation" else own_plane
-        outline_m = _outline_on(plane, hyp.outline_px, camera)
-        if outline_m is None:
-            continue
-        model = model_for_axis(hyp.kind, hyp.axis.p, target, c.samples, plane, hyp.reference_position, camera,
-                               first, count, cfg.fit)
-        if model is None:
-            continue
-        snapped = _hypothesis(model, hyp.reference_position, plane, hyp.outline_px, outline_m, c.radius, camera)
-        note = f", snapped {off_deg:.1f} deg to {name}{'' if own_plane is hyp.plane else ' from the detected plane'}"
-        candidates += _value_candidates("upright", note, model, snapped, c.obs, camera, c.acfg)
-    scored = _scored(c, candidates, (hyp.kind,), {})
     own = _scored(c, [("reported axis", "its values", best)], (hyp.kind,), {})
-    if not scored or not own:
+    if not own:
         return best
-    top = max(scored, key=lambda item: item[0])
-    if top[0] < own[0][0] - cfg.upright_tolerance * abs(own[0][0]):
-        return best
-    _LOG.debug("track %d: the axis snapped upright (score %.3f against %.3f)", c.obs.track.track_id, top[0],
-               own[0][0])
-    return top[3]
+    for k in range(2):
+        candidates: list[tuple[str, str, Solution]] = []
+        for plane in planes:
+            groups = _upright_axes(hyp.kind, d, np.asarray(plane.n, dtype=np.float64), room)
+            if k < len(groups):
+                candidates += _snap_candidates(best, c, groups[k], plane)
+        scored = _scored(c, candidates, (hyp.kind,), {})
+        if not scored:
+            continue
+        top = max(scored, key=lambda item: item[0])
+        if top[0] >= own[0][0] - cfg.upright_tolerance * abs(own[0][0]):
+            _LOG.debug("track %d: the axis snapped upright (score %.3f against %.3f)", c.obs.track.track_id, top[0],
+                       own[0][0])
+            return top[3]
+    return best
 
 
 def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera,
@@ -659,10 +687,10 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                         config: FlowTrackConfig | None = None,
                         articulation: ArticulationConfig | None = None,
                         min_moving_pairs: int | None = None,
-                        up_at: UpAt | None = None) -> FlowTrackFit:
+                        axes_at: AxesAt | None = None) -> FlowTrackFit:
     """Explain a track by the flow of its pixels and its masks (see the module docstring); ``min_moving_pairs``
-    overrides ``config.min_moving_pairs``; ``up_at``: the scene's up direction (camera frame) at an analysed
-    frame, or None where unknown (``arti3d.upright.SceneUp``; ``FlowTrackConfig.upright_snap_deg``)."""
+    overrides ``config.min_moving_pairs``; ``axes_at``: the room's axes (camera frame) at an analysed frame, or
+    None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``)."""
     cfg = config or FlowTrackConfig()
     min_moving_pairs = cfg.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
     acfg = articulation or ArticulationConfig()
@@ -723,8 +751,8 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         best, stillness = chosen[3], chosen[2]
         if cfg.view_turns_deg:
             best = _turned_in_view(best, chosen[0], context)
-    if up_at is not None:
-        best = _snapped_upright(best, context, up_at(ref_pos))
+    if axes_at is not None:
+        best = _snapped_upright(best, context, axes_at(ref_pos))
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
                         stillness, samples)
