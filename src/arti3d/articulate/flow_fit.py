@@ -178,8 +178,9 @@ class FlowTrackConfig:
             each point of the part along the plane's normal, so on a plane tens of degrees off (the detector's
             normal on real footage) the right hinge predicts the pixels' motion in the wrong direction, while a
             translation, whose direction is free, can follow them. Empty turns it off.
-        vertical_slide_deg, vertical_slide_penalty: a translation within ``vertical_slide_deg`` of the camera's
-            vertical (its y axis) ranks with its score lowered by this share: household parts slide horizontally
+        vertical_slide_deg, vertical_slide_penalty: a translation within ``vertical_slide_deg`` of the vertical
+            (the room's up direction where ``arti3d.upright`` finds it, else the camera's y axis) ranks with its
+            score lowered by this share: household parts slide horizontally
             (drawers, sliding doors, trays; a sash window is the exception), and a camera pitched down by less
             than 90 deg minus this angle sees every horizontal direction at least this far from its y axis. When
             the best translation is vertical, rotations are tried even where the flow's uniformity alone leaves

@@ -446,7 +446,7 @@ def _preferred_slide(best: Solution, agreements: Sequence[float], c: _FitContext
     top = max(agreements, default=0.0)
     _LOG.debug("track %d slide in the plane: flow %.3f of the best translation's %.3f", obs.track.track_id, agree,
                top)
-    if _vertical(sol, cfg) and not _vertical(best, cfg):  # the vertical prior ranked best above the vertical ones
+    if _vertical(sol, c) and not _vertical(best, c):  # the vertical prior ranked best above the vertical ones
         return best
     return sol if agree >= cfg.slide_share * top else best
 
@@ -484,6 +484,7 @@ class _FitContext:
     camera: Camera
     cfg: FlowTrackConfig
     acfg: ArticulationConfig
+    room: RoomAxes | None = None
 
 
 def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str, str, Solution]]:
@@ -524,14 +525,15 @@ def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str
     return candidates
 
 
-def _vertical(sol: Solution, cfg: FlowTrackConfig) -> bool:
-    """Whether a candidate is a translation along the camera's vertical (within ``cfg.vertical_slide_deg`` of
-    its y axis)."""
-    hyp = sol.hypothesis
+def _vertical(sol: Solution, c: _FitContext) -> bool:
+    """Whether a candidate is a translation along the vertical (within ``FlowTrackConfig.vertical_slide_deg`` of
+    the room's up direction where known, else of the camera's y axis)."""
+    hyp, cfg = sol.hypothesis, c.cfg
     if hyp.kind != "translation" or cfg.vertical_slide_deg <= 0:
         return False
     d = np.asarray(hyp.axis.d, dtype=np.float64)
-    off_vertical = math.acos(min(1.0, abs(float(d[1])) / max(float(np.linalg.norm(d)), 1e-12)))
+    up = np.array([0.0, 1.0, 0.0]) if c.room is None else c.room.up
+    off_vertical = math.acos(min(1.0, abs(float(d @ up)) / max(float(np.linalg.norm(d)), 1e-12)))
     return off_vertical < math.radians(cfg.vertical_slide_deg)
 
 
@@ -539,7 +541,7 @@ def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kin
             stillness_of: dict[str, float]) -> list[tuple[float, float, float, Solution]]:
     """(ranking score, flow agreement, hinge stillness, solution) of the candidates of the types ``kinds`` that move
     the part: score = flow agreement + ``mask_weight`` x mean mask IoU, lowered by ``vertical_slide_penalty`` for
-    a translation along the camera's vertical. ``stillness_of`` caches the stillness per axis source (its
+    a translation along the vertical (``_vertical``). ``stillness_of`` caches the stillness per axis source (its
     candidates share one hinge line)."""
     obs, samples, cfg, moving = c.obs, c.samples, c.cfg, c.result.moving_pairs
     scored = []
@@ -557,7 +559,7 @@ def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kin
                 stillness_of[source] = hinge_stillness(
                     samples, moving, np.asarray(sol.hypothesis.axis_px, dtype=np.float64)) or 0.0
             still = stillness_of[source]
-        vertical = _vertical(sol, cfg)
+        vertical = _vertical(sol, c)
         _LOG.debug("track %d candidate %s (%s, %s): flow %.3f, mask IoU %.3f, still edge %.3f, range %.3f%s",
                    obs.track.track_id, sol.hypothesis.kind, source, values_from, agree, iou, still, _spread(sol),
                    ", vertical" if vertical else "")
@@ -717,15 +719,16 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         return FlowTrackFit(result, None, f"static: {int(moving.sum())} moving pairs")
     gradient = flow_gradient(samples, moving)
     kinds = _kinds_from_gradient(gradient, cfg)
+    room = None if axes_at is None else axes_at(ref_pos)
     context = _FitContext(obs, samples, result, ref_pos, plane, outline, outline_m, centroid, radius, camera, cfg,
-                          acfg)
+                          acfg, room)
     detected = solve_track(obs, camera, acfg)
     from_detector = [] if detected is None else [("detector axis", "mask values", _smoothed(
         detected.hypothesis, detected.fit.values, obs, camera, acfg.smoothing_window))]
     stillness_of: dict[str, float] = {}
     scored = _scored(context, _candidates(context, kinds) + from_detector, kinds, stillness_of)
-    if kinds == ("translation",) and scored and _vertical(max(scored, key=lambda item: item[0])[3], cfg):
-        # the flow moves alike all over the part, but along the camera's vertical: a horizontal hinge beyond it
+    if kinds == ("translation",) and scored and _vertical(max(scored, key=lambda item: item[0])[3], context):
+        # the flow moves alike all over the part, but along the vertical: a horizontal hinge beyond it
         # (an oven door's fast-moving share, a lid) explains that as well, and parts seldom slide vertically
         _LOG.debug("track %d: the best translation is vertical; rotations are tried too", obs.track.track_id)
         scored += _scored(context, _candidates(context, ("rotation",)) + from_detector, ("rotation",), stillness_of)
@@ -751,8 +754,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         best, stillness = chosen[3], chosen[2]
         if cfg.view_turns_deg:
             best = _turned_in_view(best, chosen[0], context)
-    if axes_at is not None:
-        best = _snapped_upright(best, context, axes_at(ref_pos))
+    best = _snapped_upright(best, context, room)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
                         stillness, samples)
