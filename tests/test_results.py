@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -121,11 +122,11 @@ def test_a_schema_1_0_file_still_loads_and_is_upgraded(tmp_path: Path) -> None:
     text = (DATA / "result_v1_0.json").read_text(encoding="utf-8")
     assert '"schema_version": "1.0"' in text and "video_score" not in text and '"method"' not in text
     old = VideoResult.load(DATA / "result_v1_0.json")
-    assert old.schema_version == "1.2"
+    assert old.schema_version == "1.3"
     assert all(d.video_score is None for frame in old.detections for d in frame)
     assert [(a.source, a.method, a.part_boxes_px) for a in old.articulations] == [("detector", None, None)]
     again = json.loads(old.save(tmp_path / "again.json").read_text(encoding="utf-8"))
-    assert again["schema_version"] == "1.2" and again["detections"][0][0]["video_score"] is None
+    assert again["schema_version"] == "1.3" and again["detections"][0][0]["video_score"] is None
     assert again["articulations"][0]["source"] == "detector" and again["articulations"][0]["method"] is None
     validate_result_dict(again)
     assert VideoResult.load(tmp_path / "again.json") == old
@@ -152,7 +153,7 @@ def test_schema_1_1_round_trips_the_new_fields(rng: np.random.Generator, tmp_pat
 
 def test_schema_1_1_requires_the_new_fields_and_checks_them(rng: np.random.Generator) -> None:
     good = _result(rng).to_dict()
-    assert good["schema_version"] == "1.2"
+    assert good["schema_version"] == "1.3"
     for path, key in ((("detections", 0, 0), "video_score"), (("articulations", 0), "source"),
                       (("articulations", 0), "method")):
         data = json.loads(json.dumps(good))
@@ -193,8 +194,27 @@ def test_schema_1_2_requires_part_boxes_and_1_1_files_still_load(rng: np.random.
     data["schema_version"] = "1.1"  # written before the field existed
     validate_result_dict(data)
     old = VideoResult.from_dict(data)
-    assert old.schema_version == "1.2" and old.articulations[0].part_boxes_px is None
+    assert old.schema_version == "1.3" and old.articulations[0].part_boxes_px is None
     data = json.loads(json.dumps(good))
     data["articulations"][0]["part_boxes_px"] = [[0, 0, 1]] * len(data["articulations"][0]["frames"])
     with pytest.raises(SchemaError, match="part_boxes_px"):
         validate_result_dict(data)
+
+
+def test_schema_1_3_round_trips_the_up_direction_and_1_2_files_still_load(rng: np.random.Generator,
+                                                                          tmp_path: Path) -> None:
+    up = (0.0, -math.sqrt(0.5), -math.sqrt(0.5))
+    res = _result(rng)
+    res = dataclasses.replace(res, articulations=tuple(dataclasses.replace(a, up_direction=up)
+                                                       for a in res.articulations))
+    back = VideoResult.load(res.save(tmp_path / "r.json"))
+    assert back == res and back.articulations[0].up_direction == up
+    data = json.loads(json.dumps(res.to_dict()))
+    del data["articulations"][0]["up_direction"]
+    with pytest.raises(SchemaError, match="'up_direction' is a required property"):
+        validate_result_dict(data)
+    data["schema_version"] = "1.2"  # written before the field existed
+    validate_result_dict(data)
+    assert VideoResult.from_dict(data).articulations[0].up_direction is None
+    with pytest.raises(ValueError, match="up_direction"):
+        dataclasses.replace(res.articulations[0], up_direction=(0.0, 2.0, 0.0))

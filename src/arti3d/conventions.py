@@ -38,6 +38,11 @@ Other frames, reached only through the converters below
       z up. Used only at official-format boundaries (checkpoints, dataset JSON).
     * glTF / web frame: x right, y up, z backwards (camera looks along -Z): the camera frame with
       y and z negated.
+    * level camera frame: the camera frame turned about the camera centre so that y points down the
+      room's vertical (``Articulation.up_direction``, from ``arti3d.upright``), x right and z forward along
+      the horizontal; the camera frame itself for a camera held level, and wherever the up direction is
+      unknown. It is what "vertical" and "horizontal" mean in the summaries, and the URDF world is made
+      from it.
     * annotated normals of the authors' ``cached_set`` test split: (g0, g1, g2) is the camera-frame normal
       (g0, -g1, g2), not renormalised (that is how the authors' evaluator reads them). Our own
       ``cached_set`` files (annotations with ``plane_offset_m``) store camera-frame unit normals.
@@ -50,6 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "camera_to_gltf",
+    "camera_to_level",
     "camera_to_official",
     "gltf_to_camera",
     "official_annotation_normal_to_camera",
@@ -99,6 +105,30 @@ def camera_to_gltf(vectors: ArrayLike) -> NDArray[np.float64]:
 def gltf_to_camera(vectors: ArrayLike) -> NDArray[np.float64]:
     """glTF/web frame to the camera frame: (x, y, z) -> (x, -y, -z)."""
     return camera_to_gltf(vectors)
+
+
+def camera_to_level(vectors: ArrayLike, up: ArrayLike | None) -> NDArray[np.float64]:
+    """Camera frame to the level camera frame of the room's up direction ``up`` (unit, camera frame; None: the
+    camera frame itself): rows of the rotation x = the horizontal across the view, y = -up, z = the viewing
+    direction made horizontal (the camera's x where it looks straight up or down). A rotation, so points,
+    directions and normals alike.
+
+    >>> camera_to_level([0.0, 0.0, 1.0], [0.0, -0.6, -0.8]).round(6).tolist()
+    [0.0, 0.8, 0.6]
+    """
+    arr = _as_vectors(vectors, "vectors")
+    if up is None:
+        return arr.copy()
+    down = -np.asarray(up, dtype=np.float64).reshape(3)
+    down /= float(np.linalg.norm(down))
+    forward = np.array([0.0, 0.0, 1.0]) - down[2] * down
+    if float(np.linalg.norm(forward)) < 1e-6:  # looking along the vertical: the camera's x fixes the azimuth
+        right = np.array([1.0, 0.0, 0.0]) - down[0] * down
+        right /= float(np.linalg.norm(right))
+        forward = np.cross(right, down)
+    forward /= float(np.linalg.norm(forward))
+    right = np.cross(down, forward)
+    return np.asarray(arr @ np.stack([right, down, forward]).T, dtype=np.float64)
 
 
 def official_annotation_normal_to_camera(normals: ArrayLike) -> NDArray[np.float64]:

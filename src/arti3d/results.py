@@ -16,7 +16,9 @@ schema for every 1.x version. Versions:
   so 1.0 files still load: the new fields take their defaults (no video score, source "detector", method
   unknown) and the loaded record is version 1.1, as is any file it is saved to.
 * 1.2: adds ``part_boxes_px`` to each articulation (per frame, the box of the part where the fitted model puts
-  it, or null; the whole field is null in older files). Older files load as version 1.2.
+  it, or null; the whole field is null in older files).
+* 1.3: adds ``up_direction`` to each articulation (the room's up direction in the camera frame at its reference
+  frame, from its vertical edges, or null where unknown; null in older files). Older files load as version 1.3.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ __all__ = [
     "validate_result_dict",
 ]
 
-SCHEMA_VERSION = "1.2"
+SCHEMA_VERSION = "1.3"
 MotionType = Literal["rotation", "translation"]
 MOTION_TYPES: tuple[MotionType, ...] = ("rotation", "translation")
 #: Where an articulation's track came from: detections of the detector, or motion where the detector missed.
@@ -350,6 +352,10 @@ class Articulation:
         part_boxes_px: per frame, the xyxy box of the part's reference outline moved by that frame's value by
             the fitted 3D model and projected (clipped to the image; None where it cannot be), also on frames
             where the track has no detection; None when not recorded (files before schema 1.2).
+        up_direction: the room's up direction (unit, camera frame, the frame of ``axis`` and ``plane``) at
+            ``reference_frame``, from the vanishing point of its vertical edges (``arti3d.upright``); None where
+            it was not found or not recorded (files before schema 1.3). The exports stand the model upright by it
+            and the summaries call a hinge vertical or horizontal against it.
     """
 
     track_id: int
@@ -371,8 +377,12 @@ class Articulation:
     method: ArticulationMethod | None = None
     part_outline_px: tuple[tuple[float, float], ...] | None = None
     part_boxes_px: tuple[Box | None, ...] | None = None
+    up_direction: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.up_direction is not None and not (
+                len(self.up_direction) == 3 and abs(math.hypot(*self.up_direction) - 1.0) < 1e-6):
+            raise ValueError(f"Articulation.up_direction must be a unit 3-vector. Got {self.up_direction}")
         if self.part_outline_px is not None and len(self.part_outline_px) < 3:
             raise ValueError(f"Articulation.part_outline_px needs at least 3 points. Got {len(self.part_outline_px)}")
         if self.source not in ARTICULATION_SOURCES:
@@ -433,6 +443,7 @@ class Articulation:
             "part_outline_px": None if self.part_outline_px is None else [list(p) for p in self.part_outline_px],
             "part_boxes_px": None if self.part_boxes_px is None else [None if b is None else list(b)
                                                                       for b in self.part_boxes_px],
+            "up_direction": None if self.up_direction is None else list(self.up_direction),
         }
 
     @classmethod
@@ -460,6 +471,8 @@ class Articulation:
                     cast(tuple[float, float], _floats(p, 2, "part_outline_px")) for p in v)),
                 part_boxes_px=_opt(d.get("part_boxes_px"), lambda v: tuple(
                     None if b is None else cast(Box, _floats(b, 4, "part_boxes_px")) for b in v)),
+                up_direction=_opt(d.get("up_direction"), lambda v: cast(
+                    tuple[float, float, float], _floats(v, 3, "up_direction"))),
             )
         except KeyError as exc:
             raise SchemaError(f"articulation: missing field {exc.args[0]!r}") from exc

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -85,6 +86,25 @@ def test_urdf_frame_is_z_up() -> None:
     # camera y points down, so camera "up" (0, -1, 0) is URDF +z; the viewing direction is URDF +y
     np.testing.assert_allclose(camera_to_urdf(np.array([0.0, -1.0, 0.0])), [0.0, 0.0, 1.0])
     np.testing.assert_allclose(camera_to_urdf(np.array([0.0, 0.0, 1.0])), [0.0, 1.0, 0.0])
+
+
+def test_urdf_world_stands_on_the_rooms_up_direction(tmp_path: Path) -> None:
+    # the door scene's hinge is the camera's vertical; told that the room's up leans 53 deg from the camera's -y
+    # (a camera pitched down onto the door), the world's z follows the room: the same hinge is now 53 deg off z
+    # in the URDF, and the up direction itself is +z
+    up = np.array([0.0, -0.6, -0.8])
+    np.testing.assert_allclose(camera_to_urdf(up, up), [0.0, 0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(camera_to_urdf(np.array([0.0, 0.0, 1.0]), up), [0.0, 0.6, -0.8], atol=1e-12)
+    scene = door_scene()
+    art = scene.result.articulations[0]
+    tilted = dataclasses.replace(scene.result, articulations=(dataclasses.replace(
+        art, up_direction=(0.0, -0.6, -0.8)),))
+    write_urdf(tilted, tmp_path, scene.provider)
+    robot = yourdfpy.URDF.load(str(tmp_path / URDF_NAME), build_scene_graph=False, load_meshes=False)
+    axis = np.asarray(robot.joint_map["joint_7"].axis)
+    np.testing.assert_allclose(axis, camera_to_urdf(np.asarray(art.axis.d), up), atol=1e-12)
+    assert abs(float(axis[2])) == pytest.approx(abs(float(np.asarray(art.axis.d) @ up)), abs=1e-12)
+    assert "z along the room vertical" in (tmp_path / URDF_NAME).read_text(encoding="utf-8")
 
 
 def test_urdf_skipped_without_articulation(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:

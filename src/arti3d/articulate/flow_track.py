@@ -79,7 +79,7 @@ class FlowTrackFit:
     """A track's flow fit: the raw result, the :class:`Solution` it gives (None when rejected) and why, and the
     (first, last) analysed positions of the main stretch in which the part's pixels move
     (:func:`moving_stretch`), and for a rotation the stillness of its hinge (:func:`hinge_stillness`); the flow
-    samples it was fitted to."""
+    samples it was fitted to; the room's axes at its reference frame (None where unknown)."""
 
     result: FlowFitResult | None
     solution: Solution | None
@@ -87,6 +87,7 @@ class FlowTrackFit:
     moving_positions: tuple[int, int] | None = None
     hinge_stillness: float | None = None
     samples: FlowSamples | None = None
+    room: RoomAxes | None = None
 
 
 def _grid_points(mask: NDArray[np.bool_], max_points: int, origin: tuple[int, int]) -> NDArray[np.float64]:
@@ -757,7 +758,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     best = _snapped_upright(best, context, room)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
-                        stillness, samples)
+                        stillness, samples, room)
 
 
 def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:

@@ -126,10 +126,10 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
     if obs is None:
         return None
-    stretch = stillness = None
+    stretch = stillness = room = None
     if flow is not None:
         fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at)
-        sol, stretch, stillness = fit.solution, fit.moving_positions, fit.hinge_stillness
+        sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
             return None
@@ -167,6 +167,8 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         art = dataclasses.replace(art, moving_frames=window)
     if stillness is not None:
         art = dataclasses.replace(art, fit=dataclasses.replace(art.fit, hinge_stillness=stillness))
+    if room is not None:
+        art = dataclasses.replace(art, up_direction=(float(room.up[0]), float(room.up[1]), float(room.up[2])))
     _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
     return art
 

@@ -63,7 +63,7 @@ class VideoRow:
 def _axis(art: Articulation) -> str:
     d = art.axis.direction
     numbers = ", ".join(f"{round(float(v), 2) + 0.0:+.2f}" for v in d)
-    return f"({numbers}) {describe_axis(art.kind, d)}"
+    return f"({numbers}) {describe_axis(art.kind, d, art.up_direction)}"
 
 
 def _detail(art: Articulation) -> dict[str, Any]:

@@ -136,7 +136,7 @@ def write_summary(result: VideoResult, times: StageTimes | None, out: TextIO) ->
                   f"{'conf':>4}\n")
         for i, a in enumerate(result.articulations):
             d = a.axis.direction
-            axis = f"({_signed(d[0])}, {_signed(d[1])}, {_signed(d[2])}) {describe_axis(a.kind, d)}"
+            axis = f"({_signed(d[0])}, {_signed(d[1])}, {_signed(d[2])}) {describe_axis(a.kind, d, a.up_direction)}"
             out.write(f"{i:>2} {a.kind:<11} {f'{a.frames[0]}-{a.frames[-1]}':<11} {format_range(a):<38} "
                       f"{axis:<52} {a.confidence:>4.2f}\n")
     if times is not None:

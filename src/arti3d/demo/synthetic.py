@@ -125,7 +125,8 @@ def describe_clip(gt: VideoResult) -> str:
                      f"{unit} {what}")
         moving = ("" if art.moving_frames is None
                   else f", moving during frames {art.moving_frames[0]}-{art.moving_frames[1]}")
-        parts.append(f"a {category} ({art.kind}, {describe_axis(art.kind, art.axis.direction)}) {verb} {span}{moving}")
+        words = describe_axis(art.kind, art.axis.direction, art.up_direction)
+        parts.append(f"a {category} ({art.kind}, {words}) {verb} {span}{moving}")
     return f"{head}: " + "; ".join(parts)
 
 

@@ -1,8 +1,10 @@
 """Words for numbers a reader would otherwise decode: what an axis direction means, signed values without ``-0.0``.
 
-Frame: the OpenCV camera frame of ``arti3d.conventions`` (x right, y down, z forward). "Vertical" and
-"horizontal" are relative to the image, which is the world's only when the camera is held upright (most
-videos); the numbers in result.json are the reference.
+Frame: the level camera frame of ``arti3d.conventions`` (the camera frame turned so that y points down the room's
+vertical, ``Articulation.up_direction``), so that "vertical" and "horizontal" are the room's: a door's hinge seen
+by a camera pitched down onto it is still vertical. Where the up direction is unknown they are the image's (the
+camera frame itself), which are the world's only when the camera is held upright; the numbers in result.json (in
+the camera frame) are the reference.
 
 Rotation: the hinge is *vertical* within 30 degrees of the image's vertical (a door, a fridge), *horizontal*
 within 30 degrees of the image plane's horizontal or of the viewing direction (an oven door, a laptop lid,
@@ -18,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from arti3d.conventions import camera_to_level
 from arti3d.results import Articulation, MotionType
 
 __all__ = ["TILT_LIMIT_DEG", "describe_axis", "format_range", "format_value"]
@@ -26,8 +29,9 @@ __all__ = ["TILT_LIMIT_DEG", "describe_axis", "format_range", "format_value"]
 TILT_LIMIT_DEG = 30.0
 
 
-def describe_axis(kind: MotionType, direction: Sequence[float]) -> str:
-    """A few words for an axis direction in the camera frame (see the module docstring).
+def describe_axis(kind: MotionType, direction: Sequence[float], up: Sequence[float] | None = None) -> str:
+    """A few words for an axis direction in the camera frame, given the room's up direction there when known (see
+    the module docstring).
 
     >>> describe_axis("rotation", (0.02, -0.99, 0.1))
     'vertical hinge'
@@ -35,8 +39,10 @@ def describe_axis(kind: MotionType, direction: Sequence[float]) -> str:
     'horizontal hinge (left-right)'
     >>> describe_axis("translation", (0.1, 0.05, -0.99))
     'slides toward the camera'
+    >>> describe_axis("rotation", (0.0, 0.6, 0.8), up=(0.0, -0.6, -0.8))  # a camera looking down 53 deg
+    'vertical hinge'
     """
-    d = np.asarray(direction, dtype=np.float64)
+    d = camera_to_level(np.asarray(direction, dtype=np.float64), up)
     d = d / max(float(np.linalg.norm(d)), 1e-12)
     x, y, z = (float(v) for v in d)
     limit = math.cos(math.radians(TILT_LIMIT_DEG))

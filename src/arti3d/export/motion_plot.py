@@ -72,7 +72,8 @@ def _series(result: VideoResult, art: Articulation, clock: NDArray[np.float64]) 
         a, b = (float(np.interp(f, indices, clock)) if indices.size > 1 else 0.0 for f in art.moving_frames)
         moving = (a, b)
     values = art.angle_deg if art.kind == "rotation" else art.displacement_m
-    title = f"#{art.track_id} {art.kind}: {describe_axis(art.kind, art.axis.direction)}, {format_range(art)}"
+    words = describe_axis(art.kind, art.axis.direction, art.up_direction)
+    title = f"#{art.track_id} {art.kind}: {words}, {format_range(art)}"
     return MotionSeries(track_id=art.track_id, kind=art.kind, unit="deg" if art.kind == "rotation" else "m",
                         title=title, times_s=tuple(float(t) for t in times), values=tuple(values or ()),
                         interpolated=tuple(art.interpolated), moving_s=moving)

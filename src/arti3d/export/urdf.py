@@ -1,9 +1,12 @@
 """``articulation.urdf`` + ``meshes/``: the articulated object as a robot description (metres, radians).
 
-URDF frame (the ``base`` link's frame = the world): a z-up frame at the camera centre made from the OpenCV
-camera frame with :func:`arti3d.conventions.camera_to_official`, i.e. x right, y forward (the viewing
-direction), z up, (X, Y, Z)_cam -> (X, Z, -Y). It is right-handed, so a rotation keeps its angle and
-direction.
+URDF frame (the ``base`` link's frame = the world): a z-up frame at the camera centre made from the level camera
+frame (``arti3d.conventions.camera_to_level``: the camera frame turned so that its y axis points down the room's
+vertical, from the most confident articulation's ``up_direction``) with
+:func:`arti3d.conventions.camera_to_official`, i.e. x right, y forward (the viewing direction made horizontal), z
+up: (X, Y, Z)_level -> (X, Z, -Y). A simulator's gravity then pulls along the room's vertical, and a door filmed
+by a camera pitched down onto it stands upright. Without an up direction the level frame is the camera frame (the
+camera taken as held level). It is right-handed, so a rotation keeps its angle and direction.
 
 Links and joints:
 
@@ -37,14 +40,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.conventions import camera_to_official
+from arti3d.conventions import camera_to_level, camera_to_official
 from arti3d.export.frames import FrameProvider
 from arti3d.export.gltf import animation_times_s
 from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model
 from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_text_atomic
 from arti3d.results import VideoResult
 
-__all__ = ["MESH_DIR", "URDF_NAME", "camera_to_urdf", "write_urdf"]
+__all__ = ["MESH_DIR", "URDF_NAME", "camera_to_urdf", "world_up", "write_urdf"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -55,9 +58,18 @@ JPEG_QUALITY = 90
 PLACEHOLDER_EFFORT = 1.0
 
 
-def camera_to_urdf(vectors: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Camera frame (x right, y down, z forward) to the URDF world (x right, y forward, z up)."""
-    return camera_to_official(vectors)
+def camera_to_urdf(vectors: NDArray[np.float64], up: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Camera frame (x right, y down, z forward) to the URDF world (x right, y forward, z up) of the room's up
+    direction ``up`` (camera frame; None: a camera held level)."""
+    return camera_to_official(camera_to_level(vectors, up))
+
+
+def world_up(result: VideoResult) -> NDArray[np.float64] | None:
+    """The up direction the URDF world stands on: the most confident articulation's that has one, or None."""
+    known = [a for a in result.articulations if a.up_direction is not None]
+    if not known:
+        return None
+    return np.asarray(max(known, key=lambda a: a.confidence).up_direction, dtype=np.float64)
 
 
 def _num(x: float) -> str:
@@ -106,7 +118,8 @@ def _link(robot: ET.Element, name: str, mesh: str) -> None:
     ET.SubElement(geometry, "mesh", filename=f"{MESH_DIR}/{mesh}.obj")
 
 
-def _joint(robot: ET.Element, result: VideoResult, part: PartModel, child: str) -> None:
+def _joint(robot: ET.Element, result: VideoResult, part: PartModel, child: str, up: NDArray[np.float64] | None
+           ) -> None:
     art = part.articulation
     values = art.angles_rad if art.kind == "rotation" else np.asarray(art.values_deg_or_m, dtype=np.float64)
     times = animation_times_s(result, art.frames)
@@ -115,8 +128,8 @@ def _joint(robot: ET.Element, result: VideoResult, part: PartModel, child: str) 
                           type="revolute" if art.kind == "rotation" else "prismatic")
     ET.SubElement(joint, "parent", link="base")
     ET.SubElement(joint, "child", link=child)
-    ET.SubElement(joint, "origin", xyz=_vec(camera_to_urdf(part.pivot_m)), rpy="0 0 0")
-    ET.SubElement(joint, "axis", xyz=_vec(camera_to_urdf(art.axis.d)))
+    ET.SubElement(joint, "origin", xyz=_vec(camera_to_urdf(part.pivot_m, up)), rpy="0 0 0")
+    ET.SubElement(joint, "axis", xyz=_vec(camera_to_urdf(art.axis.d, up)))
     ET.SubElement(joint, "limit", lower=_num(values.min()), upper=_num(values.max()),
                   effort=_num(PLACEHOLDER_EFFORT), velocity=_num(max(speed, 1e-6)))
 
@@ -133,19 +146,21 @@ def build_urdf(result: VideoResult, parts: list[PartModel], outdir: Path, frames
     bg_texture = _write_texture(mesh_dir / f"background_{bg_position}.jpg", bg_rgb)
     written.append(bg_texture)
     robot = ET.Element("robot", name=Path(result.video.source).stem or "arti3d")
-    robot.append(ET.Comment(" arti3d: world = base frame: x right, y forward, z up, at the camera centre;"
+    up = world_up(result)
+    robot.append(ET.Comment(" arti3d: world = base frame: x right, y forward, z up, at the camera centre"
+                            f"{' (z along the room vertical)' if up is not None else ' (camera taken as level)'};"
                             " metres, radians "))
     depth = max(1.0, 1.25 * max(p.max_depth_m for p in parts))
     quad, quad_uv = backdrop_quad(result.camera, depth)
-    written += _write_mesh(mesh_dir, "base", camera_to_urdf(quad), quad_uv, np.array([[0, 1, 2], [0, 2, 3]]),
+    written += _write_mesh(mesh_dir, "base", camera_to_urdf(quad, up), quad_uv, np.array([[0, 1, 2], [0, 2, 3]]),
                            bg_texture.name)
     _link(robot, "base", "base")
     for part in parts:
         name = f"part_{part.articulation.track_id}"
-        local = camera_to_urdf(part.vertices_m) - camera_to_urdf(part.pivot_m)
+        local = camera_to_urdf(part.vertices_m, up) - camera_to_urdf(part.pivot_m, up)
         written += _write_mesh(mesh_dir, name, local, part.uv, part.triangles, textures[part.texture_position])
         _link(robot, name, name)
-        _joint(robot, result, part, name)
+        _joint(robot, result, part, name, up)
     ET.indent(robot)
     path = Path(outdir) / URDF_NAME
     with atomic_write(path) as tmp:
