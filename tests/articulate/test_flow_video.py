@@ -188,15 +188,21 @@ def test_a_hinge_on_a_wrong_plane_is_also_tried_on_planes_turned_about_it(small_
     assert float(np.ptp(kept.angle_deg)) > 1.25 * OPENING_DEG  # on the detector's plane: measured 56 deg
 
 
+def _planes_turned_in_view(detections: list[list[FrameDetection]], turn_deg: float) -> list[list[FrameDetection]]:
+    """The detections with their planes turned by ``turn_deg`` about the normal of the hinge's view plane (the plane
+    through the camera centre and the hinge): a 2D hinge line lifted onto them runs that far off in depth."""
+    view = np.cross(HINGE_POINT, HINGE_DIRECTION)
+    turn = rotation_matrices(view / np.linalg.norm(view), [math.radians(turn_deg)])[0]
+    return [[dataclasses.replace(f[0], plane_normal=tuple(float(x) for x in turn @ np.asarray(f[0].plane_normal)))]
+            for f in detections]
+
+
 def test_a_hinge_lifted_off_in_depth_is_turned_back_within_its_view_plane(small_camera: Camera) -> None:
     # the detector's planes turned 10 deg about the normal of the hinge's view plane (the plane through the camera
     # centre and the hinge): the 2D hinge line lifted onto them runs 10 deg off in depth; the flow picks the turn
     # within the view plane that puts it back (measured: 2.0 deg off with the turns, 10.0 without)
     frames, detections = _clip(small_camera, OPENING_DEG)
-    view = np.cross(HINGE_POINT, HINGE_DIRECTION)
-    turn = rotation_matrices(view / np.linalg.norm(view), [math.radians(10.0)])[0]
-    wrong = [[dataclasses.replace(f[0], plane_normal=tuple(float(x) for x in turn @ np.asarray(f[0].plane_normal)))]
-             for f in detections]
+    wrong = _planes_turned_in_view(detections, 10.0)
     flow = _video_flow(frames, detections)
     cfg = ArticulationConfig()
 
@@ -209,17 +215,14 @@ def test_a_hinge_lifted_off_in_depth_is_turned_back_within_its_view_plane(small_
     assert direction_error_deg(dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, view_turns_deg=()))) > 8.0
 
 
-def test_a_hinge_off_the_vertical_snaps_to_the_scenes_up(small_camera: Camera,
-                                                         caplog: pytest.LogCaptureFixture) -> None:
+def test_a_hinge_off_the_vertical_snaps_to_the_rooms_up(small_camera: Camera,
+                                                        caplog: pytest.LogCaptureFixture) -> None:
     # the same planes turned 10 deg within the hinge's view plane, the view-plane turns off: the hinge is 10 deg off
     # the vertical and a plane turned about it wins with a third of the opening (measured: 10.0 deg, range 10.5 deg).
-    # Given the scene's up direction, the hinge snapped to it on the detected plane turned upright explains more
+    # Given the room's up direction, the hinge snapped to it on the detected plane turned upright explains more
     # (measured: 0.0 deg, range 39.8 deg)
     frames, detections = _clip(small_camera, OPENING_DEG)
-    view = np.cross(HINGE_POINT, HINGE_DIRECTION)
-    turn = rotation_matrices(view / np.linalg.norm(view), [math.radians(10.0)])[0]
-    wrong = [[dataclasses.replace(f[0], plane_normal=tuple(float(x) for x in turn @ np.asarray(f[0].plane_normal)))]
-             for f in detections]
+    wrong = _planes_turned_in_view(detections, 10.0)
     flow = _video_flow(frames, detections)
     cfg = ArticulationConfig()
     cfg = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, view_turns_deg=()))
