@@ -10,7 +10,10 @@
    outline's still sides and the detector; each rotation candidate is also refitted on the reference plane
    turned about its hinge (``FlowTrackConfig.plane_tilts_deg``, the best-explaining turn kept), since the
    detected normal decides which way a turn moves the pixels. Candidates are ranked by flow agreement plus mask
-   IoU; among rotations the reported one also has the stillest hinge.
+   IoU; among rotations the reported one also has the stillest hinge. The reported hinge is then tried turned
+   within its view plane (``view_turns_deg``), and the reported axis snapped to the room's nearest axis where the
+   room's edges give them (``upright_snap_deg``, ``arti3d.upright``), each kept where it explains as much (the
+   snap: within ``upright_tolerance``).
 4. The result is accepted when the part moves (the values span at least ``min_range_deg`` or
    ``min_range_m``) and the winning model explains at least ``min_explained`` of the flow energy on the part;
    otherwise the track is static and gets no articulation.
