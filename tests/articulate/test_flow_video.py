@@ -264,6 +264,22 @@ def test_a_panel_sliding_in_its_plane_is_reported_sliding_in_it(small_camera: Ca
     assert float(np.ptp(art.displacement_m)) == pytest.approx(0.25, rel=0.2)
 
 
+def test_a_slide_snaps_to_the_rooms_horizontal_axis(small_camera: Camera) -> None:
+    # the panel slides 0.25 m along its width; the room's horizontal axes given 5 deg off that direction (about the
+    # vertical): the slide is reported along the room's axis, which explains its flow within upright_tolerance
+    corners = _door_corners()
+    along = (corners[1] - corners[0]) / np.linalg.norm(corners[1] - corners[0])
+    frames, detections = _clip(small_camera, 0.0, slide_m=0.25 * along)
+    flow = _video_flow(frames, detections)
+    up = np.array([0.0, -1.0, 0.0])
+    axis = rotation_matrices(up, [math.radians(5.0)])[0] @ along
+    room = RoomAxes(up=up, horizontal=(axis, np.cross(up, axis)))
+    (art,) = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow,
+                              axes_at=lambda i: room).articulations
+    assert art.kind == "translation" and art.up_direction == (0.0, -1.0, 0.0)
+    assert abs(float(np.asarray(art.axis.direction) @ axis)) > math.cos(math.radians(0.1))
+
+
 def test_a_vertical_slide_must_explain_clearly_more_than_every_rotation(small_camera: Camera,
                                                                         caplog: pytest.LogCaptureFixture) -> None:
     # a panel sliding 0.2 m down in its plane (a sash window): the translation along the camera's y axis is

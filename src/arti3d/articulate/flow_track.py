@@ -693,10 +693,12 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                         config: FlowTrackConfig | None = None,
                         articulation: ArticulationConfig | None = None,
                         min_moving_pairs: int | None = None,
-                        axes_at: AxesAt | None = None) -> FlowTrackFit:
+                        axes_at: AxesAt | None = None, snap_slides: bool = True) -> FlowTrackFit:
     """Explain a track by the flow of its pixels and its masks (see the module docstring); ``min_moving_pairs``
     overrides ``config.min_moving_pairs``; ``axes_at``: the room's axes (camera frame) at an analysed frame, or
-    None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``)."""
+    None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``); ``snap_slides``
+    False: a translation keeps its own direction (a motion region's slide is mostly an arm, a tool or parallax,
+    to which the room's axes say nothing)."""
     cfg = config or FlowTrackConfig()
     min_moving_pairs = cfg.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
     acfg = articulation or ArticulationConfig()
@@ -758,7 +760,8 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         best, stillness = chosen[3], chosen[2]
         if cfg.view_turns_deg:
             best = _turned_in_view(best, chosen[0], context)
-    best = _snapped_upright(best, context, room)
+    if snap_slides or best.hypothesis.kind == "rotation":
+        best = _snapped_upright(best, context, room)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
                         stillness, samples, room)

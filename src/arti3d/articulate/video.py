@@ -119,7 +119,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
              occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
              flow: PairSource | None, method: ArticulationMethod,
              min_moving_pairs: int | None = None, continue_lost: bool = True,
-             axes_at: AxesAt | None = None) -> Articulation | None:
+             axes_at: AxesAt | None = None, snap_slides: bool = True) -> Articulation | None:
     """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks;
     ``continue_lost``: a flow articulation whose motion reaches an end of its track is continued where the track's
     detections stop (``flow_track.continue_by_flow``; a motion track ends where its region stops moving)."""
@@ -128,7 +128,8 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         return None
     stretch = stillness = room = None
     if flow is not None:
-        fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at)
+        fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
+                                  snap_slides)
         sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
@@ -206,7 +207,8 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
                      for k, t in enumerate(build_tracks(records, cfg.motion_tracker))]
     for track in motion_tracks:
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
-                       cfg.motion_tracks.min_moving_pairs, continue_lost=False, axes_at=axes_at)
+                       cfg.motion_tracks.min_moving_pairs, continue_lost=False, axes_at=axes_at,
+                       snap_slides=False)
         if art is not None:
             box = _part_box(art, track, records, positions)
             art = dataclasses.replace(art, source="motion",
