@@ -31,6 +31,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.io.images import grey_at_most
+
 __all__ = ["FlowConfig", "FrameProvider", "PairFlow", "VideoFlow", "background_homography", "dense_flow"]
 
 #: RGB (H, W, 3) uint8 of analysed frame ``i`` (a position, not a video frame index).
@@ -232,13 +234,8 @@ class VideoFlow:
             self._grey.move_to_end(i)
             return self._grey[i]
         rgb = self._frame(i)
-        h, w = rgb.shape[:2]
-        s = min(1.0, self.config.analysis_side_px / max(h, w))
-        grey = cast("NDArray[np.uint8]", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
-        if s < 1.0:
-            grey = cast("NDArray[np.uint8]", cv2.resize(grey, (max(1, round(w * s)), max(1, round(h * s))),
-                                                        interpolation=cv2.INTER_AREA))
-        out = (grey, grey.shape[1] / w)
+        grey = grey_at_most(rgb, self.config.analysis_side_px)
+        out = (grey, grey.shape[1] / rgb.shape[1])
         self._grey[i] = out
         while len(self._grey) > 8:
             self._grey.popitem(last=False)

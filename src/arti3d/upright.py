@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.geometry.camera import Camera
+from arti3d.io.images import grey_at_most
 
 __all__ = ["RoomAxes", "SceneAxes", "UprightConfig", "horizontal_axes", "up_from_segments"]
 
@@ -86,17 +87,24 @@ def _segment_planes(segments_px: NDArray[np.float64], camera: Camera) -> NDArray
     return np.asarray(normals / np.linalg.norm(normals, axis=1, keepdims=True), dtype=np.float64)
 
 
+def _long_segments(segments_px: NDArray[np.float64], camera: Camera, cfg: UprightConfig
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The segments (N, 4) at least ``min_length_frac`` of the image diagonal long, and their lengths."""
+    seg = np.asarray(segments_px, dtype=np.float64).reshape(-1, 4)
+    length = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
+    long = length >= cfg.min_length_frac * math.hypot(camera.width, camera.height)
+    return seg[long], length[long]
+
+
 def up_from_segments(segments_px: NDArray[np.float64], camera: Camera,
                      config: UprightConfig | None = None) -> NDArray[np.float64] | None:
     """The world's up direction (unit, camera frame, pointing up: negative y) from line segments (N, 4) of
     (x1, y1, x2, y2) in ``camera``'s pixels; None where fewer than ``min_inliers`` segments, or less than
     ``min_share`` of the candidates' length, agree (see the module docstring)."""
     cfg = config or UprightConfig()
-    seg = np.asarray(segments_px, dtype=np.float64).reshape(-1, 4)
-    length = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
-    tilt = np.degrees(np.arctan2(np.abs(seg[:, 2] - seg[:, 0]), np.abs(seg[:, 3] - seg[:, 1])))
-    keep = (length >= cfg.min_length_frac * math.hypot(camera.width, camera.height)) & (tilt <= cfg.max_tilt_deg)
-    seg, length = seg[keep], length[keep]
+    seg, length = _long_segments(segments_px, camera, cfg)
+    upright = np.degrees(np.arctan2(np.abs(seg[:, 2] - seg[:, 0]), np.abs(seg[:, 3] - seg[:, 1]))) <= cfg.max_tilt_deg
+    seg, length = seg[upright], length[upright]
     if seg.shape[0] < max(2, cfg.min_inliers):
         return None
     normals = _segment_planes(seg, camera)
@@ -132,10 +140,7 @@ def horizontal_axes(segments_px: NDArray[np.float64], camera: Camera, up: NDArra
     segments (N, 4) in ``camera``'s pixels; None where less than ``horizontal_min_share`` of the segments' weight
     agrees (see the module docstring)."""
     cfg = config or UprightConfig()
-    seg = np.asarray(segments_px, dtype=np.float64).reshape(-1, 4)
-    length = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
-    long = length >= cfg.min_length_frac * math.hypot(camera.width, camera.height)
-    seg, length = seg[long], length[long]
+    seg, length = _long_segments(segments_px, camera, cfg)
     if seg.shape[0] < cfg.min_inliers:
         return None
     normals = _segment_planes(seg, camera)
@@ -199,13 +204,8 @@ class SceneAxes:
     def _segments_of(self, i: int) -> NDArray[np.float64]:
         if i not in self._segments:
             rgb = self._frame(i)
-            h, w = rgb.shape[:2]
-            scale = min(1.0, self.config.analysis_side_px / max(h, w))
-            grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-            if scale < 1.0:
-                grey = cv2.resize(grey, (max(1, round(w * scale)), max(1, round(h * scale))),
-                                  interpolation=cv2.INTER_AREA)
-            found = self._lsd.detect(grey)[0]
+            scale = min(1.0, self.config.analysis_side_px / max(rgb.shape[:2]))
+            found = self._lsd.detect(grey_at_most(rgb, self.config.analysis_side_px))[0]
             seg = np.zeros((0, 4)) if found is None else found.reshape(-1, 4).astype(np.float64) / scale
             # downscaled pixel centre k is working pixel (k + 0.5) / scale - 0.5 (the resize's own mapping)
             self._segments[i] = seg + 0.5 / scale - 0.5

@@ -572,6 +572,23 @@ def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kin
     return scored
 
 
+def _refit_candidates(c: _FitContext, kind: MotionType, point_m: NDArray[np.float64],
+                      direction: NDArray[np.float64], plane: Plane, outline_px: NDArray[np.float64],
+                      reference_position: int, source: str, note: str) -> list[tuple[str, str, Solution]]:
+    """The two value candidates (:func:`_value_candidates`) of the axis through ``point_m`` along ``direction`` on
+    ``plane``, its values fitted to the flow; none where the outline cannot lie on that plane or nothing moves."""
+    outline_m = _outline_on(plane, outline_px, c.camera)
+    if outline_m is None:
+        return []
+    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
+    model = model_for_axis(kind, point_m, direction, c.samples, plane, reference_position, c.camera, first, count,
+                           c.cfg.fit)
+    if model is None:
+        return []
+    hyp = _hypothesis(model, reference_position, plane, outline_px, outline_m, c.radius, c.camera)
+    return _value_candidates(source, note, model, hyp, c.obs, c.camera, c.acfg)
+
+
 def _turned_in_view(best: Solution, score: float, c: _FitContext) -> Solution:
     """The reported rotation, or its hinge turned within its view plane (``FlowTrackConfig.view_turns_deg``) where
     the best-explaining turn, refitted, ranks above it (``score``: its ranking score)."""
@@ -582,18 +599,9 @@ def _turned_in_view(best: Solution, score: float, c: _FitContext) -> Solution:
     if not k:  # None (nothing moves) or 0 (the hinge itself)
         return best
     plane = Plane.from_normal_offset(normals[k], float(normals[k] @ points[k]))
-    outline_m = _outline_on(plane, c.outline, camera)
-    if outline_m is None:
-        return best
-    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
-    model = model_for_axis("rotation", points[k], directions[k], c.samples, plane, c.reference_position, camera,
-                           first, count, cfg.fit)
-    if model is None:
-        return best
-    hyp_k = _hypothesis(model, c.reference_position, plane, c.outline, outline_m, c.radius, camera)
     note = f", turned {cfg.view_turns_deg[k - 1]:+g} deg in its view plane"
-    scored = _scored(c, _value_candidates("reported hinge", note, model, hyp_k, c.obs, camera, c.acfg),
-                     ("rotation",), {})
+    scored = _scored(c, _refit_candidates(c, "rotation", points[k], directions[k], plane, c.outline,
+                                          c.reference_position, "reported hinge", note), ("rotation",), {})
     if not scored:
         return best
     top = max(scored, key=lambda item: item[0])
@@ -621,9 +629,11 @@ def _upright_axes(kind: MotionType, direction: NDArray[np.float64], normal: NDAr
     for group in (room_axes, fallback):
         options = []
         for name, d, n in group:
-            d = d / max(float(np.linalg.norm(d)), 1e-12)
+            if float(np.linalg.norm(d)) <= 1e-6:  # no such direction (a plane facing straight up or down)
+                continue
+            d = d / float(np.linalg.norm(d))
             n = n - float(n @ d) * d if kind == "rotation" else n  # the plane turned about the hinge to hold it
-            if float(np.linalg.norm(d)) > 0.5 and float(np.linalg.norm(n)) > 1e-6:
+            if float(np.linalg.norm(n)) > 1e-6:
                 options.append((name, d, n / float(np.linalg.norm(n))))
         if options:
             groups.append(options)
@@ -635,7 +645,7 @@ def _snap_candidates(best: Solution, c: _FitContext, options: Sequence[tuple[str
                      own_plane: Plane) -> list[tuple[str, str, Solution]]:
     """The candidates of ``best``'s axis snapped to the nearest of ``options`` within ``upright_snap_deg`` (through
     the same point, its plane's normal from the option, values refitted), or none."""
-    cfg, camera, hyp = c.cfg, c.camera, best.hypothesis
+    cfg, hyp = c.cfg, best.hypothesis
     d = np.asarray(hyp.axis.d, dtype=np.float64) / float(np.linalg.norm(hyp.axis.d))
     name, target, normal = max(options, key=lambda item: abs(float(item[1] @ d)))
     off_deg = math.degrees(math.acos(min(1.0, abs(float(target @ d)))))
@@ -644,26 +654,18 @@ def _snap_candidates(best: Solution, c: _FitContext, options: Sequence[tuple[str
     target = target if float(target @ d) > 0 else -target
     normal = normal if float(normal @ own_plane.n) > 0 else -normal
     plane = Plane.from_normal_offset(normal, float(normal @ hyp.axis.p)) if hyp.kind == "rotation" else own_plane
-    outline_m = _outline_on(plane, hyp.outline_px, camera)
-    if outline_m is None:
-        return []
-    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
-    model = model_for_axis(hyp.kind, hyp.axis.p, target, c.samples, plane, hyp.reference_position, camera, first,
-                           count, cfg.fit)
-    if model is None:
-        return []
-    snapped = _hypothesis(model, hyp.reference_position, plane, hyp.outline_px, outline_m, c.radius, camera)
     note = f", snapped {off_deg:.1f} deg to {name}{'' if own_plane is hyp.plane else ' from the detected plane'}"
-    return _value_candidates("upright", note, model, snapped, c.obs, camera, c.acfg)
+    return _refit_candidates(c, hyp.kind, hyp.axis.p, target, plane, hyp.outline_px, hyp.reference_position,
+                             "upright", note)
 
 
-def _snapped_upright(best: Solution, c: _FitContext, room: RoomAxes | None) -> Solution:
+def _snapped_upright(best: Solution, c: _FitContext) -> Solution:
     """The reported solution, or its axis snapped to the nearest upright direction where that explains nearly as
-    much (``FlowTrackConfig.upright_snap_deg``, ``upright_tolerance``; ``room``: the room's axes, see
+    much (``FlowTrackConfig.upright_snap_deg``, ``upright_tolerance``; the room's axes ``c.room``, see
     :func:`_upright_axes` for the order in which they are tried). The snap is tried from the reported axis' plane
     and from the detected one (a plane turned about the hinge, ``plane_tilts_deg``, may have won with the hinge
     off the vertical)."""
-    cfg, hyp = c.cfg, best.hypothesis
+    cfg, hyp, room = c.cfg, best.hypothesis, c.room
     if room is None or cfg.upright_snap_deg <= 0:
         return best
     d = np.asarray(hyp.axis.d, dtype=np.float64) / float(np.linalg.norm(hyp.axis.d))
@@ -671,10 +673,10 @@ def _snapped_upright(best: Solution, c: _FitContext, room: RoomAxes | None) -> S
     own = _scored(c, [("reported axis", "its values", best)], (hyp.kind,), {})
     if not own:
         return best
+    groups_on = [(plane, _upright_axes(hyp.kind, d, np.asarray(plane.n, dtype=np.float64), room)) for plane in planes]
     for k in range(2):
         candidates: list[tuple[str, str, Solution]] = []
-        for plane in planes:
-            groups = _upright_axes(hyp.kind, d, np.asarray(plane.n, dtype=np.float64), room)
+        for plane, groups in groups_on:
             if k < len(groups):
                 candidates += _snap_candidates(best, c, groups[k], plane)
         scored = _scored(c, candidates, (hyp.kind,), {})
@@ -761,7 +763,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         if cfg.view_turns_deg:
             best = _turned_in_view(best, chosen[0], context)
     if snap_slides or best.hypothesis.kind == "rotation":
-        best = _snapped_upright(best, context, room)
+        best = _snapped_upright(best, context)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
                         stillness, samples, room)

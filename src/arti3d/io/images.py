@@ -12,6 +12,7 @@ import os
 import re
 import warnings
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +20,7 @@ from PIL import Image, ImageOps, UnidentifiedImageError
 
 from arti3d.errors import InputError
 
-__all__ = ["IMAGE_SUFFIXES", "fit_size", "image_header", "list_images", "natural_key", "read_image"]
+__all__ = ["IMAGE_SUFFIXES", "fit_size", "grey_at_most", "image_header", "list_images", "natural_key", "read_image"]
 
 #: File suffixes (lower case) treated as still images. GIFs are read as videos (they can be animated).
 IMAGE_SUFFIXES: frozenset[str] = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp"})
@@ -53,6 +54,18 @@ def fit_size(width: int, height: int, max_side_px: int | None) -> tuple[int, int
         return width, height
     scale = max_side_px / max(width, height)
     return max(1, round(width * scale)), max(1, round(height * scale))
+
+
+def grey_at_most(rgb: NDArray[np.uint8], max_side_px: int) -> NDArray[np.uint8]:
+    """The grey image of ``rgb`` (H, W, 3), downscaled (area average, never up) to :func:`fit_size`'s size."""
+    import cv2  # here, not at import: reading image headers (the CLI's start-up) needs no OpenCV
+
+    grey = cast("NDArray[np.uint8]", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+    height, width = grey.shape
+    size = fit_size(width, height, max_side_px)
+    if size != (width, height):
+        grey = cast("NDArray[np.uint8]", cv2.resize(grey, size, interpolation=cv2.INTER_AREA))
+    return grey
 
 
 def _open(path: Path) -> Image.Image:

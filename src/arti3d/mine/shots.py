@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.io.images import grey_at_most
 from arti3d.io.video import Frame
 
 __all__ = ["Shot", "ShotConfig", "ShotDetector", "StepResult", "detect_shots"]
@@ -201,18 +202,9 @@ class ShotDetector:
         self.steps = 0
         self.failed_steps = 0
 
-    def _grey(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        grey = cast("NDArray[np.uint8]", cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
-        height, width = grey.shape
-        scale = self.config.max_side_px / max(height, width)
-        if scale < 1.0:
-            size = (max(1, round(width * scale)), max(1, round(height * scale)))
-            grey = cast("NDArray[np.uint8]", cv2.resize(grey, size, interpolation=cv2.INTER_AREA))
-        return grey
-
     def update(self, index: int, time_s: float, rgb: NDArray[np.uint8]) -> None:
         """Add the next analysed frame."""
-        current = _features(self._orb, self._grey(rgb))
+        current = _features(self._orb, grey_at_most(rgb, self.config.max_side_px))
         if self._open is None or self._previous is None:
             self._open = _OpenShot(start_frame=index, start_s=time_s, end_frame=index, end_s=time_s, anchor=current)
         else:
