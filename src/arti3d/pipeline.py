@@ -46,6 +46,7 @@ from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
 from arti3d.motion_evidence import VideoScoreConfig, video_scores, with_video_scores
+from arti3d.occluders import HandsOnFrames
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 from arti3d.upright import SceneAxes, UprightConfig
 
@@ -120,6 +121,10 @@ class RunConfig:
             None: the threshold the model's training calibrated it for (``Detector.run_score_threshold``,
             0.3 for lite-real-v2, whose static real parts were trained towards 0.3), else 0.5.
         person_mask: segment people and ignore their pixels in the optimisation.
+        hand_every: ``method="flow"`` looks for hands (``arti3d.occluders.HandFinder``, 26-36 ms a frame on one core
+            here) on every ``hand_every``-th analysed frame where a part it finds rotating moves, and reports a hinge
+            far from the hands that move it (``FlowTrackConfig.hand_lever_min``); 0: no hands. Needs mediapipe (the
+            ``person`` extra), like ``person_mask``; without it the run warns and goes on without hands.
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
         batch_size: frames per detector call.
@@ -156,6 +161,7 @@ class RunConfig:
     image_fps: float | None = None
     score_threshold: float | None = None
     person_mask: bool = True
+    hand_every: int = 3
     formats: tuple[str, ...] = ALL_FORMATS
     max_side_px: int = 1280
     batch_size: int = 4
@@ -174,6 +180,8 @@ class RunConfig:
             raise ValueError(f"RunConfig.device must be 'cpu', 'cuda' or 'cuda:N'. Got {self.device!r}")
         if self.stride < 1:
             raise ValueError(f"RunConfig.stride must be >= 1. Got {self.stride}")
+        if self.hand_every < 0:
+            raise ValueError(f"RunConfig.hand_every must be >= 0 (0: no hands). Got {self.hand_every}")
         if self.start < 0 or (self.end is not None and self.end <= self.start):
             raise ValueError(f"RunConfig.start/end must satisfy 0 <= start < end. Got {self.start}, {self.end}")
         if self.intrinsics is not None and (len(self.intrinsics) != 4
@@ -312,6 +320,18 @@ def _person_segmenter(enabled: bool) -> Any:
         return None
 
 
+def _hand_finder(enabled: bool) -> Any:
+    if not enabled:
+        return None
+    try:
+        from arti3d.occluders import HandFinder
+
+        return HandFinder()
+    except ImportError as exc:
+        logger.warning("hands skipped: %s", exc)
+        return None
+
+
 @contextlib.contextmanager
 def _torch_threads(threads: int | None) -> Iterator[None]:
     import torch
@@ -364,7 +384,8 @@ def _check_device(device: str) -> None:
 def analyze(source: str | Path, outdir: str | Path | None = None, config: RunConfig | None = None, *,
             overwrite: bool = False, progress: bool = True, detector: Detector | None = None,
             times: StageTimes | None = None, source_name: str | None = None,
-            segmenter: Callable[[NDArray[np.uint8]], NDArray[np.bool_] | None] | None = None) -> VideoResult:
+            segmenter: Callable[[NDArray[np.uint8]], NDArray[np.bool_] | None] | None = None,
+            hand_finder: Callable[[NDArray[np.uint8]], NDArray[np.float64]] | None = None) -> VideoResult:
     """Find and describe the articulations in a video, a folder of images or one image.
 
     Args:
@@ -380,6 +401,9 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         segmenter: an already built person segmenter (RGB uint8 (H, W, 3) at the working size -> bool (H, W)
             mask or None), called once per analysed frame in frame order, used whatever ``config.person_mask``
             says (else one is built when ``config.person_mask``), e.g. to replay cached masks.
+        hand_finder: an already built hand finder (RGB uint8 at the working size -> (N, 2) hand centres, working
+            pixels; else one is built when ``config.hand_every`` is not 0), called by the flow method on every
+            ``config.hand_every``-th analysed frame where a rotating part moves (``arti3d.occluders.HandsOnFrames``).
 
     Returns:
         The :class:`VideoResult`, in the video's own pixels.
@@ -423,8 +447,20 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         art_cfg = dataclasses.replace(cfg.articulation, method="flow" if cfg.method == "flow" else "masks")
         axes_at = None if flow is None or not cfg.upright.enabled else SceneAxes(
             store.provider(info.width, info.height), len(indices), work_cam, cfg.upright)
-        output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow,
-                                  axes_at=axes_at)
+        wants_hands = cfg.hand_every > 0 and flow is not None
+        built = _hand_finder(True) if wants_hands and hand_finder is None else None
+        finder = hand_finder if hand_finder is not None else built
+        hands = None if finder is None or not wants_hands else HandsOnFrames(
+            store.provider(info.width, info.height), finder, cfg.hand_every)
+        try:
+            output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow,
+                                      axes_at=axes_at, hands_at=hands)
+        finally:
+            if built is not None:
+                built.close()
+        if hands is not None:  # hands are looked for while tracks are fitted: their time is the people's
+            st.person_s += hands.seconds
+            st.articulate_s -= hands.seconds
     if flow is not None:
         st.flow_s += flow.stats.seconds
         st.articulate_s -= flow.stats.seconds

@@ -22,6 +22,7 @@ from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, polygon_to_mask
 from arti3d.geometry.motion import rotate_points, rotation_matrices
 from arti3d.geometry.plane import Plane
+from arti3d.occluders import HandsOnFrames
 from arti3d.results import Articulation, FitStats, FrameDetection
 from arti3d.upright import RoomAxes
 
@@ -533,3 +534,49 @@ def test_outline_sides_are_the_quadrilateral_of_a_part_seen_in_perspective() -> 
     ends = np.concatenate([s.reshape(2, 2) for s in rounded])
     assert np.all(np.abs(ends[:, 0] - 320) <= 125) and np.all(np.abs(ends[:, 1] - 240) <= 65)
     assert outline_sides(np.zeros((2, 2))) == []
+
+
+def _hands_on_the_door(camera: Camera, edge: tuple[int, int], every: int = 3) -> HandsOnFrames:
+    """A hand at the middle of the door's edge between corners ``edge`` (0-1 top, 2-3 bottom...), looked for on
+    every ``every``-th frame as the pipeline does (the frames here are the positions themselves)."""
+    angles = np.radians(np.linspace(0.0, OPENING_DEG, N))
+
+    def hand(position: NDArray[np.uint8]) -> NDArray[np.float64]:
+        corners = rotate_points(_door_corners(), HINGE_POINT, HINGE_DIRECTION, [angles[int(position[0, 0, 0])]])[0]
+        return camera.project(corners[list(edge)].mean(axis=0)[None])
+
+    return HandsOnFrames(lambda i: np.full((1, 1, 3), i, np.uint8), hand, every)
+
+
+def test_the_hinge_lies_far_from_the_hands_that_turn_the_door(small_camera: Camera) -> None:
+    frames, detections = _clip(small_camera, OPENING_DEG)
+
+    def hinge_offset_m(hands: HandsOnFrames | None) -> float:
+        out = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES,
+                               flow=_video_flow(frames, detections), hands_at=hands)
+        art = max(out.articulations, key=lambda a: a.confidence)
+        assert art.kind == "rotation"
+        d = np.asarray(art.axis.direction)
+        offset = np.asarray(art.axis.point_m) - HINGE_POINT
+        return float(np.linalg.norm(offset - (offset @ d) * d))
+
+    # a hand at the free edge (corners 1-2) agrees with the flow: the hinge stays on the left edge
+    assert hinge_offset_m(None) < 0.05
+    assert hinge_offset_m(_hands_on_the_door(small_camera, (1, 2))) < 0.05
+    # hands held over the left edge cannot turn the door about it: the hinge goes to the side farthest from them,
+    # the right edge, half a metre away (measured: 0.50 m)
+    held_at_hinge = _hands_on_the_door(small_camera, (0, 3))
+    assert hinge_offset_m(held_at_hinge) == pytest.approx(0.5, abs=0.1)
+    assert held_at_hinge(1) is None and held_at_hinge(3) is not None  # every third frame is looked at
+
+
+def test_hinge_lever_is_the_hands_distance_over_the_parts_width() -> None:
+    from arti3d.articulate.flow_track import hinge_lever
+
+    square = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [0.0, 100.0]])
+    left = np.array([[0.0, 0.0], [0.0, 100.0]])
+    middle = np.array([[50.0, 0.0], [50.0, 100.0]])
+    at_handle = np.array([[90.0, 50.0], [95.0, 40.0], [10.0, 50.0]])  # two of three at the right edge
+    assert hinge_lever(left, at_handle, square) == pytest.approx(0.9)
+    assert hinge_lever(middle, at_handle, square) == pytest.approx(0.4)  # a middle hinge: half a width at most
+    assert hinge_lever(left, np.zeros((0, 2)), square) == 0.0

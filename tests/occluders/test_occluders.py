@@ -1,4 +1,5 @@
-"""PersonSegmenter: mediapipe's bundled selfie segmentation (offline), config checks, the missing-extra error."""
+"""PersonSegmenter and HandFinder: mediapipe's bundled selfie segmentation and hands (offline), config checks, the
+missing-extra error."""
 
 from __future__ import annotations
 
@@ -10,7 +11,13 @@ import numpy as np
 import pytest
 
 from arti3d.io import read_image
-from arti3d.occluders import PersonSegmenter, PersonSegmenterConfig, import_mediapipe_solutions
+from arti3d.occluders import (
+    HandFinder,
+    HandFinderConfig,
+    PersonSegmenter,
+    PersonSegmenterConfig,
+    import_mediapipe_solutions,
+)
 
 
 def test_missing_mediapipe_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -55,3 +62,37 @@ def test_person_found_in_real_frame(segmenter: PersonSegmenter, shared_data: Pat
 def test_rejects_non_rgb(segmenter: PersonSegmenter) -> None:
     with pytest.raises(ValueError, match="RGB uint8"):
         segmenter(np.zeros((10, 10), np.uint8))
+
+
+@pytest.fixture(scope="module")
+def hand_finder() -> Iterator[HandFinder]:
+    pytest.importorskip("mediapipe.python.solutions", reason="mediapipe (the 'person' extra) is not installed")
+    with HandFinder() as finder:
+        yield finder
+
+
+def test_no_hand_on_a_wall(hand_finder: HandFinder) -> None:
+    found = hand_finder(np.full((240, 320, 3), 128, np.uint8))
+    assert found.shape == (0, 2) and found.dtype == np.float64
+
+
+def test_the_hand_at_a_door_handle_is_found(hand_finder: HandFinder, shared_data: Path) -> None:
+    import cv2
+
+    # itaco_cabinet_door2 (720x960), frame 60: a right hand grips the door's handle, right of the picture's middle
+    cap = cv2.VideoCapture(str(shared_data / "video" / "itaco_cabinet_door2.mp4"))
+    cap.set(cv2.CAP_PROP_POS_FRAMES, 60)
+    ok, bgr = cap.read()
+    cap.release()
+    assert ok
+    found = hand_finder(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    assert found.shape == (1, 2)  # measured: (552, 425)
+    assert 470 < found[0, 0] < 640 and 340 < found[0, 1] < 510
+
+
+def test_hand_finder_config_and_input_checks(hand_finder: HandFinder) -> None:
+    for kwargs in ({"max_hands": 0}, {"min_confidence": 1.0}, {"model_complexity": 2}):
+        with pytest.raises(ValueError, match="HandFinderConfig"):
+            HandFinderConfig(**kwargs)
+    with pytest.raises(ValueError, match="RGB uint8"):
+        hand_finder(np.zeros((10, 10), np.uint8))

@@ -205,6 +205,15 @@ class FlowTrackConfig:
             reported where its ranking score is at least ``1 - upright_tolerance`` times the axis' own: the flow
             and the masks rarely fix a hinge's direction to better than 10-25 deg on real footage, the room's
             edges fix its axes to a degree or two. ``upright_snap_deg`` 0 turns it off.
+        hand_lever_min, hand_min_contacts, hand_max_frames, hand_box_grow: where hands are found
+            (``arti3d.occluders.HandFinder``, on the first ``hand_max_frames`` of the part's moving frames that are
+            looked at: each costs 26-36 ms) inside the part's box grown by ``hand_box_grow`` of its size,
+            ``hand_min_contacts`` times or more, the reported hinge is chosen among the rotation candidates whose
+            hinge lies at least ``hand_lever_min`` of the part's width from them (``flow_track.hinge_lever``): a
+            hand turns a door, a lid or an oven door at its handle or free edge, not next to its hinge, and a
+            hinge through the part's middle is half a width from any hand at most. Where no candidate does, the
+            outline's side farthest from the hands is tried. Only the hinge is chosen so: the type is decided
+            before. ``hand_lever_min`` 0 turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -230,8 +239,17 @@ class FlowTrackConfig:
     view_turns_deg: tuple[float, ...] = (-12.0, -6.0, 6.0, 12.0)
     upright_snap_deg: float = 40.0
     upright_tolerance: float = 0.1
+    hand_lever_min: float = 0.6
+    hand_min_contacts: int = 3
+    hand_max_frames: int = 10
+    hand_box_grow: float = 0.1
 
     def __post_init__(self) -> None:
+        if not (0.0 <= self.hand_lever_min <= 1.0 and 1 <= self.hand_min_contacts
+                and self.hand_max_frames >= 1 and self.hand_box_grow >= 0.0):
+            raise ValueError("FlowTrackConfig: hand_lever_min in [0, 1], hand_min_contacts >= 1, hand_max_frames >= 1 "
+                             f"and hand_box_grow >= 0 are needed. Got {self.hand_lever_min}, {self.hand_min_contacts}, "
+                             f"{self.hand_max_frames}, {self.hand_box_grow}")
         if not (math.isfinite(self.upright_snap_deg) and 0.0 <= self.upright_snap_deg <= 90.0
                 and 0.0 <= self.upright_tolerance < 1.0):
             raise ValueError("FlowTrackConfig: upright_snap_deg in [0, 90] degrees and upright_tolerance in [0, 1) "

@@ -10,7 +10,9 @@
    outline's still sides and the detector; each rotation candidate is also refitted on the reference plane
    turned about its hinge (``FlowTrackConfig.plane_tilts_deg``, the best-explaining turn kept), since the
    detected normal decides which way a turn moves the pixels. Candidates are ranked by flow agreement plus mask
-   IoU; among rotations the reported one also has the stillest hinge. The reported hinge is then tried turned
+   IoU; among rotations the reported one also has the stillest hinge, and, where hands hold the part while it
+   moves (``hands_at``), a hinge far from them (``hand_lever_min``; else the outline's side farthest from the
+   hands). The reported hinge is then tried turned
    within its view plane (``view_turns_deg``), and the reported axis snapped to the room's nearest axis where the
    room's edges give them (``upright_snap_deg``, ``arti3d.upright``), each kept where it explains as much (the
    snap: within ``upright_tolerance``).
@@ -72,9 +74,12 @@ _LOG = logging.getLogger(__name__)
 
 #: The room's axes (camera frame) at an analysed frame, or None where unknown (``arti3d.upright.SceneAxes``).
 AxesAt = Callable[[int], RoomAxes | None]
+#: The centres of the hands in view (N, 2) at an analysed frame, working pixels, or None where no one looked
+#: (``arti3d.occluders.HandFinder``, run on every few analysed frames).
+HandsAt = Callable[[int], NDArray[np.float64] | None]
 
-__all__ = ["AxesAt", "FlowTrackFit", "continue_by_flow", "flow_agreement", "move_points", "moved_outlines_points",
-           "outline_sides", "solve_track_by_flow", "track_flow_samples"]
+__all__ = ["AxesAt", "FlowTrackFit", "HandsAt", "continue_by_flow", "flow_agreement", "hinge_lever", "move_points",
+           "moved_outlines_points", "outline_sides", "solve_track_by_flow", "track_flow_samples"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -515,6 +520,13 @@ def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str
         model = _line_model(line, samples, c.plane, c.centroid, ref_pos, camera, first, count, cfg)
         if model is not None:
             models.append((source, model))
+    return _model_candidates(c, models)
+
+
+def _model_candidates(c: _FitContext, models: Sequence[tuple[str, FlowModel]]) -> list[tuple[str, str, Solution]]:
+    """The candidates of flow models: each model's values, and a rotation's on the plane turned about its hinge."""
+    obs, samples, cfg, camera = c.obs, c.samples, c.cfg, c.camera
+    first, count, ref_pos = int(obs.span_positions[0]), obs.span_positions.size, c.reference_position
     candidates: list[tuple[str, str, Solution]] = []
     for source, model in models:
         hyp = _hypothesis(model, ref_pos, c.plane, c.outline, c.outline_m, c.radius, camera)
@@ -527,6 +539,78 @@ def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str
                 candidates += _value_candidates(source, f", plane turned {tilt:+g} deg", tilted_model, hyp, obs,
                                                 camera, c.acfg)
     return candidates
+
+
+def hinge_lever(line_px: NDArray[np.float64], contacts_px: NDArray[np.float64], outline_px: NDArray[np.float64]
+                ) -> float:
+    """Where hands hold a part, as a lever about a 2D hinge line: the median distance of the contacts from the line
+    over the part's width across it (the spread of its outline's distances from the line; 0: on the hinge, 1: a
+    whole width away), clipped to [0, 1]. A hand turns a door, lid or flap from far off its hinge, at a handle, an
+    edge or a corner; a hinge through the middle of the part has a lever of half a width at most."""
+    a, b = np.asarray(line_px, dtype=np.float64).reshape(2, 2)
+    t = b - a
+    length = float(np.hypot(*t))
+    if length < 1e-9 or contacts_px.shape[0] == 0:
+        return 0.0
+    n = np.array([-t[1], t[0]]) / length
+    across = (np.asarray(outline_px, dtype=np.float64) - a) @ n
+    reach = float(np.max(across) - np.min(across))
+    return float(np.clip(np.median(np.abs((contacts_px - a) @ n)) / max(reach, 1e-9), 0.0, 1.0))
+
+
+def _hand_contacts(c: _FitContext, hands_at: HandsAt) -> NDArray[np.float64] | None:
+    """The hands on the part while it moves, in the reference frame's pixels, or None below
+    ``FlowTrackConfig.hand_min_contacts``: each hand centre inside the part's box (grown by ``hand_box_grow`` of
+    its size) at a moving pair's first frame (the first ``hand_max_frames`` of them that ``hands_at`` looked at),
+    placed at the same relative spot of the reference frame's box (the box follows the part and the camera; the
+    spot on the part stays)."""
+    obs, cfg = c.obs, c.cfg
+    ref = int(np.argmin(np.abs(obs.positions - c.reference_position)))
+    rx1, ry1, rx2, ry2 = obs.detections[ref].box_xyxy_px
+    contacts, looked = [], 0
+    for p in c.samples.sources[c.result.moving_pairs]:
+        if looked >= cfg.hand_max_frames:
+            break
+        hands = hands_at(int(p))
+        if hands is None:
+            continue
+        looked += 1
+        if len(hands) == 0:
+            continue
+        x1, y1, x2, y2 = obs.detections[int(np.argmin(np.abs(obs.positions - p)))].box_xyxy_px
+        w, h = max(x2 - x1, 1.0), max(y2 - y1, 1.0)
+        su, sv = (hands[:, 0] - x1) / w, (hands[:, 1] - y1) / h
+        g = cfg.hand_box_grow
+        on = (su >= -g) & (su <= 1 + g) & (sv >= -g) & (sv <= 1 + g)
+        contacts += [(rx1 + u * (rx2 - rx1), ry1 + v * (ry2 - ry1)) for u, v in zip(su[on], sv[on], strict=True)]
+    if len(contacts) < cfg.hand_min_contacts:
+        return None
+    return np.array(contacts, dtype=np.float64)
+
+
+def _held_rotations(c: _FitContext, rotations: list[tuple[float, float, float, Solution]],
+                    contacts: NDArray[np.float64], stillness_of: dict[str, float]
+                    ) -> list[tuple[float, float, float, Solution]]:
+    """The rotation candidates whose hinge lies far enough from the hands that move the part (lever at least
+    ``FlowTrackConfig.hand_lever_min``); where none does, the candidates of the outline's side farthest from the
+    hands (its flow may be anything: a plain panel's, or a camera's that moves with the hand); where those fail
+    too, all of ``rotations``."""
+    cfg, tid = c.cfg, c.obs.track.track_id
+    held = [item for item in rotations
+            if hinge_lever(item[3].hypothesis.axis_px, contacts, c.outline) >= cfg.hand_lever_min]
+    if held:
+        return held
+    sides = outline_sides(c.outline)
+    far = max(range(len(sides)), key=lambda n: hinge_lever(sides[n], contacts, c.outline))
+    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
+    model = _line_model(sides[far], c.samples, c.plane, c.centroid, c.reference_position, c.camera, first, count, cfg)
+    extra = [] if model is None else _scored(c, _model_candidates(c, [(f"outline side {far}, far from the hands",
+                                                                        model)]), ("rotation",), stillness_of)
+    held = [item for item in extra
+            if hinge_lever(item[3].hypothesis.axis_px, contacts, c.outline) >= cfg.hand_lever_min]
+    _LOG.debug("track %d: every hinge lies under the hands (%d contacts); outline side %d, far from them: %d "
+               "candidates", tid, contacts.shape[0], far, len(held))
+    return held or rotations
 
 
 def _vertical(sol: Solution, c: _FitContext) -> bool:
@@ -695,12 +779,14 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                         config: FlowTrackConfig | None = None,
                         articulation: ArticulationConfig | None = None,
                         min_moving_pairs: int | None = None,
-                        axes_at: AxesAt | None = None, snap_slides: bool = True) -> FlowTrackFit:
+                        axes_at: AxesAt | None = None, snap_slides: bool = True,
+                        hands_at: HandsAt | None = None) -> FlowTrackFit:
     """Explain a track by the flow of its pixels and its masks (see the module docstring); ``min_moving_pairs``
     overrides ``config.min_moving_pairs``; ``axes_at``: the room's axes (camera frame) at an analysed frame, or
     None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``); ``snap_slides``
     False: a translation keeps its own direction (a motion region's slide is mostly an arm, a tool or parallax,
-    to which the room's axes say nothing)."""
+    to which the room's axes say nothing); ``hands_at``: the hands in view at an analysed frame (the reported
+    hinge lies far from the hands that move the part; ``FlowTrackConfig.hand_lever_min``)."""
     cfg = config or FlowTrackConfig()
     min_moving_pairs = cfg.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
     acfg = articulation or ArticulationConfig()
@@ -754,14 +840,21 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     if best.hypothesis.kind == "translation" and cfg.slide_share < 1.0:
         best = _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"],
                                 context)
-    if best.hypothesis.kind == "rotation" and cfg.still_edge_weight > 0:
+    if best.hypothesis.kind == "rotation":
         # the type (and the confidence in it) is decided; the hinge reported is the rotation whose axis line is
-        # also the stillest
-        chosen = max((item for item in scored if item[3].hypothesis.kind == "rotation"),
-                     key=lambda item: item[0] + cfg.still_edge_weight * item[2])
-        best, stillness = chosen[3], chosen[2]
-        if cfg.view_turns_deg:
-            best = _turned_in_view(best, chosen[0], context)
+        # also the stillest, and far from the hands that turn the part
+        rotations = [item for item in scored if item[3].hypothesis.kind == "rotation"]
+        contacts = None if hands_at is None else _hand_contacts(context, hands_at)
+        _LOG.debug("track %d: %s hand contacts while it moves", obs.track.track_id,
+                   "no" if contacts is None else contacts.shape[0])
+        if contacts is not None:  # a hand turns a part from far off its hinge
+            rotations = _held_rotations(context, rotations, contacts, stillness_of)
+        chosen = max(rotations, key=lambda item: item[0] + cfg.still_edge_weight * item[2])
+        best = chosen[3]
+        if cfg.still_edge_weight > 0:
+            stillness = chosen[2]
+            if cfg.view_turns_deg:
+                best = _turned_in_view(best, chosen[0], context)
     if snap_slides or best.hypothesis.kind == "rotation":
         best = _snapped_upright(best, context)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)

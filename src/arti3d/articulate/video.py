@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from arti3d.articulate.articulation import build_articulation
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
-from arti3d.articulate.flow_track import AxesAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
+from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
 from arti3d.articulate.motion_tracks import motion_detections
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
@@ -119,7 +119,8 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
              occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
              flow: PairSource | None, method: ArticulationMethod,
              min_moving_pairs: int | None = None, continue_lost: bool = True,
-             axes_at: AxesAt | None = None, snap_slides: bool = True) -> Articulation | None:
+             axes_at: AxesAt | None = None, snap_slides: bool = True,
+             hands_at: HandsAt | None = None) -> Articulation | None:
     """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks;
     ``continue_lost``: a flow articulation whose motion reaches an end of its track is continued where the track's
     detections stop (``flow_track.continue_by_flow``; a motion track ends where its region stops moving)."""
@@ -129,7 +130,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     stretch = stillness = room = None
     if flow is not None:
         fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
-                                  snap_slides)
+                                  snap_slides, hands_at)
         sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
@@ -192,7 +193,7 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
                           camera: Camera, cfg: ArticulationConfig,
                           occluders: Sequence[NDArray[np.bool_] | None] | None,
                           timestamps_s: Sequence[float] | None, flow: PairSource,
-                          first_id: int, axes_at: AxesAt | None = None
+                          first_id: int, axes_at: AxesAt | None = None, hands_at: HandsAt | None = None
                           ) -> list[tuple[Articulation, tuple[float, float, float, float]]]:
     """Articulations of the tracks of moving regions (``arti3d.articulate.motion_tracks``), ``source="motion"``,
     each with its part's box.
@@ -208,7 +209,7 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
     for track in motion_tracks:
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
                        cfg.motion_tracks.min_moving_pairs, continue_lost=False, axes_at=axes_at,
-                       snap_slides=False)
+                       snap_slides=False, hands_at=hands_at)
         if art is not None:
             box = _part_box(art, track, records, positions)
             art = dataclasses.replace(art, source="motion",
@@ -317,7 +318,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
                      config: ArticulationConfig | None = None, *,
                      occluders: Sequence[NDArray[np.bool_] | None] | None = None,
                      timestamps_s: Sequence[float] | None = None,
-                     flow: PairSource | None = None, axes_at: AxesAt | None = None) -> ArticulationOutput:
+                     flow: PairSource | None = None, axes_at: AxesAt | None = None,
+                     hands_at: HandsAt | None = None) -> ArticulationOutput:
     """Track the detections and explain each track by one 3D plane, axis and per-frame value.
 
     Args:
@@ -332,6 +334,9 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         axes_at: the room's axes (camera frame: its up direction and horizontal axes) at an analysed frame, or None
             where unknown (``arti3d.upright.SceneAxes``); the flow fit snaps axes to them
             (``FlowTrackConfig.upright_snap_deg``).
+        hands_at: the (N, 2) hand centres in the camera's pixels at an analysed frame, or None where no one
+            looked (``arti3d.occluders.HandsOnFrames``); the flow fit reports hinges far from the hands that move
+            a part (``FlowTrackConfig.hand_lever_min``).
 
     Returns:
         Tracks of detections, accepted articulations (detector tracks in track order, then motion tracks; their
@@ -352,7 +357,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     articulations: list[Articulation] = []
     for track in tracks:
         art = _explain(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s,
-                       flow if use_flow else None, method, axes_at=axes_at)
+                       flow if use_flow else None, method, axes_at=axes_at, hands_at=hands_at)
         if art is not None:
             articulations.append(art)
     if use_flow and flow is not None and cfg.motion_tracks.enabled:
@@ -362,7 +367,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         first_id = max((t.track_id for t in tracks), default=-1) + 1
         found = list(articulations)
         for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,
-                                              first_id, axes_at):
+                                              first_id, axes_at, hands_at):
             if _contradicts(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap):
                 _LOG.debug("motion track %d: %s contradicts a detector track's articulation; dropped", art.track_id,
                            art.kind)

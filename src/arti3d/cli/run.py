@@ -59,6 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="T", help="drop detections scoring below T (default: the threshold the model was "
                                           "calibrated for, 0.3 for lite-real-v2, else 0.5)")
     parser.add_argument("--no-person-mask", action="store_true", help="do not segment people as occluders")
+    parser.add_argument("--hand-every", type=flags.bounded_int(0), default=defaults.hand_every, metavar="K",
+                        help="look for hands (mediapipe) on every K-th analysed frame: the flow method reports a "
+                             "hinge far from the hands that move its part; 0: no hands")
     parser.add_argument("--method", choices=METHODS, default=defaults.method,
                         help="how articulations are found: flow (tracks of detections explained by the optical "
                              "flow of their pixels), masks (the paper's optimisation against the detected masks); "
@@ -106,7 +109,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
                          hfov_deg=args.fov, intrinsics=args.intrinsics, image_fps=args.fps,
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
-                         formats=formats, threads=args.threads, method=args.method)
+                         hand_every=args.hand_every, formats=formats, threads=args.threads, method=args.method)
     except ValueError as exc:
         raise flags.flag_error(exc, _FLAGS) from None
 

@@ -11,14 +11,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.io.native_stderr import native_logs_quiet
 from arti3d.mine.shots import Shot
-from arti3d.occluders import import_mediapipe_solutions
+from arti3d.occluders import HandFinder, HandFinderConfig
 
 __all__ = ["HandConfig", "HandCounter", "HandSample", "HandSampler", "MediapipeHands", "shot_hand_decision"]
 
@@ -56,7 +54,8 @@ class HandConfig:
 
 
 class MediapipeHands:
-    """mediapipe Hands as a :data:`HandCounter` (static-image mode, up to 4 hands). Not thread-safe.
+    """mediapipe Hands as a :data:`HandCounter` (:class:`arti3d.occluders.HandFinder`: static-image mode, up to 4
+    hands). Not thread-safe.
 
     Raises:
         ImportError: mediapipe is missing (the message names the ``person`` extra).
@@ -64,23 +63,16 @@ class MediapipeHands:
 
     def __init__(self, config: HandConfig | None = None) -> None:
         cfg = config or HandConfig()
-        solutions = import_mediapipe_solutions()
-        with native_logs_quiet():  # mediapipe's C++ log lines, unless -v
-            self._graph: Any = solutions.hands.Hands(static_image_mode=True, max_num_hands=4,
-                                                     model_complexity=cfg.model_complexity,
-                                                     min_detection_confidence=cfg.min_confidence)
-            self._graph.process(np.zeros((64, 64, 3), dtype=np.uint8))  # starts the graph (and its logging) now
+        self._finder = HandFinder(HandFinderConfig(max_hands=4, min_confidence=cfg.min_confidence,
+                                                   model_complexity=cfg.model_complexity))
 
     def __call__(self, rgb: NDArray[np.uint8]) -> int:
         """Number of hands found in ``rgb``."""
-        with native_logs_quiet():
-            result = self._graph.process(np.ascontiguousarray(rgb))
-        return 0 if result.multi_hand_landmarks is None else len(result.multi_hand_landmarks)
+        return int(self._finder(rgb).shape[0])
 
     def close(self) -> None:
         """Free the mediapipe graph."""
-        with native_logs_quiet():
-            self._graph.close()
+        self._finder.close()
 
     def __enter__(self) -> MediapipeHands:
         return self
