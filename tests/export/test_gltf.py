@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pygltflib as gl
 import pytest
 
 from arti3d.conventions import camera_to_gltf, gltf_to_camera
-from arti3d.export.gltf import GLB_NAME, write_glb
+from arti3d.export.gltf import GLB_NAME, level_rotation_xyzw, write_glb
 from arti3d.geometry.motion import rotate_points, translate_points
 from tests.export.helpers import FLOAT32_ATOL_M, OUTLINE_TOL_PX, outline_error_px, quaternion_matrix
 from tests.export.scenes import Scene, door_scene, drawer_scene, negative_scene
@@ -74,7 +75,8 @@ def test_glb_reloads_structurally(exported: tuple[Scene, gl.GLTF2]) -> None:
         times = _read(doc, sampler.input)
         assert times[0] >= 0.0 and np.all(np.diff(times) > 0)
         assert ch.target.path in ("rotation", "translation")
-    assert set(doc.scenes[0].nodes) == set(range(len(doc.nodes)))
+    (root,) = doc.scenes[0].nodes  # one "room" node holds every other node
+    assert doc.nodes[root].name == "room" and set(doc.nodes[root].children) == set(range(len(doc.nodes))) - {root}
 
 
 def _animated_vertices(doc: gl.GLTF2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,3 +175,22 @@ def test_glb_skipped_without_articulation(tmp_path: Path, caplog: pytest.LogCapt
         assert write_glb(scene.result, tmp_path, scene.provider) == []
     assert "no articulation" in caplog.text
     assert list(tmp_path.iterdir()) == []
+
+
+def test_glb_room_stands_on_the_rooms_up_direction(tmp_path: Path) -> None:
+    # without an up direction the room node is the identity (the camera held level); told that the room's up leans
+    # 53 deg from the camera's -y (a camera pitched down), the room node takes that up to glTF's +Y, and the door's
+    # vertical hinge (the camera's y) leans by as much
+    up = np.array([0.0, -0.6, -0.8])
+    np.testing.assert_allclose(level_rotation_xyzw(None), [0.0, 0.0, 0.0, 1.0])
+    rot = quaternion_matrix(level_rotation_xyzw(up))
+    np.testing.assert_allclose(rot @ camera_to_gltf(up), [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(rot @ camera_to_gltf(np.array([1.0, 0.0, 0.0])), [1.0, 0.0, 0.0], atol=1e-12)
+    scene = door_scene()
+    art = scene.result.articulations[0]
+    tilted = dataclasses.replace(scene.result, articulations=(dataclasses.replace(art, up_direction=tuple(up)),))
+    doc = gl.GLTF2.load(str(write_glb(tilted, tmp_path, scene.provider)[0]))
+    room = doc.nodes[doc.scenes[0].nodes[0]]
+    np.testing.assert_allclose(room.rotation, level_rotation_xyzw(up), atol=1e-7)
+    hinge = quaternion_matrix(np.asarray(room.rotation)) @ camera_to_gltf(np.asarray(art.axis.d))
+    assert abs(float(hinge[1])) == pytest.approx(abs(float(np.asarray(art.axis.d) @ up)), abs=1e-6)

@@ -1,7 +1,13 @@
 """``articulation.glb``: a glTF 2.0 binary of the articulated part(s), a backdrop and the observed motion.
 
-Frame: glTF's (metres, radians, +Y up, the camera at the origin looking along -Z), reached from the OpenCV
-camera frame with :func:`arti3d.conventions.camera_to_gltf` (x, -y, -z). The scene holds:
+Frame: glTF's (metres, radians, +Y up). The scene's one root node, ``room``, stands the scene on the room's
+vertical: its rotation is the level camera frame's (``arti3d.conventions.camera_to_level`` of the most confident
+articulation's ``up_direction``, ``arti3d.export.part_geometry.world_up``, written in glTF axes), so a door filmed
+by a camera pitched down onto it stands upright in a viewer, and the camera node shows the pitch; without an up
+direction it is the identity (the camera taken as held level, as the URDF). Below it, every node is in the camera's
+glTF frame (the camera at the origin looking along -Z), reached from the OpenCV camera frame with
+:func:`arti3d.conventions.camera_to_gltf` (x, -y, -z). ``viewer.html`` draws the camera's view itself (its own
+three.js scene from the result's camera-frame points), so it is not levelled. Below ``room``:
 
 * ``camera``: a perspective camera at the origin with the video's vertical field of view and aspect, so a
   viewer that offers the file's camera shows the scene as the video did;
@@ -34,14 +40,14 @@ import numpy as np
 import pygltflib as gl
 from numpy.typing import NDArray
 
-from arti3d.conventions import camera_to_gltf
+from arti3d.conventions import camera_to_gltf, camera_to_level
 from arti3d.export.frames import FrameProvider, export_times_s
 from arti3d.export.overlay_video import KIND_RGB
-from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model
+from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model, world_up
 from arti3d.io.atomic import atomic_write
 from arti3d.results import VideoResult
 
-__all__ = ["GLB_NAME", "animation_times_s", "write_glb"]
+__all__ = ["GLB_NAME", "animation_times_s", "level_rotation_xyzw", "write_glb"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -226,7 +232,22 @@ def build_gltf(result: VideoResult, parts: list[PartModel], frames: FrameProvide
     roots.append(sb.node(gl.Node(name="background", mesh=bg)))
     for part in parts:
         roots.extend(_add_part(sb, result, part, frames))
-    return sb.finish(roots)
+    room = gl.Node(name="room", children=roots, rotation=level_rotation_xyzw(world_up(result)).tolist())
+    return sb.finish([sb.node(room)])
+
+
+def level_rotation_xyzw(up: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """The ``room`` node's rotation (unit quaternion x, y, z, w): from the camera's glTF frame to the level one of
+    the room's up direction ``up`` (camera frame; None: the identity), i.e. ``camera_to_level`` in glTF axes. It
+    takes the up direction to glTF's +Y."""
+    if up is None:
+        return np.array([0.0, 0.0, 0.0, 1.0])
+    matrix = camera_to_gltf(camera_to_level(camera_to_gltf(np.eye(3)), up)).T  # columns: images of the axes
+    rvec, _ = cv2.Rodrigues(matrix)
+    angle = float(np.linalg.norm(rvec))
+    if angle < 1e-12:
+        return np.array([0.0, 0.0, 0.0, 1.0])
+    return _quaternions_xyzw(np.asarray(rvec, dtype=np.float64).reshape(3) / angle, np.array([angle]))[0]
 
 
 def write_glb(result: VideoResult, outdir: Path, frames: FrameProvider) -> list[Path]:

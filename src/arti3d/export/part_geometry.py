@@ -34,6 +34,7 @@ __all__ = [
     "backdrop_quad",
     "build_part_model",
     "state_transforms",
+    "world_up",
     "transform_points",
     "triangulate_polygon",
 ]
@@ -265,3 +266,12 @@ def triangulate_polygon(polygon: ArrayLike) -> NDArray[np.int64]:
         del idx[ear]
     tris.extend((idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1))
     return np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+
+
+def world_up(result: VideoResult) -> NDArray[np.float64] | None:
+    """The room's up direction (camera frame) the exported worlds (URDF, glTF) stand on: the most confident
+    articulation's ``up_direction`` where one has it, else None (the camera taken as held level)."""
+    known = [a for a in result.articulations if a.up_direction is not None]
+    if not known:
+        return None
+    return np.asarray(max(known, key=lambda a: a.confidence).up_direction, dtype=np.float64)

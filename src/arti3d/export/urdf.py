@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 from arti3d.conventions import camera_to_level, camera_to_official
 from arti3d.export.frames import FrameProvider
 from arti3d.export.gltf import animation_times_s
-from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model
+from arti3d.export.part_geometry import PartModel, backdrop_image, backdrop_quad, build_part_model, world_up
 from arti3d.io.atomic import atomic_write, write_bytes_atomic, write_text_atomic
 from arti3d.results import VideoResult
 
@@ -62,14 +62,6 @@ def camera_to_urdf(vectors: NDArray[np.float64], up: NDArray[np.float64] | None 
     """Camera frame (x right, y down, z forward) to the URDF world (x right, y forward, z up) of the room's up
     direction ``up`` (camera frame; None: a camera held level)."""
     return camera_to_official(camera_to_level(vectors, up))
-
-
-def world_up(result: VideoResult) -> NDArray[np.float64] | None:
-    """The up direction the URDF world stands on: the most confident articulation's that has one, or None."""
-    known = [a for a in result.articulations if a.up_direction is not None]
-    if not known:
-        return None
-    return np.asarray(max(known, key=lambda a: a.confidence).up_direction, dtype=np.float64)
 
 
 def _num(x: float) -> str:
