@@ -241,3 +241,14 @@ def test_background_homography_falls_back_to_the_identity() -> None:
     hom, inliers = background_homography(shift, None, 8, 1.0, 40)
     np.testing.assert_allclose(hom, [[1, 0, 1.5], [0, 1, -0.5], [0, 0, 1]], atol=1e-6)
     assert inliers == 64
+
+
+def test_residual_magnitude_is_computed_once_and_read_only() -> None:
+    rng = np.random.default_rng(3)
+    pair = PairFlow(source=0, target=1, flow=rng.normal(size=(12, 16, 2)).astype(np.float16), scale=0.5,
+                    homography=np.eye(3), background_inliers=0, texture=np.ones((12, 16), np.float16))
+    first = pair.residual_magnitude()
+    assert pair.residual_magnitude() is first  # the motion regions and the video scores share one map
+    np.testing.assert_allclose(first, np.hypot(*pair.flow.astype(np.float32).transpose(2, 0, 1)), rtol=1e-6)
+    with pytest.raises(ValueError):
+        first[0, 0] = 1.0

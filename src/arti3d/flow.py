@@ -24,7 +24,7 @@ import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal, cast
 
 import cv2
@@ -130,6 +130,7 @@ class PairFlow:
     homography: NDArray[np.float64]
     background_inliers: int
     texture: NDArray[np.float16]
+    _residual: NDArray[np.float32] | None = field(default=None, init=False, repr=False)
 
     def texture_at(self, points_px: NDArray[np.float64]) -> NDArray[np.float64]:
         """:attr:`texture` at working-pixel points (N, 2) (nearest analysis pixel)."""
@@ -168,7 +169,10 @@ class PairFlow:
 
     def residual_magnitude(self) -> NDArray[np.float32]:
         """|residual| (h, w) at the analysis size, analysis pixels (:meth:`residual_px` at every analysis pixel
-        centre, times ``scale``; the homography is applied by broadcasting over rows and columns)."""
+        centre, times ``scale``; the homography is applied by broadcasting over rows and columns). Computed once
+        per pair: the motion regions and the video-level scores both read it."""
+        if self._residual is not None:
+            return self._residual
         h, w = self.flow.shape[:2]
         x = (np.arange(w, dtype=np.float64) / self.scale)[None, :]
         y = (np.arange(h, dtype=np.float64) / self.scale)[:, None]
@@ -180,7 +184,10 @@ class PairFlow:
         cam_u = np.where(np.isfinite(du), du, 0.0) * self.scale
         cam_v = np.where(np.isfinite(dv), dv, 0.0) * self.scale
         f = self.flow.astype(np.float32)
-        return cast("NDArray[np.float32]", np.hypot(f[..., 0] - cam_u, f[..., 1] - cam_v).astype(np.float32))
+        residual = cast("NDArray[np.float32]", np.hypot(f[..., 0] - cam_u, f[..., 1] - cam_v).astype(np.float32))
+        residual.setflags(write=False)  # shared by every caller
+        object.__setattr__(self, "_residual", residual)
+        return residual
 
 
 @dataclass(slots=True)
