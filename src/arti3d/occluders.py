@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from types import ModuleType, TracebackType
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,7 +71,27 @@ class PersonSegmenterConfig:
             raise ValueError(f"PersonSegmenterConfig.dilate_px must be >= 0. Got {self.dilate_px}")
 
 
-class PersonSegmenter:
+class _MediapipeGraph:
+    """A mediapipe graph held by ``_graph`` (None once closed): :meth:`close` frees it; a context manager."""
+
+    _graph: Any = None
+
+    def close(self) -> None:
+        """Free the mediapipe graph (idempotent)."""
+        if self._graph is not None:
+            with native_logs_quiet():
+                self._graph.close()
+            self._graph = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+class PersonSegmenter(_MediapipeGraph):
     """Callable: RGB uint8 ``(H, W, 3)`` -> bool ``(H, W)`` person mask. Holds one mediapipe graph; not thread-safe.
 
     Use it as a context manager (or call :meth:`close`) to free the graph.
@@ -111,19 +131,6 @@ class PersonSegmenter:
         """Masks of several frames, in order."""
         return [self(rgb) for rgb in frames]
 
-    def close(self) -> None:
-        """Free the mediapipe graph (idempotent)."""
-        if self._graph is not None:
-            with native_logs_quiet():
-                self._graph.close()
-            self._graph = None
-
-    def __enter__(self) -> PersonSegmenter:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -146,7 +153,7 @@ class HandFinderConfig:
                              f"are needed. Got {self.max_hands}, {self.min_confidence}, {self.model_complexity}")
 
 
-class HandFinder:
+class HandFinder(_MediapipeGraph):
     """Callable: RGB uint8 ``(H, W, 3)`` -> float ``(N, 2)`` hand centres (u, v) in the frame's pixels (the mean of
     each hand's 21 landmarks; ``arti3d.conventions``: integer (u, v) is a pixel centre), N = 0 without hands.
 
@@ -181,19 +188,6 @@ class HandFinder:
                     float(np.mean([p.y for p in hand.landmark])) * h - 0.5) for hand in found or ()]
         return np.array(centres, dtype=np.float64).reshape(-1, 2)
 
-    def close(self) -> None:
-        """Free the mediapipe graph (idempotent)."""
-        if self._graph is not None:
-            with native_logs_quiet():
-                self._graph.close()
-            self._graph = None
-
-    def __enter__(self) -> HandFinder:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()
 
 
 class HandsOnFrames:
