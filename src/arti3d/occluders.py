@@ -76,6 +76,25 @@ class _MediapipeGraph:
 
     _graph: Any = None
 
+    def _start(self, build: Callable[[], Any]) -> None:
+        """Build the graph and run a first frame through it while stderr is held back: the graph starts its
+        calculators (and logs) on its first frame, from its own threads, which must not happen later between two
+        quiet calls."""
+        with native_logs_quiet():
+            graph = build()
+            graph.process(np.zeros((64, 64, 3), dtype=np.uint8))
+        self._graph = graph
+
+    def _process(self, rgb: NDArray[np.uint8]) -> Any:
+        """The graph's output for one RGB uint8 (H, W, 3) frame (ValueError for anything else)."""
+        name = type(self).__name__
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"{name} expects RGB uint8 (H, W, 3). Got {rgb.dtype} {rgb.shape}")
+        if self._graph is None:
+            raise RuntimeError(f"{name} was closed")
+        with native_logs_quiet():
+            return self._graph.process(np.ascontiguousarray(rgb))
+
     def close(self) -> None:
         """Free the mediapipe graph (idempotent)."""
         if self._graph is not None:
@@ -104,20 +123,11 @@ class PersonSegmenter(_MediapipeGraph):
         self.config = config or PersonSegmenterConfig()
         solutions = import_mediapipe_solutions()
         selection = 0 if self.config.model == "general" else 1
-        with native_logs_quiet():
-            self._graph: Any = solutions.selfie_segmentation.SelfieSegmentation(model_selection=selection)
-            # the graph starts its calculators (and logs) on the first frame, from its own threads: run that
-            # frame now, while stderr is held back, not later between two quiet calls
-            self._graph.process(np.zeros((64, 64, 3), dtype=np.uint8))
+        self._start(lambda: solutions.selfie_segmentation.SelfieSegmentation(model_selection=selection))
 
     def __call__(self, rgb: NDArray[np.uint8]) -> NDArray[np.bool_]:
         """The person mask of one frame, at the frame's size."""
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"PersonSegmenter expects RGB uint8 (H, W, 3). Got {rgb.dtype} {rgb.shape}")
-        if self._graph is None:
-            raise RuntimeError("PersonSegmenter was closed")
-        with native_logs_quiet():
-            probability = self._graph.process(np.ascontiguousarray(rgb)).segmentation_mask
+        probability = self._process(rgb).segmentation_mask
         mask = np.asarray(probability) > self.config.threshold
         if self.config.dilate_px > 0 and mask.any():
             import cv2  # local: only needed for the optional margin
@@ -169,20 +179,13 @@ class HandFinder(_MediapipeGraph):
         self.config = config or HandFinderConfig()
         solutions = import_mediapipe_solutions()
         c = self.config
-        with native_logs_quiet():
-            self._graph: Any = solutions.hands.Hands(static_image_mode=True, max_num_hands=c.max_hands,
-                                                     model_complexity=c.model_complexity,
-                                                     min_detection_confidence=c.min_confidence)
-            self._graph.process(np.zeros((64, 64, 3), dtype=np.uint8))  # start its calculators while quiet
+        self._start(lambda: solutions.hands.Hands(static_image_mode=True, max_num_hands=c.max_hands,
+                                                  model_complexity=c.model_complexity,
+                                                  min_detection_confidence=c.min_confidence))
 
     def __call__(self, rgb: NDArray[np.uint8]) -> NDArray[np.float64]:
         """The hand centres of one frame, (N, 2) pixels."""
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise ValueError(f"HandFinder expects RGB uint8 (H, W, 3). Got {rgb.dtype} {rgb.shape}")
-        if self._graph is None:
-            raise RuntimeError("HandFinder was closed")
-        with native_logs_quiet():
-            found = self._graph.process(np.ascontiguousarray(rgb)).multi_hand_landmarks
+        found = self._process(rgb).multi_hand_landmarks
         h, w = rgb.shape[:2]
         centres = [(float(np.mean([p.x for p in hand.landmark])) * w - 0.5,
                     float(np.mean([p.y for p in hand.landmark])) * h - 0.5) for hand in found or ()]

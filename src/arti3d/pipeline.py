@@ -46,7 +46,7 @@ from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
 from arti3d.motion_evidence import VideoScoreConfig, video_scores, with_video_scores
-from arti3d.occluders import HandsOnFrames
+from arti3d.occluders import HandFinder, HandsOnFrames, PersonSegmenter
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 from arti3d.upright import SceneAxes, UprightConfig
 
@@ -305,30 +305,12 @@ class _JpegFrames:
         return frame
 
 
-def _person_segmenter(enabled: bool) -> Any:
-    if not enabled:
-        return None
+def _optional(build: Callable[[], Any], what: str) -> Any:
+    """``build()`` (a mediapipe tool of ``arti3d.occluders``), or None with a warning where mediapipe is missing."""
     try:
-        from arti3d.occluders import PersonSegmenter
+        return build()
     except ImportError as exc:
-        logger.warning("person masks skipped: %s", exc)
-        return None
-    try:
-        return PersonSegmenter()
-    except ImportError as exc:
-        logger.warning("person masks skipped: %s", exc)
-        return None
-
-
-def _hand_finder(enabled: bool) -> Any:
-    if not enabled:
-        return None
-    try:
-        from arti3d.occluders import HandFinder
-
-        return HandFinder()
-    except ImportError as exc:
-        logger.warning("hands skipped: %s", exc)
+        logger.warning("%s skipped: %s", what, exc)
         return None
 
 
@@ -423,7 +405,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     if out is not None and "overlay" in cfg.formats:
         overlay_size(info.native_width, info.native_height)  # fails now, not after the analysis
     det = detector if detector is not None else load_detector(cfg.model, cfg.device)
-    segmenter = segmenter if segmenter is not None else _person_segmenter(cfg.person_mask)
+    if segmenter is None and cfg.person_mask:
+        segmenter = _optional(PersonSegmenter, "person masks")
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)
     # The run's score threshold is applied once, below; an arti3d Detector whose own threshold is higher (the
     # official preset's 0.7) is told to keep what the run asks for.
@@ -445,13 +428,13 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         output = _baseline_output(cfg, kept, flow, indices, occluders, info.width, info.height)
     else:
         art_cfg = dataclasses.replace(cfg.articulation, method="flow" if cfg.method == "flow" else "masks")
-        axes_at = None if flow is None or not cfg.upright.enabled else SceneAxes(
-            store.provider(info.width, info.height), len(indices), work_cam, cfg.upright)
-        wants_hands = cfg.hand_every > 0 and flow is not None
-        built = _hand_finder(True) if wants_hands and hand_finder is None else None
-        finder = hand_finder if hand_finder is not None else built
-        hands = None if finder is None or not wants_hands else HandsOnFrames(
-            store.provider(info.width, info.height), finder, cfg.hand_every)
+        frames = store.provider(info.width, info.height)
+        axes_at = None if flow is None or not cfg.upright.enabled else SceneAxes(frames, len(indices), work_cam,
+                                                                                 cfg.upright)
+        hands = built = None
+        if cfg.hand_every > 0 and flow is not None:
+            finder = hand_finder if hand_finder is not None else (built := _optional(HandFinder, "hands"))
+            hands = None if finder is None else HandsOnFrames(frames, finder, cfg.hand_every)
         try:
             output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow,
                                       axes_at=axes_at, hands_at=hands)

@@ -500,9 +500,7 @@ def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str
     """(axis source, values, solution) of every flow candidate of the types ``kinds``: the flow fit's own axes,
     and, for rotations, hinges along the flow's still 2D line and the still sides of the reference outline, each
     also on the plane turned about it (``FlowTrackConfig.plane_tilts_deg``)."""
-    obs, samples, cfg, camera = c.obs, c.samples, c.cfg, c.camera
-    moving = c.result.moving_pairs
-    first, count, ref_pos = int(obs.span_positions[0]), obs.span_positions.size, c.reference_position
+    obs, samples, cfg, moving = c.obs, c.samples, c.cfg, c.result.moving_pairs
     models = [("flow axis", m) for m in c.result.models if m.kind in kinds]
     lines = []
     if "rotation" in kinds:
@@ -516,11 +514,19 @@ def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str
                            "none" if still is None else f"{still:.3f}")
                 if still is not None and still >= cfg.side_stillness_min:
                     lines.append((f"outline side {n}", side))
+    return _model_candidates(c, models + _line_models(c, lines))
+
+
+def _line_models(c: _FitContext, lines: Sequence[tuple[str, NDArray[np.float64]]]) -> list[tuple[str, FlowModel]]:
+    """(source, hinge model) of each 2D hinge line lifted onto the reference plane that gives one."""
+    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
+    models = []
     for source, line in lines:
-        model = _line_model(line, samples, c.plane, c.centroid, ref_pos, camera, first, count, cfg)
+        model = _line_model(line, c.samples, c.plane, c.centroid, c.reference_position, c.camera, first, count,
+                            c.cfg)
         if model is not None:
             models.append((source, model))
-    return _model_candidates(c, models)
+    return models
 
 
 def _model_candidates(c: _FitContext, models: Sequence[tuple[str, FlowModel]]) -> list[tuple[str, str, Solution]]:
@@ -602,10 +608,8 @@ def _held_rotations(c: _FitContext, rotations: list[tuple[float, float, float, S
         return held
     sides = outline_sides(c.outline)
     far = max(range(len(sides)), key=lambda n: hinge_lever(sides[n], contacts, c.outline))
-    first, count = int(c.obs.span_positions[0]), c.obs.span_positions.size
-    model = _line_model(sides[far], c.samples, c.plane, c.centroid, c.reference_position, c.camera, first, count, cfg)
-    extra = [] if model is None else _scored(c, _model_candidates(c, [(f"outline side {far}, far from the hands",
-                                                                        model)]), ("rotation",), stillness_of)
+    models = _line_models(c, [(f"outline side {far}, far from the hands", sides[far])])
+    extra = _scored(c, _model_candidates(c, models), ("rotation",), stillness_of)
     held = [item for item in extra
             if hinge_lever(item[3].hypothesis.axis_px, contacts, c.outline) >= cfg.hand_lever_min]
     _LOG.debug("track %d: every hinge lies under the hands (%d contacts); outline side %d, far from them: %d "
