@@ -374,6 +374,43 @@ def test_projection_jacobians_match_finite_differences(camera: Camera, rng: np.r
         np.testing.assert_allclose(jac[:, :, axis], numeric, rtol=1e-6, atol=1e-4)  # central differences, px/m
 
 
+def test_predicted_unit_flows_match_moving_the_plane_points(camera: Camera, rng: np.random.Generator) -> None:
+    """The sweep's closed-form unit flows (``_pair_terms``) are the image motion of the plane's points per radian
+    (hinges) or metre (slides): central differences of projecting the moved 3D points."""
+    from arti3d.articulate.flow_fit import _Candidates, _pair_terms
+
+    plane = Plane.from_normal_offset(np.array([0.3, -0.1, -1.0]) / np.linalg.norm([0.3, -0.1, -1.0]), -1.8)
+    uv = rng.uniform([20.0, 20.0], [620.0, 460.0], (50, 2))
+    rays = camera.rays(uv)
+    depth = plane.offset_m / (rays @ plane.n)
+    points = rays * depth[:, None]
+    directions = rng.normal(size=(6, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    hinge_points = rng.normal(size=(6, 3)) * 0.3 + [0.0, 0.0, 1.8]
+    residuals = rng.normal(size=(50, 2))
+    weights = rng.uniform(0.5, 1.0, 50)
+    normals, offsets = np.tile(plane.n, (6, 1)), np.full(6, plane.offset_m)
+    h = 1e-6
+    for kind in ("rotation", "translation"):
+        gr, gg, gu, gv = _pair_terms(_Candidates(kind, hinge_points, directions), rays, residuals, weights, normals,
+                                     offsets, camera)
+        for c in range(6):
+            if kind == "rotation":
+                def moved(t: float, c: int = c) -> NDArray[np.float64]:
+                    return rotate_points(points, hinge_points[c], directions[c], [t])[0]
+            else:
+                def moved(t: float, c: int = c) -> NDArray[np.float64]:
+                    return points + t * directions[c]
+            numeric = (camera.project(moved(h)) - camera.project(moved(-h))) / (2 * h)
+            np.testing.assert_allclose(np.stack([gu[c], gv[c]], axis=1), numeric, rtol=1e-5, atol=1e-3)
+            assert gr[c] == pytest.approx(float(np.sum(weights[:, None] * numeric * residuals)), rel=1e-5)
+            assert gg[c] == pytest.approx(float(np.sum(weights[:, None] * numeric**2)), rel=1e-5)
+    behind = _pair_terms(_Candidates("translation", hinge_points, directions), rays, residuals, weights, normals,
+                         -offsets, camera)  # the plane behind the camera: no ray meets it, nothing is predicted
+    np.testing.assert_array_equal(behind[0], 0.0)
+    np.testing.assert_array_equal(behind[1], 0.0)
+
+
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"angle_steps": 2}, "angle_steps must be >= 3"), ({"max_points": 0}, "max_points must be >= 3"),
     ({"passes": -1}, "passes >= 0"), ({"search_points": 2}, "search_points >= 3"),

@@ -463,40 +463,80 @@ def _hinge_parameters(point: NDArray[np.float64], direction: NDArray[np.float64]
     return phi, float((point - centroid) @ np.cross(normal, d))
 
 
-def _plane_states(cands: _Candidates, reference: Plane, values: NDArray[np.float64]
+@dataclass(frozen=True, slots=True, eq=False)
+class _Fixed:
+    """What a sweep's hot loop needs of its candidates that does not change from pair to pair: rotation: the
+    starting normals n (C, 3), d x n (C, 3) and e = d x p (C, 3); translation: d . n0 (C,)."""
+
+    start: NDArray[np.float64] | None
+    turned: NDArray[np.float64] | None
+    moment: NDArray[np.float64] | None
+    along_normal: NDArray[np.float64] | None
+
+    @staticmethod
+    def of(cands: _Candidates, reference: Plane) -> _Fixed:
+        n0 = reference.n
+        if cands.kind != "rotation":
+            return _Fixed(None, None, None, cands.directions @ n0)
+        start = np.broadcast_to(n0[None], cands.directions.shape) if cands.normals0 is None else cands.normals0
+        return _Fixed(start, _cross(cands.directions, start), _cross(cands.directions, cands.points), None)
+
+
+def _plane_states(cands: _Candidates, reference: Plane, values: NDArray[np.float64], fixed: _Fixed | None = None
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(C, 3) normals and (C,) offsets of the part's plane after moving each candidate by its value."""
-    n0 = reference.n
-    if cands.kind == "rotation":  # the hinge lies in the plane (d . n0 = 0): Rodrigues without the d (d . n) term
-        c, s = np.cos(values)[:, None], np.sin(values)[:, None]
-        start = np.broadcast_to(n0[None], cands.directions.shape) if cands.normals0 is None else cands.normals0
-        normals = start * c + _cross(cands.directions, start) * s
+    fixed = fixed or _Fixed.of(cands, reference)
+    if fixed.start is not None and fixed.turned is not None:
+        # the hinge lies in the plane (d . n0 = 0): Rodrigues without the d (d . n) term
+        normals = fixed.start * np.cos(values)[:, None] + fixed.turned * np.sin(values)[:, None]
         return normals, np.einsum("ci,ci->c", normals, cands.points)
-    return np.broadcast_to(n0, cands.directions.shape), reference.offset_m + values * (cands.directions @ n0)
+    assert fixed.along_normal is not None
+    return np.broadcast_to(reference.n, cands.directions.shape), reference.offset_m + values * fixed.along_normal
+
+
+def _ray_terms(rays: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(4, 3, K) per-point coefficients of :func:`_pair_terms` for rays (K, 3) with z = 1: ``a_u``, ``a_v``,
+    ``b_u = (1, 0, -x)``, ``b_v = (0, 1, -y)``."""
+    x, y = rays[:, 0], rays[:, 1]
+    out = np.zeros((4, 3, x.size))
+    out[0, 0], out[0, 1], out[0, 2] = -x * y, 1.0 + x * x, -y
+    out[1, 0], out[1, 1], out[1, 2] = -1.0 - y * y, x * y, x
+    out[2, 0], out[2, 2] = 1.0, -x
+    out[3, 1], out[3, 2] = 1.0, -y
+    return out
 
 
 def _pair_terms(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArray[np.float64],
                 weights: NDArray[np.float64], normals: NDArray[np.float64], offsets: NDArray[np.float64],
-                camera: Camera) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Per candidate: sum w g.r (C,), sum w g.g (C,) and the predicted unit flows g (C, K, 2) of one pair."""
+                camera: Camera, terms: NDArray[np.float64] | None = None, moment: NDArray[np.float64] | None = None
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per candidate: sum w g.r (C,), sum w g.g (C,) and the predicted unit flows g = (g_u, g_v) (two (C, K)) of
+    one pair (``terms``: :func:`_ray_terms` of ``rays``, ``moment``: d x p of the hinges, when already known).
+
+    A point on ray ``r = (x, y, 1)`` at depth ``z`` (the plane's) moving with velocity ``v`` flows by
+    ``f (v_x - x v_z) / z`` (and likewise in y). For a hinge of direction ``d`` through ``p``, ``v = z (d x r) -
+    d x p``, so ``g_u = fx (d . a_u - e . b_u / z)`` with ``e = d x p``, ``a_u = (-x y, 1 + x^2, -y)`` and
+    ``b_u = (1, 0, -x)`` (``a_v = (-1 - y^2, x y, x)``, ``b_v = (0, 1, -y)``): (C, 3) x (3, K) products instead of
+    (C, K, 3) points and velocities (and of broadcast outer differences, 20x slower here); for a slide ``v = d``
+    and ``g_u = fx (d . b_u) / z``."""
+    t = _ray_terms(rays) if terms is None else terms
     denom = normals @ rays.T  # (C, K)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        depth = offsets[:, None] / denom
-    ok = (denom * offsets[:, None] > 1e-9) & (depth > 1e-3) & np.isfinite(depth)
-    depth = np.where(ok, depth, 1.0)
-    x = depth[..., None] * rays[None]  # (C, K, 3)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv = denom * (1.0 / offsets)[:, None]  # 1 / z: a product, as a (C, K) division is 20x slower
+    ok = (denom * offsets[:, None] > 1e-9) & (inv < 1e3)  # in front of the camera, farther than 1 mm
+    inv = np.where(ok, inv, 1.0)
+    d = cands.directions
     if cands.kind == "rotation":
-        vel = _cross(cands.directions[:, None, :], x - cands.points[:, None, :])
+        e = _cross(d, cands.points) if moment is None else moment
+        gu = camera.fx * (d @ t[0] - inv * (e @ t[2]))
+        gv = camera.fy * (d @ t[1] - inv * (e @ t[3]))
     else:
-        vel = np.broadcast_to(cands.directions[:, None, :], x.shape)
-    z = x[..., 2]
-    g = np.empty(x.shape[:2] + (2,))
-    g[..., 0] = camera.fx * (vel[..., 0] - x[..., 0] * vel[..., 2] / z) / z
-    g[..., 1] = camera.fy * (vel[..., 1] - x[..., 1] * vel[..., 2] / z) / z
+        gu = camera.fx * inv * (d @ t[2])
+        gv = camera.fy * inv * (d @ t[3])
     w = weights[None] * ok
-    gr = np.einsum("cki,ki,ck->c", g, residuals, w)
-    gg = np.einsum("cki,cki,ck->c", g, g, w)
-    return gr, gg, g
+    gr = (gu * w) @ residuals[:, 0] + (gv * w) @ residuals[:, 1]
+    gg = ((gu * gu + gv * gv) * w).sum(axis=1)
+    return gr, gg, gu, gv
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -530,32 +570,48 @@ def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.f
             return state[min(state, key=lambda k: abs(k - position))]
         return state[max(known) if forward else min(known)]
 
-    def solve(i: int, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
-                                                            NDArray[np.float64], NDArray[np.float64]]:
-        normals, offsets = _plane_states(cands, reference, values)
-        gr, gg, g = _pair_terms(cands, rays[i], samples.residuals_px[i], weights[i], normals, offsets, camera)
-        delta = np.where(gg > 1e-18, gr / np.where(gg > 1e-18, gg, 1.0), 0.0)
-        return delta, gr, gg, g
+    if with_residuals:
+        pair_rays, pair_res, pair_w = list(rays), list(samples.residuals_px), list(weights)
+    else:  # only the weighted points count (the coarse search weighs a subsample): leave the others out
+        kept = [np.flatnonzero(w > 0.0) for w in weights]
+        pair_rays = [r[k] for r, k in zip(rays, kept, strict=True)]
+        pair_res = [r[k] for r, k in zip(samples.residuals_px, kept, strict=True)]
+        pair_w = [w[k] for w, k in zip(weights, kept, strict=True)]
 
-    def record(i: int, delta: NDArray[np.float64], gr: NDArray[np.float64], g: NDArray[np.float64]) -> None:
+    fixed = _Fixed.of(cands, reference)
+    terms: dict[int, NDArray[np.float64]] = {}
+
+    def solve(i: int, values: NDArray[np.float64]
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        normals, offsets = _plane_states(cands, reference, values, fixed)
+        if i not in terms:
+            terms[i] = _ray_terms(pair_rays[i])
+        gr, gg, gu, gv = _pair_terms(cands, pair_rays[i], pair_res[i], pair_w[i], normals, offsets, camera, terms[i],
+                                     fixed.moment)
+        delta = np.where(gg > 1e-18, gr / np.where(gg > 1e-18, gg, 1.0), 0.0)
+        return delta, gr, (gu, gv)
+
+    def record(i: int, delta: NDArray[np.float64], gr: NDArray[np.float64],
+               g: tuple[NDArray[np.float64], NDArray[np.float64]]) -> None:
         increments[:, i] = delta
         if scored[i]:
             explained[:] += delta * gr
         if with_residuals:
-            residuals[i] = np.linalg.norm(samples.residuals_px[i] - delta[0] * g[0], axis=1)
+            r = samples.residuals_px[i]
+            residuals[i] = np.hypot(r[:, 0] - delta[0] * g[0][0], r[:, 1] - delta[0] * g[1][0])
 
     src, tgt = samples.sources, samples.targets
     for i in sorted((int(k) for k in np.flatnonzero(src >= reference_position)), key=lambda k: src[k]):
         start = nearest(int(src[i]), forward=True)
         if active[i]:
-            delta, gr, _, g = solve(i, start)
+            delta, gr, g = solve(i, start)
             record(i, delta, gr, g)
         state.setdefault(int(tgt[i]), start + increments[:, i])
     for i in sorted((int(k) for k in np.flatnonzero(src < reference_position)), key=lambda k: -tgt[k]):
         end = nearest(int(tgt[i]), forward=False)
         if active[i]:
             delta = solve(i, end)[0]
-            delta, gr, _, g = solve(i, end - delta)
+            delta, gr, g = solve(i, end - delta)
             record(i, delta, gr, g)
         state.setdefault(int(src[i]), end - increments[:, i])
     return _Sweep(explained=explained, increments=increments, residuals=tuple(residuals) if with_residuals else None)
