@@ -13,7 +13,7 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
-from arti3d.articulate.video import _contradicts, moving_window, one_per_part
+from arti3d.articulate.video import FragmentRule, _contradicts, moving_window, one_per_part
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -580,3 +580,59 @@ def test_hinge_lever_is_the_hands_distance_over_the_parts_width() -> None:
     assert hinge_lever(left, at_handle, square) == pytest.approx(0.9)
     assert hinge_lever(middle, at_handle, square) == pytest.approx(0.4)  # a middle hinge: half a width at most
     assert hinge_lever(left, np.zeros((0, 2)), square) == 0.0
+
+
+def _boxed(track_id: int, confidence: float, moving: tuple[int, int], box: tuple[float, float, float, float],
+           hinge: tuple[float, float, float] = (0.0, 1.0, 0.0)) -> Articulation:
+    """A rotation over frames 0-79 whose projected part box is ``box`` at every frame."""
+    n = 80
+    art = _articulation(track_id, confidence, moving)
+    return dataclasses.replace(
+        art, frames=tuple(range(n)), angle_deg=(0.0,) * n, interpolated=(False,) * n, inliers=(True,) * n,
+        iou=(0.9,) * n, axis_lines_px=(None,) * n, part_boxes_px=(box,) * n,
+        axis=Axis3D.from_point_direction([0.0, 0.0, 2.0], list(hinge)))
+
+
+RULE = FragmentRule(gap_s=1.0, axis_deg=30.0, inside_min=0.5)
+#: A thin box inside PART (a lid seen edge-on as it shuts onto its base), and one beside it.
+LID_EDGE = (110.0, 150.0, 190.0, 170.0)
+
+
+def test_a_successive_fragment_of_a_part_is_dropped_with_its_duplicates() -> None:
+    lid = _boxed(0, 0.6, (10, 30), LID_EDGE)
+    base = _boxed(1, 0.4, (35, 45), PART, hinge=(0.0, 0.95, 0.31))  # 18 deg off, 5 frames later
+    echo = _boxed(2, 0.3, (38, 50), PART, hinge=(1.0, 0.0, 0.0))  # the fragment's duplicate (other hinge)
+    boxes = {0: LID_EDGE, 1: PART, 2: PART}
+    assert one_per_part([lid, base, echo], boxes, iou_min=0.3, fragments=RULE) == [lid]
+    # without the rule the fragment and its group stay (the lead's box has IoU 0.11 with theirs)
+    assert one_per_part([lid, base, echo], boxes, iou_min=0.3) == [lid, base]
+    # the same holds with the fragment first in time
+    early = _boxed(1, 0.4, (0, 6), PART)
+    assert one_per_part([early, lid], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid]
+
+
+@pytest.mark.parametrize("later", [
+    _boxed(1, 0.4, (70, 79), PART),  # 40 frames (1.3 s) after the lead stops: a second interaction
+    _boxed(1, 0.4, (35, 45), PART, hinge=(1.0, 0.0, 0.0)),  # a hinge 90 deg off: another part
+    _boxed(1, 0.4, (35, 45), ELSEWHERE),  # elsewhere at the junction
+    _boxed(1, 0.4, (25, 45), PART),  # overlapping in time: one_per_part's duplicate test decides
+], ids=["late", "other-hinge", "elsewhere", "overlapping"])
+def test_articulations_that_do_not_continue_the_lead_are_kept(later: Articulation) -> None:
+    lid = _boxed(0, 0.6, (10, 30), LID_EDGE)
+    assert one_per_part([lid, later], {0: LID_EDGE, 1: later.part_boxes_px[0]}, iou_min=0.3,  # type: ignore[index]
+                        fragments=RULE) == [lid, later]
+
+
+def test_fragment_gaps_are_measured_in_seconds_when_the_times_are_known() -> None:
+    lid = _boxed(0, 0.6, (10, 30), LID_EDGE)
+    later = _boxed(1, 0.4, (40, 45), PART)  # 10 frames: 0.33 s at 30 fps, 2 s at 5 fps
+    slow = FragmentRule(gap_s=1.0, axis_deg=30.0, inside_min=0.5, frame_times_s={f: f / 5.0 for f in range(80)})
+    assert one_per_part([lid, later], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid]
+    assert one_per_part([lid, later], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=slow) == [lid, later]
+
+
+def test_of_successive_fragments_the_one_moving_longest_is_reported_with_the_best_confidence() -> None:
+    brief = _boxed(0, 0.6, (50, 60), PART)  # the detector's confident last glimpse of a door
+    long = _boxed(1, 0.3, (5, 45), PART)  # the track that followed most of its swing
+    (kept,) = one_per_part([long, brief], {0: PART, 1: PART}, iou_min=0.3, fragments=RULE)
+    assert kept.track_id == 1 and kept.moving_frames == (5, 45) and kept.confidence == 0.6

@@ -42,6 +42,13 @@ class ArticulationConfig:
             are linked at a lower IoU and shorter tracks are kept).
         duplicate_iou_min: of two articulations whose moving windows overlap and whose parts' boxes overlap by
             more than this IoU, only the more confident is kept (``articulate.video.one_per_part``; flow method).
+        fragment_gap_s, fragment_axis_deg, fragment_inside_min: an articulation is a *successive fragment* of a more
+            confident one of the same part and type, and is dropped (``one_per_part``; flow method), when its
+            moving window starts (ends) at most ``fragment_gap_s`` after (before) the other's ends (starts)
+            without overlapping it, its axis direction is within ``fragment_axis_deg`` of the other's (either
+            sign), and at the junction (the earlier's last moving frame, the later's first) the smaller of their
+            parts' boxes lies at least ``fragment_inside_min`` inside the larger: the detector followed one part
+            with two tracks in turn (a laptop lid closing onto its base leaves the lid's box for the base's).
         tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
         num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
         seed: seed of the reference-frame draw; combined with the track id, so a track's result does not
@@ -117,6 +124,9 @@ class ArticulationConfig:
     motion_tracks: MotionTrackConfig = field(default_factory=MotionTrackConfig)
     motion_tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(iou_min=0.2, min_track_frames=5))
     duplicate_iou_min: float = 0.3
+    fragment_gap_s: float = 1.0
+    fragment_axis_deg: float = 30.0
+    fragment_inside_min: float = 0.5
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     num_hypotheses: int = 5
     seed: int = 2020
@@ -183,12 +193,12 @@ class ArticulationConfig:
             steps = getattr(self, name)
             if not all(math.isfinite(s) and s > 0 for s in steps):
                 raise ValueError(f"ArticulationConfig.{name} must hold positive step sizes. Got {steps}")
-        for name in ("inlier_iou", "min_inlier_fraction", "min_r2", "unexplained_score_factor"):
+        for name in ("inlier_iou", "min_inlier_fraction", "min_r2", "unexplained_score_factor", "fragment_inside_min"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"ArticulationConfig.{name} must be in [0, 1]. Got {value}")
         for name in ("min_abs_slope", "consensus_tolerance", "consensus_stop_deg", "crop_margin_frac", "max_jump_deg",
-                     "max_jump_m"):
+                     "max_jump_m", "fragment_gap_s", "fragment_axis_deg"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"ArticulationConfig.{name} must be >= 0. Got {value}")

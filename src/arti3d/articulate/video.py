@@ -259,8 +259,54 @@ def _inside_share(box: tuple[float, float, float, float], outer: tuple[float, fl
     return w * h / area
 
 
+@dataclass(frozen=True, slots=True)
+class FragmentRule:
+    """When an articulation is a successive fragment of a more confident one (``ArticulationConfig.fragment_*``);
+    ``frame_times_s`` maps frame indices to seconds (None: frames counted at 30 per second)."""
+
+    gap_s: float
+    axis_deg: float
+    inside_min: float
+    frame_times_s: dict[int, float] | None = None
+
+    def seconds(self, first: int, last: int) -> float:
+        if self.frame_times_s is not None and first in self.frame_times_s and last in self.frame_times_s:
+            return self.frame_times_s[last] - self.frame_times_s[first]
+        return (last - first) / 30.0
+
+    def follows(self, art: Articulation, lead: Articulation) -> bool:
+        """Whether ``art`` is a successive fragment of ``lead`` (see ``ArticulationConfig.fragment_gap_s``)."""
+        a, b = art.moving_frames, lead.moving_frames
+        if art.kind != lead.kind or a is None or b is None or _windows_overlap(a, b):
+            return False
+        earlier, later = (art, lead) if a[1] < b[0] else (lead, art)
+        assert earlier.moving_frames is not None and later.moving_frames is not None
+        end, start = earlier.moving_frames[1], later.moving_frames[0]
+        cos = abs(float(np.dot(art.axis.d, lead.axis.d)))
+        if self.seconds(end, start) > self.gap_s or np.degrees(np.arccos(min(1.0, cos))) > self.axis_deg:
+            return False
+        box_end, box_start = _box_at(earlier, end), _box_at(later, start)
+        if box_end is None or box_start is None:
+            return False
+        small, large = (box_end, box_start) if _area(box_end) <= _area(box_start) else (box_start, box_end)
+        return _inside_share(small, large) >= self.inside_min
+
+
+def _area(box: tuple[float, float, float, float]) -> float:
+    return (box[2] - box[0]) * (box[3] - box[1])
+
+
+def _box_at(art: Articulation, frame: int) -> tuple[float, float, float, float] | None:
+    """The articulation's projected part box at ``frame`` (``part_boxes_px``), None where it has none."""
+    if art.part_boxes_px is None or frame not in art.frames:
+        return None
+    box = art.part_boxes_px[art.frames.index(frame)]
+    return None if box is None else (float(box[0]), float(box[1]), float(box[2]), float(box[3]))
+
+
 def one_per_part(articulations: Sequence[Articulation],
-                 boxes: dict[int, tuple[float, float, float, float] | None], iou_min: float) -> list[Articulation]:
+                 boxes: dict[int, tuple[float, float, float, float] | None], iou_min: float,
+                 fragments: FragmentRule | None = None) -> list[Articulation]:
     """The articulations with the duplicates of a moving part removed: two are duplicates when their moving
     windows overlap and their parts' boxes (``boxes[track_id]``: the median box of the track's records in the
     moving window) overlap with an IoU above ``iou_min``. Taken from the most confident down, each articulation
@@ -268,31 +314,58 @@ def one_per_part(articulations: Sequence[Articulation],
     most confident member's. Of a rotation group's rotations the one whose hinge is the stillest
     (``fit.hinge_stillness``, when known) is reported, with the group's best confidence: the tracker's fragments
     of one door share its evidence, and the fragment that saw the hinge best describes it. Other groups report
-    their most confident member. The order of ``articulations`` is kept."""
+    their most confident member. With ``fragments``, a group whose most confident member is a successive fragment
+    of another group's (:meth:`FragmentRule.follows`) joins that one's chain, and of a chain only the group whose
+    most confident member moves longest is reported (as above), with the chain's best confidence: the tracker
+    followed one part with two tracks in turn, and the longer one saw more of its motion. The order of
+    ``articulations`` is kept."""
     groups: list[list[Articulation]] = []
+    continues: dict[int, int] = {}  # group of a successive fragment -> the group whose lead it continues
     for art in sorted(articulations, key=lambda a: -a.confidence):
         box = boxes[art.track_id]
         home = None
-        for group in groups:
+        fragment: int | None = None
+        for g, group in enumerate(groups):
             ob = boxes[group[0].track_id]
             if (_windows_overlap(art.moving_frames, group[0].moving_frames) and box is not None and ob is not None
                     and float(box_iou([box], [ob])[0, 0]) > iou_min):
                 home = group
                 break
+            if fragments is not None and g not in continues and fragments.follows(art, group[0]):
+                fragment = g
+                break
         if home is None:
+            if fragment is not None:
+                continues[len(groups)] = fragment
             groups.append([art])
         else:
             home.append(art)
     kept = []
-    for group in groups:
-        lead = group[0]
-        same = [a for a in group if a.kind == lead.kind]
+    for g, group in enumerate(groups):
+        if g in continues:
+            continue
+        # of a part's successive fragments the one moving longest describes its motion best
+        chain = [g] + [f for f, to in continues.items() if to == g]
+        best = max(chain, key=lambda k: _window_length(groups[k][0].moving_frames))
+        for k in chain:
+            if k != best:
+                _LOG.debug("track %d (frames %s) is a successive fragment of track %d (frames %s); dropped",
+                           groups[k][0].track_id, groups[k][0].moving_frames, groups[best][0].track_id,
+                           groups[best][0].moving_frames)
+        lead = groups[best][0]
+        same = [a for a in groups[best] if a.kind == lead.kind]
         pick = lead
         if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
             pick = max(same, key=lambda a: -1.0 if a.fit.hinge_stillness is None else a.fit.hinge_stillness)
-        kept.append(pick if pick is lead else dataclasses.replace(pick, confidence=lead.confidence))
+        confidence = group[0].confidence
+        kept.append(pick if pick is lead and confidence == lead.confidence
+                    else dataclasses.replace(pick, confidence=confidence))
     order = {a.track_id: i for i, a in enumerate(articulations)}
     return sorted(kept, key=lambda a: order[a.track_id])
+
+
+def _window_length(window: tuple[int, int] | None) -> int:
+    return 0 if window is None else window[1] - window[0] + 1
 
 
 def _windows_overlap(a: tuple[int, int] | None, b: tuple[int, int] | None) -> bool:
@@ -374,7 +447,9 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
                 continue
             articulations.append(art)
             boxes[art.track_id] = box
-        articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min)
+        times = None if timestamps_s is None else {int(f): float(timestamps_s[p]) for p, f in enumerate(span_frames)}
+        rule = FragmentRule(cfg.fragment_gap_s, cfg.fragment_axis_deg, cfg.fragment_inside_min, times)
+        articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min, rule)
     rescored = _rescore(detections, tracks, articulations, frame_positions, cfg)
     return ArticulationOutput(tracks=tuple(tracks), articulations=tuple(articulations), detections=rescored)
 
