@@ -13,7 +13,7 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
-from arti3d.articulate.video import FragmentRule, _contradicts, moving_window, one_per_part
+from arti3d.articulate.video import FragmentRule, _contradicts, moving_window, one_per_part, stitched
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -603,12 +603,17 @@ def test_a_successive_fragment_of_a_part_is_dropped_with_its_duplicates() -> Non
     base = _boxed(1, 0.4, (35, 45), PART, hinge=(0.0, 0.95, 0.31))  # 18 deg off, 5 frames later
     echo = _boxed(2, 0.3, (38, 50), PART, hinge=(1.0, 0.0, 0.0))  # the fragment's duplicate (other hinge)
     boxes = {0: LID_EDGE, 1: PART, 2: PART}
-    assert one_per_part([lid, base, echo], boxes, iou_min=0.3, fragments=RULE) == [lid]
+    (kept,) = one_per_part([lid, base, echo], boxes, iou_min=0.3, fragments=RULE)
+    assert kept.track_id == 0 and kept.moving_frames == (10, 45)  # the lid, moving over both windows
     # without the rule the fragment and its group stay (the lead's box has IoU 0.11 with theirs)
     assert one_per_part([lid, base, echo], boxes, iou_min=0.3) == [lid, base]
     # the same holds with the fragment first in time
     early = _boxed(1, 0.4, (0, 6), PART)
-    assert one_per_part([early, lid], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid]
+    (kept,) = one_per_part([early, lid], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE)
+    assert kept.track_id == 0 and kept.moving_frames == (0, 30)
+    # a moving region's fragment (an arm reaching in before the drawer moves) is dropped, not followed
+    reach = dataclasses.replace(early, source="motion")
+    assert one_per_part([reach, lid], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid]
 
 
 @pytest.mark.parametrize("later", [
@@ -627,7 +632,7 @@ def test_fragment_gaps_are_measured_in_seconds_when_the_times_are_known() -> Non
     lid = _boxed(0, 0.6, (10, 30), LID_EDGE)
     later = _boxed(1, 0.4, (40, 45), PART)  # 10 frames: 0.33 s at 30 fps, 2 s at 5 fps
     slow = FragmentRule(gap_s=1.0, axis_deg=30.0, inside_min=0.5, frame_times_s={f: f / 5.0 for f in range(80)})
-    assert one_per_part([lid, later], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid]
+    assert len(one_per_part([lid, later], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE)) == 1
     assert one_per_part([lid, later], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=slow) == [lid, later]
 
 
@@ -635,4 +640,29 @@ def test_of_successive_fragments_the_one_moving_longest_is_reported_with_the_bes
     brief = _boxed(0, 0.6, (50, 60), PART)  # the detector's confident last glimpse of a door
     long = _boxed(1, 0.3, (5, 45), PART)  # the track that followed most of its swing
     (kept,) = one_per_part([long, brief], {0: PART, 1: PART}, iou_min=0.3, fragments=RULE)
-    assert kept.track_id == 1 and kept.moving_frames == (5, 45) and kept.confidence == 0.6
+    assert kept.track_id == 1 and kept.moving_frames == (5, 60) and kept.confidence == 0.6
+
+
+def test_a_stitched_articulation_continues_with_the_fragments_value_changes() -> None:
+    """The base (frames 0-39, 1 deg per frame) and a later fragment about the opposite axis direction (frames
+    50-79, -2 deg per frame there: +2 deg per frame about the base's axis); frames 40-49 saw neither."""
+    base = _boxed(0, 0.6, (5, 39), PART)
+    base = dataclasses.replace(base, frames=tuple(range(40)), angle_deg=tuple(float(f) for f in range(40)),
+                               interpolated=(False,) * 40, inliers=(True,) * 40, iou=(0.9,) * 40,
+                               axis_lines_px=((1.0, 2.0, 3.0, 4.0),) * 40, part_boxes_px=(PART,) * 40)
+    other = _boxed(1, 0.4, (50, 70), SAME_PART, hinge=(0.0, -1.0, 0.0))
+    other = dataclasses.replace(other, frames=tuple(range(50, 80)),
+                                angle_deg=tuple(100.0 - 2.0 * (f - 50) for f in range(50, 80)),
+                                interpolated=(False,) * 30, inliers=(True,) * 30, iou=(0.8,) * 30,
+                                axis_lines_px=(None,) * 30, part_boxes_px=(SAME_PART,) * 30)
+    out = stitched(base, other)
+    assert out.frames == tuple(range(80)) and out.moving_frames == (5, 70)
+    assert out.angle_deg is not None
+    np.testing.assert_allclose(out.angle_deg[:40], np.arange(40.0))
+    np.testing.assert_allclose(out.angle_deg[40:50], 39.0)  # held over the unseen stretch
+    np.testing.assert_allclose(out.angle_deg[50:], 39.0 + 2.0 * np.arange(30.0))
+    assert out.interpolated[40:50] == (True,) * 10 and out.interpolated[50:] == (False,) * 30
+    assert out.iou[45] == 0.0 and out.iou[60] == 0.8 and out.part_boxes_px is not None
+    assert out.part_boxes_px[45] is None and out.part_boxes_px[60] == SAME_PART
+    assert set(out.axis_lines_px) == {(1.0, 2.0, 3.0, 4.0)}  # one 3D axis: one 2D line
+    assert out.axis == base.axis and out.track_id == 0

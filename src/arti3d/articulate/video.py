@@ -358,10 +358,70 @@ def one_per_part(articulations: Sequence[Articulation],
         if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
             pick = max(same, key=lambda a: -1.0 if a.fit.hinge_stillness is None else a.fit.hinge_stillness)
         confidence = group[0].confidence
+        if pick.source == "detector":  # the detector's fragments of one part: one motion, followed across them
+            for k in chain:
+                if k != best and groups[k][0].source == "detector":
+                    pick = stitched(pick, groups[k][0])
         kept.append(pick if pick is lead and confidence == lead.confidence
                     else dataclasses.replace(pick, confidence=confidence))
     order = {a.track_id: i for i, a in enumerate(articulations)}
     return sorted(kept, key=lambda a: order[a.track_id])
+
+
+def stitched(base: Articulation, other: Articulation) -> Articulation:
+    """``base`` continued over the frames of ``other``, a successive fragment of the same part
+    (:meth:`FragmentRule.follows`): its axis, plane and fit, its own values on its own frames, and beyond them
+    ``other``'s value changes (sign-matched to ``base``'s axis direction) from where ``base``'s frames end (begin);
+    frames between the two spans hold ``base``'s last (first) value and are ``interpolated``. The moving window
+    spans both windows; the re-projected axis is ``base``'s; the part boxes are each fragment's own."""
+    sign = 1.0 if float(np.dot(base.axis.d, other.axis.d)) >= 0.0 else -1.0
+    mine = base.angle_deg if base.kind == "rotation" else base.displacement_m
+    theirs = other.angle_deg if other.kind == "rotation" else other.displacement_m
+    assert mine is not None and theirs is not None
+    step = min((b - a for a, b in zip(base.frames, base.frames[1:], strict=False)), default=1)
+    lo, hi = min(base.frames[0], other.frames[0]), max(base.frames[-1], other.frames[-1])
+    frames = tuple(range(lo, hi + 1, step))
+    if not set(base.frames) | set(other.frames) <= set(frames):  # not on one grid of analysed frames
+        frames = tuple(sorted(set(base.frames) | set(other.frames)))
+    at_base = {f: i for i, f in enumerate(base.frames)}
+    at_other = {f: i for i, f in enumerate(other.frames)}
+    first, last = base.frames[0], base.frames[-1]
+    after = [f for f in other.frames if f >= last]
+    before = [f for f in other.frames if f <= first]
+    line = next((a for a in base.axis_lines_px if a is not None), None)
+    values, interpolated, inliers, iou, boxes = [], [], [], [], []
+    for f in frames:
+        if f in at_base:
+            i = at_base[f]
+            values.append(mine[i])
+            interpolated.append(base.interpolated[i])
+            inliers.append(base.inliers[i])
+            iou.append(base.iou[i])
+            boxes.append(None if base.part_boxes_px is None else base.part_boxes_px[i])
+            continue
+        anchor = (after[0], mine[-1]) if f > last and after and f >= after[0] else (
+            (before[-1], mine[0]) if f < first and before and f <= before[-1] else None)
+        if f in at_other and anchor is not None:
+            j = at_other[f]
+            values.append(anchor[1] + sign * (theirs[j] - theirs[at_other[anchor[0]]]))
+            interpolated.append(other.interpolated[j])
+            inliers.append(other.inliers[j])
+            iou.append(other.iou[j])
+            boxes.append(None if other.part_boxes_px is None else other.part_boxes_px[j])
+        else:  # between the two spans: neither fragment saw the part
+            values.append(mine[-1] if f > last else mine[0])
+            interpolated.append(True)
+            inliers.append(False)
+            iou.append(0.0)
+            boxes.append(None)
+    wa, wb = base.moving_frames, other.moving_frames
+    window = wa if wb is None else wb if wa is None else (min(wa[0], wb[0]), max(wa[1], wb[1]))
+    lines = tuple(base.axis_lines_px[at_base[f]] if f in at_base else line for f in frames)
+    angles = tuple(values) if base.kind == "rotation" else None
+    shifts = None if base.kind == "rotation" else tuple(values)
+    return dataclasses.replace(base, frames=frames, interpolated=tuple(interpolated), inliers=tuple(inliers),
+                               iou=tuple(iou), axis_lines_px=lines, moving_frames=window, part_boxes_px=tuple(boxes),
+                               angle_deg=angles, displacement_m=shifts)
 
 
 def _window_length(window: tuple[int, int] | None) -> int:
