@@ -43,12 +43,14 @@ class ArticulationConfig:
         duplicate_iou_min: of two articulations whose moving windows overlap and whose parts' boxes overlap by
             more than this IoU, only the more confident is kept (``articulate.video.one_per_part``; flow method).
         fragment_gap_s, fragment_axis_deg, fragment_inside_min: an articulation is a *successive fragment* of a more
-            confident one of the same part and type, and is dropped (``one_per_part``; flow method), when its
-            moving window starts (ends) at most ``fragment_gap_s`` after (before) the other's ends (starts)
-            without overlapping it, its axis direction is within ``fragment_axis_deg`` of the other's (either
-            sign), and at the junction (the earlier's last moving frame, the later's first) the smaller of their
-            parts' boxes lies at least ``fragment_inside_min`` inside the larger: the detector followed one part
-            with two tracks in turn (a laptop lid closing onto its base leaves the lid's box for the base's).
+            confident one of the same part and type when its moving window starts (ends) at most
+            ``fragment_gap_s`` after (before) the other's ends (starts) without overlapping it, its axis direction
+            is within ``fragment_axis_deg`` of the other's (either sign), and at the junction (the earlier's last
+            moving frame, the later's first) the smaller of their parts' boxes lies at least
+            ``fragment_inside_min`` inside the larger: the detector followed one part with two tracks in turn (a
+            laptop lid closing onto its base leaves the lid's box for the base's). Of such a chain
+            ``one_per_part`` (flow method) reports the fragment moving longest, followed across the others when
+            they are all detector tracks (``articulate.video.stitched``).
         tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
         num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
         seed: seed of the reference-frame draw; combined with the track id, so a track's result does not

@@ -482,10 +482,10 @@ class _Fixed:
         return _Fixed(start, _cross(cands.directions, start), _cross(cands.directions, cands.points), None)
 
 
-def _plane_states(cands: _Candidates, reference: Plane, values: NDArray[np.float64], fixed: _Fixed | None = None
+def _plane_states(cands: _Candidates, reference: Plane, values: NDArray[np.float64], fixed: _Fixed
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(C, 3) normals and (C,) offsets of the part's plane after moving each candidate by its value."""
-    fixed = fixed or _Fixed.of(cands, reference)
+    """(C, 3) normals and (C,) offsets of the part's plane after moving each candidate by its value
+    (``fixed``: :meth:`_Fixed.of` the candidates)."""
     if fixed.start is not None and fixed.turned is not None:
         # the hinge lies in the plane (d . n0 = 0): Rodrigues without the d (d . n) term
         normals = fixed.start * np.cos(values)[:, None] + fixed.turned * np.sin(values)[:, None]

@@ -33,7 +33,7 @@ from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
-from arti3d.geometry.boxes import box_iou
+from arti3d.geometry.boxes import box_area, box_iou
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import simplified_outline
 from arti3d.results import Articulation, ArticulationMethod, FrameDetection, Track
@@ -288,12 +288,9 @@ class FragmentRule:
         box_end, box_start = _box_at(earlier, end), _box_at(later, start)
         if box_end is None or box_start is None:
             return False
-        small, large = (box_end, box_start) if _area(box_end) <= _area(box_start) else (box_start, box_end)
+        area_end, area_start = box_area([box_end, box_start])
+        small, large = (box_end, box_start) if area_end <= area_start else (box_start, box_end)
         return _inside_share(small, large) >= self.inside_min
-
-
-def _area(box: tuple[float, float, float, float]) -> float:
-    return (box[2] - box[0]) * (box[3] - box[1])
 
 
 def _box_at(art: Articulation, frame: int) -> tuple[float, float, float, float] | None:
@@ -399,11 +396,10 @@ def stitched(base: Articulation, other: Articulation) -> Articulation:
             iou.append(base.iou[i])
             boxes.append(None if base.part_boxes_px is None else base.part_boxes_px[i])
             continue
-        anchor = (after[0], mine[-1]) if f > last and after and f >= after[0] else (
-            (before[-1], mine[0]) if f < first and before and f <= before[-1] else None)
-        if f in at_other and anchor is not None:
+        if f in at_other and not first <= f <= last:  # then ``after`` (f > last) or ``before`` (f < first) holds f
             j = at_other[f]
-            values.append(anchor[1] + sign * (theirs[j] - theirs[at_other[anchor[0]]]))
+            frame0, value0 = (after[0], mine[-1]) if f > last else (before[-1], mine[0])
+            values.append(value0 + sign * (theirs[j] - theirs[at_other[frame0]]))
             interpolated.append(other.interpolated[j])
             inliers.append(other.inliers[j])
             iou.append(other.iou[j])
