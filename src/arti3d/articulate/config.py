@@ -50,7 +50,11 @@ class ArticulationConfig:
             ``fragment_inside_min`` inside the larger: the detector followed one part with two tracks in turn (a
             laptop lid closing onto its base leaves the lid's box for the base's). Of such a chain
             ``one_per_part`` (flow method) reports the fragment moving longest, followed across the others when
-            they are all detector tracks (``articulate.video.stitched``).
+            they are all detector tracks (``articulate.video.stitched``). 2 s: twice the tracker's own reach
+            (``merge_max_gap`` 30 analysed frames, 1 s at 30 fps); the parts are told apart by the box and axis
+            tests, not by the gap (at 1 s, itaco_cabinet_door2's two windows, exactly 1.0 s apart, sat at the
+            limit; 2 s changed no scored result on the dev videos and dropped three motion-region duplicates of
+            parts already reported, benchmarks/RESULTS.md).
         tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
         num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
         seed: seed of the reference-frame draw; combined with the track id, so a track's result does not
@@ -126,7 +130,7 @@ class ArticulationConfig:
     motion_tracks: MotionTrackConfig = field(default_factory=MotionTrackConfig)
     motion_tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(iou_min=0.2, min_track_frames=5))
     duplicate_iou_min: float = 0.3
-    fragment_gap_s: float = 1.0
+    fragment_gap_s: float = 2.0
     fragment_axis_deg: float = 30.0
     fragment_inside_min: float = 0.5
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
