@@ -666,3 +666,34 @@ def test_a_stitched_articulation_continues_with_the_fragments_value_changes() ->
     assert out.part_boxes_px[45] is None and out.part_boxes_px[60] == SAME_PART
     assert set(out.axis_lines_px) == {(1.0, 2.0, 3.0, 4.0)}  # one 3D axis: one 2D line
     assert out.axis == base.axis and out.track_id == 0
+
+
+# ------------------------------------------------------------------------------ hiding more confident parts
+def _with_static_neighbour(detections: list[list[FrameDetection]]) -> list[list[FrameDetection]]:
+    """Each frame's detections plus a still region (a table top, a cabinet front) right of the door whose mask
+    reaches over the strip its free edge sweeps (x 145-189 of the door's 128-189 at the start, 128-154 at the
+    end): flow of the door inside it."""
+    mask = np.zeros((H, W), dtype=bool)
+    mask[100:190, 145:215] = True
+    plane = Plane.from_point_normal(np.array([0.3, 0.1, 2.4]), np.array([0.0, 0.0, -1.0]))
+    return [frame + [FrameDetection(frame_index=k, box_xyxy_px=(145.0, 100.0, 215.0, 190.0), score=0.6,
+                                    kind="rotation", mask=mask_to_rle(mask), plane_normal=plane.normal,
+                                    plane_offset_m=plane.offset_m,
+                                    rotation_axis=line_params_from_points(np.array([145.0, 100.0]),
+                                                                          np.array([145.0, 190.0]),
+                                                                          np.array([180.0, 145.0])))]
+            for k, frame in enumerate(detections)]
+
+
+def test_a_still_neighbour_moved_only_by_a_turning_doors_pixels_is_dropped(small_camera: Camera) -> None:
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    both = _with_static_neighbour(detections)
+    flow = _video_flow(frames, both)
+    cfg = dataclasses.replace(ArticulationConfig(), motion_tracks=dataclasses.replace(
+        ArticulationConfig().motion_tracks, enabled=False))
+    out = articulate_video(both, small_camera, cfg, timestamps_s=TIMES, flow=flow)
+    assert len(out.tracks) == 2
+    (door,) = out.articulations  # the neighbour's flow, with the door's box hidden, is still
+    assert door.kind == "rotation" and out.tracks[door.track_id].detection_indices[0] == 0
+    shown = dataclasses.replace(cfg, hide_stronger_parts=False)
+    assert len(articulate_video(both, small_camera, shown, timestamps_s=TIMES, flow=flow).articulations) == 2

@@ -55,6 +55,10 @@ class ArticulationConfig:
             tests, not by the gap (at 1 s, itaco_cabinet_door2's two windows, exactly 1.0 s apart, sat at the
             limit; 2 s changed no scored result on the dev videos and dropped three motion-region duplicates of
             parts already reported, benchmarks/RESULTS.md).
+        hide_stronger_parts: flow method: each detector track is explained again where more confident
+            articulations move at the same time, with their parts' boxes hidden like people, and dropped when it
+            no longer moves (``articulate.video._apart_from_stronger``: flow bleeds across a moving part's outline
+            into whatever borders it).
         tracker: settings of the tracking stage (used by :func:`arti3d.articulate.articulate_video`).
         num_hypotheses: reference frames drawn per track (spec section 5.2: 5).
         seed: seed of the reference-frame draw; combined with the track id, so a track's result does not
@@ -131,6 +135,7 @@ class ArticulationConfig:
     motion_tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(iou_min=0.2, min_track_frames=5))
     duplicate_iou_min: float = 0.3
     fragment_gap_s: float = 2.0
+    hide_stronger_parts: bool = True
     fragment_axis_deg: float = 30.0
     fragment_inside_min: float = 0.5
     tracker: TrackerConfig = field(default_factory=TrackerConfig)

@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -112,6 +114,80 @@ def _rescore(detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Tr
             if (pos, j) not in explained:
                 frame_dets[j] = dataclasses.replace(det, score=det.score * config.unexplained_score_factor)
     return tuple(tuple(frame_dets) for frame_dets in out)
+
+
+class _PartsHidden(Sequence[NDArray[np.bool_] | None]):
+    """Per-analysed-frame occluders with boxes added (built when a frame is asked for): the pixels of the parts
+    that more confident articulations move there, hidden from another track's fit like a person's."""
+
+    def __init__(self, base: Sequence[NDArray[np.bool_] | None] | None, count: int, height: int, width: int,
+                 boxes_at: dict[int, list[tuple[float, float, float, float]]]) -> None:
+        self._base, self._count, self._shape, self._boxes = base, count, (height, width), boxes_at
+
+    def __len__(self) -> int:
+        return self._count
+
+    @overload
+    def __getitem__(self, index: int) -> NDArray[np.bool_] | None: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[NDArray[np.bool_] | None]: ...
+
+    def __getitem__(self, index: int | slice) -> NDArray[np.bool_] | None | Sequence[NDArray[np.bool_] | None]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(self._count))]
+        base = None if self._base is None else self._base[index]
+        boxes = self._boxes.get(index)
+        if not boxes:
+            return base
+        out = np.zeros(self._shape, dtype=bool) if base is None else np.array(base, dtype=bool)
+        for x1, y1, x2, y2 in boxes:
+            out[max(0, math.floor(y1)):max(0, math.ceil(y2)), max(0, math.floor(x1)):max(0, math.ceil(x2))] = True
+        return out
+
+
+def _apart_from_stronger(articulations: Sequence[Articulation], tracks: Sequence[Track],
+                         detections: Sequence[Sequence[FrameDetection]], frame_positions: dict[int, int],
+                         span_frames: NDArray[np.int64], camera: Camera, cfg: ArticulationConfig,
+                         occluders: Sequence[NDArray[np.bool_] | None] | None,
+                         timestamps_s: Sequence[float] | None, flow: PairSource, axes_at: AxesAt | None,
+                         hands_at: HandsAt | None, nested_min: float = 0.5) -> list[Articulation]:
+    """The detector tracks' flow articulations, each (most confident first) explained again where more confident
+    ones move at the same time, with their parts' boxes (``part_boxes_px``) over their moving windows hidden like
+    people: dense flow bleeds across a moving part's outline into whatever borders it (a table top under a
+    microwave door that swings over its edge), as it does across an arm's. Only other parts are hidden: not one
+    whose box (median over its moving window, ``_part_box``) lies ``nested_min`` or more inside the track's, or
+    the track's inside it (the same part found twice, or a part within a part: ``one_per_part`` decides those). A
+    track that no longer moves is dropped; one that still does keeps its new fit. Returned in the input's
+    order."""
+    by_id = {t.track_id: t for t in tracks}
+    box_of = {a.track_id: _part_box(a, by_id[a.track_id], detections, frame_positions) for a in articulations}
+    kept: list[Articulation] = []
+    for art in sorted(articulations, key=lambda a: -a.confidence):
+        boxes_at: dict[int, list[tuple[float, float, float, float]]] = {}
+        mine = box_of[art.track_id]
+        for other in kept:
+            theirs = box_of[other.track_id]
+            if other.part_boxes_px is None or other.moving_frames is None or not _windows_overlap(
+                    other.moving_frames, art.moving_frames) or max(
+                    _inside_share(mine, theirs), _inside_share(theirs, mine)) >= nested_min:
+                continue  # not at the same time, or the same part (or one inside the other): one_per_part's
+            lo, hi = other.moving_frames
+            for frame, box in zip(other.frames, other.part_boxes_px, strict=True):
+                if box is not None and lo <= frame <= hi and frame in frame_positions:
+                    boxes_at.setdefault(frame_positions[frame], []).append(box)
+        if boxes_at:
+            hidden = _PartsHidden(occluders, len(detections), camera.height, camera.width, boxes_at)
+            again = _explain(by_id[art.track_id], detections, frame_positions, span_frames, camera, cfg, hidden,
+                             timestamps_s, flow, "flow", axes_at=axes_at, hands_at=hands_at)
+            if again is None:
+                _LOG.debug("track %d: still once the parts of more confident articulations are hidden; dropped",
+                           art.track_id)
+                continue
+            art = again
+        kept.append(art)
+    order = {a.track_id: i for i, a in enumerate(articulations)}
+    return sorted(kept, key=lambda a: order[a.track_id])
 
 
 def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame_positions: dict[int, int],
@@ -489,6 +565,9 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
                        flow if use_flow else None, method, axes_at=axes_at, hands_at=hands_at)
         if art is not None:
             articulations.append(art)
+    if use_flow and flow is not None and cfg.hide_stronger_parts and len(articulations) > 1:
+        articulations = _apart_from_stronger(articulations, tracks, detections, frame_positions, span_frames,
+                                             camera, cfg, occluders, timestamps_s, flow, axes_at, hands_at)
     if use_flow and flow is not None and cfg.motion_tracks.enabled:
         by_id = {t.track_id: t for t in tracks}
         boxes: dict[int, tuple[float, float, float, float] | None] = {
