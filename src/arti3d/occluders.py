@@ -19,18 +19,19 @@ graph is created, runs or closes, :func:`arti3d.io.native_stderr.native_logs_qui
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from types import ModuleType, TracebackType
-from typing import Any, Literal, Self
+from typing import Any, Literal, Self, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.io.native_stderr import native_logs_quiet
 
-__all__ = ["MEDIAPIPE_INSTALL_HINT", "HandFinder", "HandFinderConfig", "HandsOnFrames", "PersonSegmenter",
-           "PersonSegmenterConfig", "import_mediapipe_solutions"]
+__all__ = ["MEDIAPIPE_INSTALL_HINT", "HandFinder", "HandFinderConfig", "HandsOnFrames", "PackedMasks",
+           "PersonSegmenter", "PersonSegmenterConfig", "import_mediapipe_solutions"]
 
 #: What to run when mediapipe is missing.
 MEDIAPIPE_INSTALL_HINT = ("install the 'person' extra: pip install 'arti3d[person]' && "
@@ -141,6 +142,67 @@ class PersonSegmenter(_MediapipeGraph):
         """Masks of several frames, in order."""
         return [self(rgb) for rgb in frames]
 
+
+
+class PackedMasks(Sequence[NDArray[np.bool_] | None]):
+    """Per-frame bool masks (or None) kept bit-packed, 8 pixels a byte: ``masks[i]`` unpacks frame ``i``.
+
+    A video's person masks at the working size are a dense bool image per analysed frame (1.2 MB at 1280x960:
+    320 MB for 261 frames, 2 GB for a minute at 30 fps); packed they take an eighth of that. Unpacking one takes
+    0.14 ms at 1280x960; the last ``recent`` unpacked frames are kept (a track's fit asks for the same frame
+    several times in a row), so the arrays given out are read-only.
+    """
+
+    def __init__(self, masks: Iterable[NDArray[np.bool_] | None] = (), recent: int = 8) -> None:
+        self._packed: list[tuple[NDArray[np.uint8], tuple[int, int]] | None] = []
+        self._recent: OrderedDict[int, NDArray[np.bool_]] = OrderedDict()
+        self._keep = max(0, int(recent))
+        for mask in masks:
+            self.append(mask)
+
+    def append(self, mask: NDArray[np.bool_] | None) -> None:
+        """Add the next frame's mask ((H, W) bool, or None where no one looked)."""
+        if mask is None:
+            self._packed.append(None)
+            return
+        m = np.asarray(mask, dtype=bool)
+        if m.ndim != 2:
+            raise ValueError(f"PackedMasks: a mask must be (H, W). Got shape {m.shape}")
+        self._packed.append((np.packbits(m, axis=None), (int(m.shape[0]), int(m.shape[1]))))
+
+    def __len__(self) -> int:
+        return len(self._packed)
+
+    @overload
+    def __getitem__(self, index: int) -> NDArray[np.bool_] | None: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[NDArray[np.bool_] | None]: ...
+
+    def __getitem__(self, index: int | slice) -> NDArray[np.bool_] | None | list[NDArray[np.bool_] | None]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self._packed)))]
+        item = self._packed[index]
+        if item is None:
+            return None
+        key = index % len(self._packed)
+        mask = self._recent.get(key)
+        if mask is None:
+            bits, (h, w) = item
+            mask = np.unpackbits(bits, count=h * w).reshape(h, w).astype(bool)
+            mask.setflags(write=False)
+            if self._keep:
+                self._recent[key] = mask
+                if len(self._recent) > self._keep:
+                    self._recent.popitem(last=False)
+        else:
+            self._recent.move_to_end(key)
+        return mask
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the packed masks."""
+        return sum(item[0].nbytes for item in self._packed if item is not None)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

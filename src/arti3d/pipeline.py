@@ -46,7 +46,7 @@ from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.output_folder import check_output_folder, staged_output
 from arti3d.io.video import open_video
 from arti3d.motion_evidence import VideoScoreConfig, video_scores, with_video_scores
-from arti3d.occluders import HandFinder, HandsOnFrames, PersonSegmenter
+from arti3d.occluders import HandFinder, HandsOnFrames, PackedMasks, PersonSegmenter
 from arti3d.results import Articulation, FrameDetection, VideoInfo, VideoResult
 from arti3d.upright import SceneAxes, UprightConfig
 
@@ -494,10 +494,10 @@ def _moving_things(detections: Sequence[Sequence[FrameDetection]], occluders: Se
 
 
 def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, st: StageTimes, progress: bool
-                   ) -> tuple[list[list[FrameDetection]], list[NDArray[np.bool_] | None] | None, list[int],
+                   ) -> tuple[list[list[FrameDetection]], PackedMasks | None, list[int],
                               list[float], _JpegFrames]:
     detections: list[list[FrameDetection]] = []
-    occluders: list[NDArray[np.bool_] | None] | None = [] if segmenter is not None else None
+    occluders = PackedMasks() if segmenter is not None else None  # a dense mask per frame would be 8x larger
     indices: list[int] = []
     stamps: list[float] = []
     store = _JpegFrames()
@@ -510,7 +510,8 @@ def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, s
         st.detect_s += time.perf_counter() - t
         if segmenter is not None and occluders is not None:
             t = time.perf_counter()
-            occluders.extend(segmenter(frame) for frame in batch)
+            for frame in batch:
+                occluders.append(segmenter(frame))
             st.person_s += time.perf_counter() - t
         batch.clear()
         batch_idx.clear()

@@ -14,6 +14,7 @@ from arti3d.io import read_image
 from arti3d.occluders import (
     HandFinder,
     HandFinderConfig,
+    PackedMasks,
     PersonSegmenter,
     PersonSegmenterConfig,
     import_mediapipe_solutions,
@@ -96,3 +97,25 @@ def test_hand_finder_config_and_input_checks(hand_finder: HandFinder) -> None:
             HandFinderConfig(**kwargs)
     with pytest.raises(ValueError, match="RGB uint8"):
         hand_finder(np.zeros((10, 10), np.uint8))
+
+
+def test_packed_masks_give_back_each_frames_mask_in_an_eighth_of_the_memory() -> None:
+    rng = np.random.default_rng(0)
+    masks = [rng.random((37, 51)) > 0.6, None, np.zeros((37, 51), dtype=bool), rng.random((37, 51)) > 0.1]
+    packed = PackedMasks(masks)
+    assert len(packed) == 4 and packed[1] is None and packed[-1] is not None
+    for k in (0, 2, 3):
+        got = packed[k]
+        assert got is not None and got.dtype == bool and np.array_equal(got, masks[k])
+    assert [m is None for m in packed[1:3]] == [True, False]
+    assert [m is None for m in packed] == [False, True, False, False]  # iterates like the list it replaces
+    assert packed.nbytes == 3 * ((37 * 51 + 7) // 8)  # 1 bit a pixel, against 1 byte a pixel for the dense masks
+    got = packed[0]
+    assert got is not None and not got.flags.writeable  # recent frames are kept: nobody may change them
+    with pytest.raises(ValueError, match="read-only"):
+        got[:] = False
+    assert packed[0] is got and np.array_equal(PackedMasks(masks, recent=0)[0], masks[0])
+    with pytest.raises(ValueError, match=r"must be \(H, W\)"):
+        packed.append(np.zeros((2, 3, 1), dtype=bool))
+    with pytest.raises(IndexError):
+        packed[4]
