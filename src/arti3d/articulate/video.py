@@ -6,11 +6,13 @@ their data but have their score multiplied by ``unexplained_score_factor`` (spec
 Detections of explained tracks optionally get the 2D axis re-projected from the 3D axis.
 
 With the flow method (``config.method == "flow"`` and a flow given), each track is explained by the flow of its
-pixels (``flow_track.py``) and its moving window is where that flow moves and its fitted values change. Then
-moving regions the detector missed become motion tracks (``motion_tracks.py``), explained the same way
-(``source="motion"``, confidence x ``MotionTrackConfig.confidence_factor``). A motion articulation that
-contradicts a detector track's articulation (the other type, at the same time, over the same part) is dropped.
-Finally ``one_per_part`` keeps one articulation per moving part.
+pixels (``flow_track.py``) and its moving window is where that flow moves and its fitted values change; a track
+that moves at the same time as a more confident articulation of another part is explained again with that part's
+boxes hidden (``ArticulationConfig.hide_stronger_parts``: flow bleeds across a moving outline). Then moving regions
+the detector missed become motion tracks (``motion_tracks.py``), explained the same way (``source="motion"``,
+confidence x ``MotionTrackConfig.confidence_factor``). A motion articulation that contradicts a detector track's
+articulation (the other type, at the same time, over the same part) is dropped. Finally ``one_per_part`` keeps one
+articulation per moving part.
 """
 
 from __future__ import annotations
@@ -171,7 +173,7 @@ def _apart_from_stronger(articulations: Sequence[Articulation], tracks: Sequence
             if other.part_boxes_px is None or other.moving_frames is None or not _windows_overlap(
                     other.moving_frames, art.moving_frames) or max(
                     _inside_share(mine, theirs), _inside_share(theirs, mine)) >= nested_min:
-                continue  # not at the same time, or the same part (or one inside the other): one_per_part's
+                continue  # not at the same time, or the same part (or one inside the other): one_per_part decides
             lo, hi = other.moving_frames
             for frame, box in zip(other.frames, other.part_boxes_px, strict=True):
                 if box is not None and lo <= frame <= hi and frame in frame_positions:
