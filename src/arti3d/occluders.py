@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from arti3d.io.native_stderr import native_logs_quiet
 
-__all__ = ["MEDIAPIPE_INSTALL_HINT", "HandFinder", "HandFinderConfig", "HandsOnFrames", "PackedMasks",
+__all__ = ["MEDIAPIPE_INSTALL_HINT", "FrameMasks", "HandFinder", "HandFinderConfig", "HandsOnFrames", "PackedMasks",
            "PersonSegmenter", "PersonSegmenterConfig", "import_mediapipe_solutions"]
 
 #: What to run when mediapipe is missing.
@@ -144,7 +144,33 @@ class PersonSegmenter(_MediapipeGraph):
 
 
 
-class PackedMasks(Sequence[NDArray[np.bool_] | None]):
+class FrameMasks(Sequence[NDArray[np.bool_] | None]):
+    """Per-analysed-frame bool masks (or None), each made when it is asked for: what the stages take as
+    ``occluders``. Subclasses give ``__len__`` and ``_mask(i)`` for ``0 <= i < len``; indexing (negative indices,
+    slices) is done here."""
+
+    def __len__(self) -> int:
+        raise NotImplementedError
+
+    def _mask(self, index: int) -> NDArray[np.bool_] | None:
+        raise NotImplementedError
+
+    @overload
+    def __getitem__(self, index: int) -> NDArray[np.bool_] | None: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[NDArray[np.bool_] | None]: ...
+
+    def __getitem__(self, index: int | slice) -> NDArray[np.bool_] | None | list[NDArray[np.bool_] | None]:
+        count = len(self)
+        if isinstance(index, slice):
+            return [self._mask(i) for i in range(*index.indices(count))]
+        if not -count <= index < count:
+            raise IndexError(f"{type(self).__name__} index {index} out of range ({count} frames)")
+        return self._mask(index % count)
+
+
+class PackedMasks(FrameMasks):
     """Per-frame bool masks (or None) kept bit-packed, 8 pixels a byte: ``masks[i]`` unpacks frame ``i``.
 
     A video's person masks at the working size are a dense bool image per analysed frame (1.2 MB at 1280x960:
@@ -173,30 +199,21 @@ class PackedMasks(Sequence[NDArray[np.bool_] | None]):
     def __len__(self) -> int:
         return len(self._packed)
 
-    @overload
-    def __getitem__(self, index: int) -> NDArray[np.bool_] | None: ...
-
-    @overload
-    def __getitem__(self, index: slice) -> list[NDArray[np.bool_] | None]: ...
-
-    def __getitem__(self, index: int | slice) -> NDArray[np.bool_] | None | list[NDArray[np.bool_] | None]:
-        if isinstance(index, slice):
-            return [self[i] for i in range(*index.indices(len(self._packed)))]
+    def _mask(self, index: int) -> NDArray[np.bool_] | None:
         item = self._packed[index]
         if item is None:
             return None
-        key = index % len(self._packed)
-        mask = self._recent.get(key)
+        mask = self._recent.get(index)
         if mask is None:
             bits, (h, w) = item
             mask = np.unpackbits(bits, count=h * w).reshape(h, w).astype(bool)
             mask.setflags(write=False)
             if self._keep:
-                self._recent[key] = mask
+                self._recent[index] = mask
                 if len(self._recent) > self._keep:
                     self._recent.popitem(last=False)
         else:
-            self._recent.move_to_end(key)
+            self._recent.move_to_end(index)
         return mask
 
     @property

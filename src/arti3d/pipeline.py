@@ -41,6 +41,7 @@ from arti3d.export import WRITERS, skip_reasons
 from arti3d.export.overlay_video import overlay_size
 from arti3d.flow import FlowConfig, VideoFlow
 from arti3d.geometry.axis2d import rescale_line
+from arti3d.geometry.boxes import fill_boxes
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import mask_to_rle, resize_mask, rle_to_mask
 from arti3d.io.output_folder import check_output_folder, staged_output
@@ -481,14 +482,14 @@ def _moving_things(detections: Sequence[Sequence[FrameDetection]], occluders: Se
     of the camera homography of the flow stage."""
 
     def exclude(i: int) -> NDArray[np.bool_]:
-        mask = np.zeros((height, width), dtype=bool) if occluders is None or occluders[i] is None \
-            else np.array(occluders[i], dtype=bool)
+        people = None if occluders is None else occluders[i]
+        mask = np.zeros((height, width), dtype=bool) if people is None else np.array(people, dtype=bool)
+        grown = []
         for det in detections[i]:
             x1, y1, x2, y2 = det.box_xyxy_px
             px, py = 0.1 * (x2 - x1), 0.1 * (y2 - y1)
-            rows = slice(max(0, int(y1 - py)), max(0, math.ceil(y2 + py)))
-            mask[rows, max(0, int(x1 - px)):max(0, math.ceil(x2 + px))] = True
-        return mask
+            grown.append((x1 - px, y1 - py, x2 + px, y2 + py))
+        return fill_boxes(mask, grown)
 
     return exclude
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis.extra.numpy import arrays
 
-from arti3d.geometry.boxes import box_area, box_center, box_iou, mask_to_box
+from arti3d.geometry.boxes import box_area, box_center, box_iou, fill_boxes, mask_to_box
 from arti3d.geometry.masks import (
     Rle,
     mask_iou,
@@ -114,3 +114,14 @@ def test_simplified_outline_keeps_a_square_and_caps_a_disc() -> None:
     capped = simplified_outline(disc, 0.1, max_vertices=12)
     assert fine is not None and capped is not None and len(fine) > 12 >= len(capped) >= 3
     assert simplified_outline(np.zeros((8, 8), dtype=bool), 0.75) is None
+
+
+def test_fill_boxes_sets_every_pixel_a_box_touches_clipped_to_the_image() -> None:
+    mask = np.zeros((6, 8), dtype=bool)
+    out = fill_boxes(mask, [(1.5, 0.2, 3.0, 2.0), (-2.0, 4.5, 0.5, 9.0)])
+    assert out is mask  # in place
+    expected = np.zeros((6, 8), dtype=bool)
+    expected[0:2, 1:3] = True  # columns 1-2, rows 0-1
+    expected[4:6, 0:1] = True  # cut by the left and bottom edges
+    assert np.array_equal(mask, expected)
+    assert mask_to_box(fill_boxes(np.zeros((6, 8), dtype=bool), [(2.0, 1.0, 5.0, 4.0)])) == (2.0, 1.0, 5.0, 4.0)

@@ -19,11 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,9 +35,10 @@ from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
-from arti3d.geometry.boxes import box_area, box_iou
+from arti3d.geometry.boxes import box_area, box_iou, fill_boxes
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import simplified_outline
+from arti3d.occluders import FrameMasks
 from arti3d.results import Articulation, ArticulationMethod, FrameDetection, Track
 from arti3d.track import build_tracks, detection_frame_indices
 
@@ -118,7 +117,7 @@ def _rescore(detections: Sequence[Sequence[FrameDetection]], tracks: Sequence[Tr
     return tuple(tuple(frame_dets) for frame_dets in out)
 
 
-class _PartsHidden(Sequence[NDArray[np.bool_] | None]):
+class _PartsHidden(FrameMasks):
     """Per-analysed-frame occluders with boxes added (built when a frame is asked for): the pixels of the parts
     that more confident articulations move there, hidden from another track's fit like a person's."""
 
@@ -129,23 +128,12 @@ class _PartsHidden(Sequence[NDArray[np.bool_] | None]):
     def __len__(self) -> int:
         return self._count
 
-    @overload
-    def __getitem__(self, index: int) -> NDArray[np.bool_] | None: ...
-
-    @overload
-    def __getitem__(self, index: slice) -> Sequence[NDArray[np.bool_] | None]: ...
-
-    def __getitem__(self, index: int | slice) -> NDArray[np.bool_] | None | Sequence[NDArray[np.bool_] | None]:
-        if isinstance(index, slice):
-            return [self[i] for i in range(*index.indices(self._count))]
+    def _mask(self, index: int) -> NDArray[np.bool_] | None:
         base = None if self._base is None else self._base[index]
         boxes = self._boxes.get(index)
         if not boxes:
             return base
-        out = np.zeros(self._shape, dtype=bool) if base is None else np.array(base, dtype=bool)
-        for x1, y1, x2, y2 in boxes:
-            out[max(0, math.floor(y1)):max(0, math.ceil(y2)), max(0, math.floor(x1)):max(0, math.ceil(x2))] = True
-        return out
+        return fill_boxes(np.zeros(self._shape, dtype=bool) if base is None else np.array(base, dtype=bool), boxes)
 
 
 def _apart_from_stronger(articulations: Sequence[Articulation], tracks: Sequence[Track],

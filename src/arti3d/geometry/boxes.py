@@ -6,10 +6,13 @@ its leftmost pixel to the right edge of its rightmost one (torchvision's ``masks
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["box_area", "box_center", "box_iou", "mask_to_box"]
+__all__ = ["box_area", "box_center", "box_iou", "fill_boxes", "mask_to_box"]
 
 
 def _boxes(b: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -56,3 +59,11 @@ def mask_to_box(mask: ArrayLike) -> tuple[float, float, float, float] | None:
     if cols.size == 0:
         return None
     return (float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1))
+
+
+def fill_boxes(mask: NDArray[np.bool_], boxes: Iterable[tuple[float, float, float, float]]) -> NDArray[np.bool_]:
+    """``mask`` (H, W) with the pixels of each xyxy box set, in place: columns ``floor(x1) .. ceil(x2)`` and rows
+    ``floor(y1) .. ceil(y2)`` (exclusive ends, every pixel the box touches), clipped to the image; returns it."""
+    for x1, y1, x2, y2 in boxes:
+        mask[max(0, math.floor(y1)):max(0, math.ceil(y2)), max(0, math.floor(x1)):max(0, math.ceil(x2))] = True
+    return mask
