@@ -235,6 +235,11 @@ class VideoFlow:
         later = self._times[i + 1:]
         return i + 1 + int(np.argmin(np.abs(later - (self._times[i] + self.config.gap_s))))
 
+    def grey(self, i: int) -> tuple[NDArray[np.uint8], float]:
+        """The grey analysis image of analysed frame ``i`` (what the flow is computed on) and its scale (analysis
+        pixels per working pixel); the last 8 are kept."""
+        return self._grey_frame(i)
+
     def _grey_frame(self, i: int) -> tuple[NDArray[np.uint8], float]:
         """Grey analysis image of frame ``i`` and its scale (analysis pixels per working pixel)."""
         if i in self._grey:

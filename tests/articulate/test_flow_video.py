@@ -117,7 +117,9 @@ def test_turning_door_is_one_rotation_about_its_hinge(small_camera: Camera) -> N
     # the window is where the flow moves and the fitted angle changes: the angle's window ends at the first frame
     # at the end value (the median of the last three values), two frames before the clip's end on this ramp
     assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] >= N - 3
-    assert flow.stats.pairs == N - 1  # one flow per frame, shared by the fit and the motion candidates
+    # one flow per frame, shared by the fit and the motion candidates, and two more for each explained track (the
+    # detector's and a motion region's) by the stroke check: its direct pair and the last, shorter hop of its chain
+    assert flow.stats.pairs == N - 1 + 2 * 2
     # the explained detections get the 2D axis re-projected from the 3D one: now near vertical, (sin t, cos t) ~ (0, 1)
     for frame in out.detections:
         assert frame[0].score == 0.9
@@ -379,7 +381,9 @@ def test_a_jolt_shorter_than_a_hands_stroke_is_no_articulation(small_camera: Cam
     flow = _video_flow(frames, detections)
     cfg = ArticulationConfig()
     assert articulate_video(detections, small_camera, cfg, timestamps_s=TIMES, flow=flow).articulations == ()
-    quick = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, min_moving_s=0.0))
+    # the fit follows 7.6 of the jump's 30 deg (its pairs straddle it), so the stroke check, which sees the door's
+    # pixels move 3.1 px of the image's 320, would drop it as well: it is off here, so that the duration rule is tested
+    quick = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, min_moving_s=0.0, min_stroke_frac=0.0))
     (art,) = articulate_video(detections, small_camera, quick, timestamps_s=TIMES, flow=flow).articulations
     assert art.kind == "rotation" and art.moving_frames is not None
     assert TIMES[art.moving_frames[1]] - TIMES[art.moving_frames[0]] < cfg.flow.min_moving_s
@@ -695,5 +699,8 @@ def test_a_still_neighbour_moved_only_by_a_turning_doors_pixels_is_dropped(small
     assert len(out.tracks) == 2
     (door,) = out.articulations  # the neighbour's flow, with the door's box hidden, is still
     assert door.kind == "rotation" and out.tracks[door.track_id].detection_indices[0] == 0
-    shown = dataclasses.replace(cfg, hide_stronger_parts=False)
+    # without the rule the neighbour is articulated, unless the stroke check drops it as well (its pixels moved
+    # 2.6 px of the image's 320 between its extreme fitted states): that check is off here, to test the rule alone
+    shown = dataclasses.replace(cfg, hide_stronger_parts=False,
+                                flow=dataclasses.replace(cfg.flow, min_stroke_frac=0.0))
     assert len(articulate_video(both, small_camera, shown, timestamps_s=TIMES, flow=flow).articulations) == 2

@@ -63,6 +63,10 @@ class PairSource(Protocol):
         """The flow from ``i`` to ``j``."""
         ...
 
+    def grey(self, i: int) -> tuple[NDArray[np.uint8], float]:
+        """The grey image the flow of ``i`` is computed on, and its pixels per working pixel."""
+        ...
+
 
 class PairFlowLike(Protocol):
     """One pair's flow (``arti3d.flow.PairFlow``): raw and camera-compensated displacements, working pixels."""
@@ -144,6 +148,10 @@ class FlowTrackConfig:
         min_moving_s: ... and last at least this many seconds: a hand opens or closes a part over a third of a
             second or more (the quickest stroke on the real dev set, d3dhoi_oven's door, takes 0.4 s), while a
             tracker's flicker or a jolt moves a few frames (at 30 fps three frames are 0.07 s).
+        min_stroke_frac: least displacement of the part's pixels between its lowest and highest fitted state as
+            one direct flow pair between those two frames sees it (``articulate.stroke_check``), as a share of the
+            image's longer side; below it the pair-by-pair motion is a sum of biases (parallax under a hand-held
+            camera) and no articulation is reported. 0 turns the check off.
         evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
@@ -222,6 +230,7 @@ class FlowTrackConfig:
     min_explained: float = 0.1
     min_moving_pairs: int = 3
     min_moving_s: float = 0.25
+    min_stroke_frac: float = 0.01
     evidence_pairs: float = 10.0
     mask_weight: float = 1.0
     still_edge_weight: float = 1.0
@@ -262,6 +271,8 @@ class FlowTrackConfig:
                              f"degrees. Got {self.view_turns_deg}")
         if not (math.isfinite(self.min_moving_s) and self.min_moving_s >= 0):
             raise ValueError(f"FlowTrackConfig.min_moving_s must be >= 0 seconds. Got {self.min_moving_s}")
+        if not 0.0 <= self.min_stroke_frac < 1.0:
+            raise ValueError(f"FlowTrackConfig.min_stroke_frac must be in [0, 1). Got {self.min_stroke_frac}")
         if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):
             raise ValueError("FlowTrackConfig.vertical_slide_deg must be in [0, 90) degrees. "
                              f"Got {self.vertical_slide_deg}")

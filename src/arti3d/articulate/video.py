@@ -33,6 +33,7 @@ from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow
 from arti3d.articulate.motion_tracks import motion_detections
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
+from arti3d.articulate.stroke_check import observed_stroke
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
 from arti3d.geometry.boxes import box_area, box_iou, fill_boxes
@@ -233,6 +234,14 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
                        cfg.flow.min_moving_s, window[0], window[1])
             return None
         art = dataclasses.replace(art, moving_frames=window)
+        if cfg.flow.min_stroke_frac > 0 and flow is not None:
+            mask = _reference_mask(art, track, detections, frame_positions)
+            seen = None if mask is None else observed_stroke(art, mask, flow, camera, span_frames)
+            if seen is not None and seen.observed_frac < cfg.flow.min_stroke_frac:
+                _LOG.debug("track %d: from frame %d to %d its pixels moved %.1f px (the fit says %.1f): under %.1f %% "
+                           "of the image; no articulation", track.track_id, seen.first_frame, seen.last_frame,
+                           seen.observed_px, seen.predicted_px, 100 * cfg.flow.min_stroke_frac)
+                return None
     if stillness is not None:
         art = dataclasses.replace(art, fit=dataclasses.replace(art.fit, hinge_stillness=stillness))
     if room is not None:
@@ -285,15 +294,23 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
     return out
 
 
-def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequence[FrameDetection]],
-                       frame_positions: dict[int, int]) -> tuple[tuple[float, float], ...] | None:
-    """The outline polygon of a motion track's record at the articulation's reference frame (largest outer
-    polygon, simplified to 1 px), or None when the track has no record there."""
+def _reference_mask(art: Articulation, track: Track, records: Sequence[Sequence[FrameDetection]],
+                    frame_positions: dict[int, int]) -> NDArray[np.bool_] | None:
+    """The mask of the track's detection (or record) at the articulation's reference frame, or None when the track
+    has none there."""
     if art.reference_frame not in track.frames:
         return None
     j = track.detection_indices[track.frames.index(art.reference_frame)]
     mask = records[frame_positions[art.reference_frame]][j].mask
-    simple = None if mask is None else simplified_outline(mask.decode(), 1.0)
+    return None if mask is None else mask.decode()
+
+
+def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequence[FrameDetection]],
+                       frame_positions: dict[int, int]) -> tuple[tuple[float, float], ...] | None:
+    """The outline polygon of a motion track's record at the articulation's reference frame (largest outer
+    polygon, simplified to 1 px), or None when the track has no record there."""
+    mask = _reference_mask(art, track, records, frame_positions)
+    simple = None if mask is None else simplified_outline(mask, 1.0)
     return None if simple is None else tuple((float(u), float(v)) for u, v in simple)
 
 
