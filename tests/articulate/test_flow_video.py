@@ -427,6 +427,21 @@ def test_of_two_articulations_of_one_part_the_more_confident_is_kept() -> None:
     assert one_per_part([detector, motion], {0: PART, 1: SAME_PART}, iou_min=0.6) == [detector, motion]
 
 
+#: A lower share of PART boxed on its own, reaching below it (IoU 0.23 with PART, 0.8 of it inside PART).
+LOWER_HALF = (110.0, 140.0, 170.0, 215.0)
+
+
+def test_a_part_boxed_twice_by_the_detector_is_one_articulation() -> None:
+    whole, half = _articulation(0, 0.9, (0, 12)), _articulation(1, 0.4, (5, 19))
+    boxes = {0: PART, 1: LOWER_HALF}
+    assert one_per_part([whole, half], boxes, iou_min=0.3) == [whole, half]  # the IoU alone keeps both
+    assert one_per_part([whole, half], boxes, iou_min=0.3, inside_min=0.7) == [whole]
+    assert one_per_part([whole, half], boxes, iou_min=0.3, inside_min=0.85) == [whole, half]
+    # a moving region inside a detected part is the IoU's to decide: its box is only the part's moving share
+    region = dataclasses.replace(half, source="motion")
+    assert one_per_part([whole, region], boxes, iou_min=0.3, inside_min=0.7) == [whole, region]
+
+
 @pytest.mark.parametrize(("moving", "boxes"), [
     (((0, 8), (10, 19)), (PART, SAME_PART)),  # one part moving twice: open, then close again later
     (((0, 12), (5, 19)), (PART, ELSEWHERE)),  # two parts moving at once

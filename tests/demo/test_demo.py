@@ -66,6 +66,8 @@ def test_the_demo_seed_is_the_first_that_meets_the_criterion(tmp_path: Path) -> 
         summary = generate_clip(replace(demo_synth_config(), write_video=False), seed=seed, outdir=tmp_path / str(seed))
         ok, reason = demo_clip_criterion(VideoResult.load(summary.path / "gt.json"))
         assert ok == (seed == DEMO_SEED), (seed, reason)
+        if seed == 0:  # a laptop lid seen from behind, closing 44 deg mostly in depth: its pixels move 2.0 %
+            assert reason.startswith("its pixels move 2.0 % of the image"), reason
 
 
 def test_tolerances_are_the_evaluation_thresholds() -> None:

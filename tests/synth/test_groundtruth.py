@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from arti3d.articulate.config import ArticulationConfig
 from arti3d.geometry.boxes import mask_to_box
 from arti3d.geometry.motion import rotation_matrices
 from arti3d.geometry.plane import Plane
@@ -144,9 +145,14 @@ def test_articulation_record_is_complete(synth_dir, name):
     assert art.moving_frames is not None
     first, last = art.moving_frames
     values = np.asarray(art.values_deg_or_m)
-    assert np.ptp(values) > 0 and values[first] != values[min(first + 1, n - 1)]
-    # Outside the moving span the part rests (steps below 1e-9 rad or m do not count as motion).
-    assert np.allclose(values[:first], values[first], atol=1e-6) and np.allclose(values[last:], values[last], atol=1e-6)
+    # The moving span follows the fitted articulations' rule: outside it the part is within max(2 deg or 1 cm, 5 % of
+    # its range) of where it starts (ends), and the frame after its first is past that.
+    rules = ArticulationConfig()
+    tol = max(rules.moving_tolerance_deg if art.kind == "rotation" else rules.moving_tolerance_m,
+              rules.moving_range_fraction * float(np.ptp(values)))
+    start, end = float(np.median(values[:3])), float(np.median(values[-3:]))
+    assert np.ptp(values) > tol and abs(values[first + 1] - start) > tol
+    assert np.all(np.abs(values[:first + 1] - start) <= tol) and np.all(np.abs(values[last:] - end) <= tol)
     assert min(values) >= -1e-12  # opening is measured from the closed state
     assert res.config["positive"] is True and res.config["plan"]["draws"]["category"] == res.config["category"]
     assert all(len(frame) == 1 and frame[0].score == 1.0 for frame in res.detections)

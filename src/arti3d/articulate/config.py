@@ -42,6 +42,12 @@ class ArticulationConfig:
             are linked at a lower IoU and shorter tracks are kept).
         duplicate_iou_min: of two articulations whose moving windows overlap and whose parts' boxes overlap by
             more than this IoU, only the more confident is kept (``articulate.video.one_per_part``; flow method).
+        duplicate_inside_min: ... or, both being detector tracks, where the smaller of the two boxes lies at least this
+            share inside the larger: the detector boxed a part twice, whole and its lower half (a dishwasher door
+            under a reaching arm, the demo's generated clip: IoU 0.30, 0.73 inside), and the half moves with the
+            whole. None: not tested. Motion regions are left to the IoU: a region's box is the moving share of its
+            part (with it, itaco_room_storage's drawer was reported by the detector's shorter track of it: window
+            0.74 -> 0.43).
         fragment_gap_s, fragment_axis_deg, fragment_inside_min: an articulation is a *successive fragment* of a more
             confident one of the same part and type when its moving window starts (ends) at most
             ``fragment_gap_s`` after (before) the other's ends (starts) without overlapping it, its axis direction
@@ -134,6 +140,7 @@ class ArticulationConfig:
     motion_tracks: MotionTrackConfig = field(default_factory=MotionTrackConfig)
     motion_tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(iou_min=0.2, min_track_frames=5))
     duplicate_iou_min: float = 0.3
+    duplicate_inside_min: float | None = 0.7
     fragment_gap_s: float = 2.0
     hide_stronger_parts: bool = True
     fragment_axis_deg: float = 30.0
@@ -208,6 +215,9 @@ class ArticulationConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"ArticulationConfig.{name} must be in [0, 1]. Got {value}")
+        if self.duplicate_inside_min is not None and not 0.0 < self.duplicate_inside_min <= 1.0:
+            raise ValueError("ArticulationConfig.duplicate_inside_min must be in (0, 1] or None. "
+                             f"Got {self.duplicate_inside_min}")
         for name in ("min_abs_slope", "consensus_tolerance", "consensus_stop_deg", "crop_margin_frac", "max_jump_deg",
                      "max_jump_m", "fragment_gap_s", "fragment_axis_deg"):
             value = getattr(self, name)

@@ -135,7 +135,8 @@ def patch_difference(source: NDArray[np.uint8], target: NDArray[np.uint8], at_so
     def patches(image: NDArray[np.uint8], at: NDArray[np.float64]) -> NDArray[np.float32]:
         map_x = (at[:, :1] + dx[None]).astype(np.float32)
         map_y = (at[:, 1:2] + dy[None]).astype(np.float32)
-        return cv2.remap(image.astype(np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        out = cv2.remap(image.astype(np.float32), map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return np.asarray(out, dtype=np.float32)
 
     return np.mean(np.abs(patches(source, at_source) - patches(target, at_target)), axis=1).astype(np.float64)
 
@@ -183,8 +184,9 @@ def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: 
     (source, scale), (target, _) = flow.grey(a), flow.grey(b)
     direct_error = patch_difference(source, target, at_first * scale, (at_first + direct) * scale)
     chained_error = patch_difference(source, target, at_first * scale, (at_first + chained) * scale)
-    # each pixel's displacement by whichever estimate matches its patch better (the direct one on ties)
-    residual = np.where((chained_error < direct_error)[:, None], chained_residual, direct_residual)
+    # the estimate under which the part's patches match better (the direct one on ties): one for the whole part,
+    # as a single pixel's patch difference is noisy where the part's texture turns out of view
+    residual = chained_residual if np.median(chained_error) < np.median(direct_error) else direct_residual
     return StrokeCheck(first_frame=int(window_frames[first]), last_frame=int(window_frames[last]),
                        predicted_px=float(np.median(np.linalg.norm(at_last - at_first, axis=1))),
                        observed_px=float(np.median(np.linalg.norm(residual, axis=1))),

@@ -371,9 +371,13 @@ class FragmentRule:
         box_end, box_start = _box_at(earlier, end), _box_at(later, start)
         if box_end is None or box_start is None:
             return False
-        area_end, area_start = box_area([box_end, box_start])
-        small, large = (box_end, box_start) if area_end <= area_start else (box_start, box_end)
-        return _inside_share(small, large) >= self.inside_min
+        return _nested_share(box_end, box_start) >= self.inside_min
+
+
+def _nested_share(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
+    """The share of the smaller of two boxes that lies inside the larger."""
+    area_a, area_b = box_area([a, b])
+    return _inside_share(a, b) if area_a <= area_b else _inside_share(b, a)
 
 
 def _box_at(art: Articulation, frame: int) -> tuple[float, float, float, float] | None:
@@ -386,12 +390,14 @@ def _box_at(art: Articulation, frame: int) -> tuple[float, float, float, float] 
 
 def one_per_part(articulations: Sequence[Articulation],
                  boxes: dict[int, tuple[float, float, float, float] | None], iou_min: float,
-                 fragments: FragmentRule | None = None) -> list[Articulation]:
+                 fragments: FragmentRule | None = None, inside_min: float | None = None) -> list[Articulation]:
     """The articulations with the duplicates of a moving part removed: two are duplicates when their moving
     windows overlap and their parts' boxes (``boxes[track_id]``: the median box of the track's records in the
-    moving window) overlap with an IoU above ``iou_min``. Taken from the most confident down, each articulation
-    joins the first group whose most confident member it duplicates, or starts a group; a group's type is its
-    most confident member's. Of a rotation group's rotations the one whose hinge is the stillest
+    moving window) overlap with an IoU above ``iou_min``, or, both being detector tracks, the smaller lies at least
+    ``inside_min`` inside the larger (None: not tested; a motion region's box is the moving share of its part,
+    smaller than the part's by nature, and the IoU decides for it). Taken from the most confident down, each
+    articulation joins the first group whose most confident member it duplicates, or starts a group; a group's type
+    is its most confident member's. Of a rotation group's rotations the one whose hinge is the stillest
     (``fit.hinge_stillness``, when known) is reported, with the group's best confidence: the tracker's fragments
     of one door share its evidence, and the fragment that saw the hinge best describes it. Other groups report
     their most confident member. With ``fragments``, a group whose most confident member is a successive fragment
@@ -408,7 +414,9 @@ def one_per_part(articulations: Sequence[Articulation],
         for g, group in enumerate(groups):
             ob = boxes[group[0].track_id]
             if (_windows_overlap(art.moving_frames, group[0].moving_frames) and box is not None and ob is not None
-                    and float(box_iou([box], [ob])[0, 0]) > iou_min):
+                    and (float(box_iou([box], [ob])[0, 0]) > iou_min
+                         or (inside_min is not None and art.source == group[0].source == "detector"
+                             and _nested_share(box, ob) >= inside_min))):
                 home = group
                 break
             if fragments is not None and g not in continues and fragments.follows(art, group[0]):
@@ -591,7 +599,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
             boxes[art.track_id] = box
         times = None if timestamps_s is None else {int(f): float(timestamps_s[p]) for p, f in enumerate(span_frames)}
         rule = FragmentRule(cfg.fragment_gap_s, cfg.fragment_axis_deg, cfg.fragment_inside_min, times)
-        articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min, rule)
+        articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min, rule, cfg.duplicate_inside_min)
     rescored = _rescore(detections, tracks, articulations, frame_positions, cfg)
     return ArticulationOutput(tracks=tuple(tracks), articulations=tuple(articulations), detections=rescored)
 

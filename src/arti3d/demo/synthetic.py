@@ -13,8 +13,10 @@ the exact 3D truth the hinge position would measure the guess of the focal lengt
 
 How the clip is chosen: :data:`DEMO_SEED` is the first seed, counting from 0, whose ground truth meets
 :func:`demo_clip_criterion` (a motion a viewer sees at once: one opening or closing stroke of at least 30 deg or
-15 cm, moving for at least a third of the clip). The criterion reads the ground truth only, never a model's
-output, so whether the shipped model passes is not chosen; :func:`find_demo_seed` redoes the search.
+15 cm, moving for at least a third of the clip, over which the part's pixels move a median of at least 5 % of the
+image's longer side: a lid seen from behind that turns mostly in depth, seed 0, moves 2 %). The criterion reads
+the ground truth only, never a model's output, so whether the shipped model passes is not chosen;
+:func:`find_demo_seed` redoes the search.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from arti3d.articulate.stroke_check import stroke_pixels
 from arti3d.demo.checks import Check, synthetic_checks
 from arti3d.eval.metrics3d import ArticulationErrors, articulation_errors
 from arti3d.export.descriptions import describe_axis
@@ -39,18 +42,22 @@ from arti3d.synth import SynthConfig, generate_clip
 if TYPE_CHECKING:
     from arti3d.detect import Detector
 
-__all__ = ["DEMO_MIN_AMPLITUDE_DEG", "DEMO_MIN_AMPLITUDE_M", "DEMO_MIN_MOVING_FRACTION", "DEMO_SEED", "DemoReport",
-           "demo_clip_criterion", "demo_synth_config", "describe_clip", "find_demo_seed", "run_demo"]
+__all__ = ["DEMO_MIN_AMPLITUDE_DEG", "DEMO_MIN_AMPLITUDE_M", "DEMO_MIN_IMAGE_MOTION", "DEMO_MIN_MOVING_FRACTION",
+           "DEMO_SEED", "DemoReport", "demo_clip_criterion", "demo_synth_config", "describe_clip", "find_demo_seed",
+           "run_demo"]
 
 _LOG = logging.getLogger(__name__)
 
 #: The first seed from 0 whose clip meets :func:`demo_clip_criterion` (found by :func:`find_demo_seed`; seeds
 #: 0 to DEMO_SEED - 1 fail it, as README.md lists).
-DEMO_SEED = 0
+DEMO_SEED = 2
 #: The criterion: the smallest motion amplitude (degrees or metres), and the smallest share of moving frames.
 DEMO_MIN_AMPLITUDE_DEG = 30.0
 DEMO_MIN_AMPLITUDE_M = 0.15
 DEMO_MIN_MOVING_FRACTION = 1 / 3
+#: ... and the least median displacement of the part's pixels between its extreme states, as a share of the image's
+#: longer side (``articulate.stroke_check.stroke_pixels`` on the true motion).
+DEMO_MIN_IMAGE_MOTION = 0.05
 #: A single stroke: the first-to-last change is at least this share of the full range.
 _SINGLE_STROKE = 0.9
 
@@ -100,7 +107,31 @@ def demo_clip_criterion(gt: VideoResult) -> tuple[bool, str]:
         return False, f"moves during {moving} of {n} frames (at least a third wanted)"
     if abs(float(v[-1] - v[0])) < _SINGLE_STROKE * amplitude:
         return False, "opens and closes again (one stroke wanted)"
-    return True, f"one stroke of {amplitude:.3g} {unit} over {moving} of {n} frames"
+    seen = _image_motion(gt, art)
+    if seen is None or seen < DEMO_MIN_IMAGE_MOTION:
+        shown = "cannot be measured" if seen is None else f"{100 * seen:.1f} %"
+        return False, (f"its pixels move {shown} of the image (at least {100 * DEMO_MIN_IMAGE_MOTION:g} % wanted: "
+                       "the motion runs mostly in depth)")
+    return True, (f"one stroke of {amplitude:.3g} {unit} over {moving} of {n} frames, its pixels moving "
+                  f"{100 * seen:.1f} % of the image")
+
+
+def _image_motion(gt: VideoResult, art: Articulation) -> float | None:
+    """Median displacement of the part's pixels between its lowest and highest true state, as a share of the
+    image's longer side; None where the ground truth has no mask of the part at its reference frame."""
+    positions = {f: i for i, f in enumerate(gt.video.frame_indices)}
+    track = next((t for t in gt.tracks if t.track_id == art.track_id), None)
+    if track is None or art.reference_frame not in track.frames or art.reference_frame not in positions:
+        return None
+    j = track.detection_indices[track.frames.index(art.reference_frame)]
+    det = gt.detections[positions[art.reference_frame]][j]
+    if det.mask is None:
+        return None
+    v = _values(art)
+    moved = stroke_pixels(art, det.mask.decode(), gt.camera, float(v.min()), float(v.max()))
+    if moved is None:
+        return None
+    return float(np.median(np.linalg.norm(moved[1] - moved[0], axis=1))) / max(gt.camera.width, gt.camera.height)
 
 
 def describe_clip(gt: VideoResult) -> str:

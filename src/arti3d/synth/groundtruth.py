@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from arti3d.articulate.articulation import moving_span
+from arti3d.articulate.config import ArticulationConfig
 from arti3d.datasets.cached_set import CachedSetAnnotation, CachedSetRecord, keyframe_file_name
 from arti3d.geometry.axis2d import axis_line_in_image, encode_translation_axis, line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -171,11 +173,17 @@ def _articulation(clip: SimulatedClip, dets: list[FrameDetection], fps: float) -
     rot, t = part.world_pose(0.0)
     verts = (part.faces[clip.face_label] @ rot.T + t) @ ref[:3, :3].T + ref[:3, 3]
     plane = Plane.from_point_normal(verts[0], np.cross(verts[1] - verts[0], verts[2] - verts[0]))
-    steps = np.flatnonzero(np.abs(np.diff(clip.all_values)) > 1e-9)
-    moving = (int(steps[0]), int(steps[-1] + 1)) if steps.size else None
     times = clip.frame_indices / fps
     rotation = part.kind == "rotation"
     values = np.degrees(clip.values) if rotation else clip.values
+    # the moving window by the rule of every fitted articulation (``Articulation.moving_frames``): from the last
+    # frame within max(2 deg or 1 cm, 5 % of the range) of rest to the first frame there at the end, so that a
+    # prediction is compared with the truth under one definition (the eased start and end of a stroke creep by
+    # hundredths of a degree over a dozen frames no one sees move)
+    rules = ArticulationConfig()
+    moving = moving_span(np.asarray(values, dtype=np.float64), np.asarray(clip.frame_indices, dtype=np.int64),
+                         rules.moving_tolerance_deg if rotation else rules.moving_tolerance_m,
+                         rules.moving_range_fraction)
     return Articulation(
         track_id=0, kind=part.kind, axis=axis, plane=plane,
         reference_frame=int(clip.frame_indices[int(np.argmin(np.abs(clip.values)))]),
