@@ -40,6 +40,8 @@ def test_describe_clip_says_what_the_ground_truth_shows() -> None:
     r = door_scene().result  # opens 0 -> 55 deg
     n = len(r.articulations[0].frames)
     assert "opens from 0.0 to 55.0 deg of opening" in describe_clip(r)
+    oven = replace(r, config={**r.config, "category": "oven"}) if isinstance(r.config, dict) else r
+    assert ": an oven (rotation" in describe_clip(oven)
     assert "vertical hinge" in describe_clip(r)
     assert f"focal length {r.camera.fx:.0f} px" in describe_clip(r)
     closing = _with_values(r, list(np.linspace(40.0, 18.0, n)), (0, n - 1))

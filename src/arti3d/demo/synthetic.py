@@ -157,7 +157,8 @@ def describe_clip(gt: VideoResult) -> str:
         moving = ("" if art.moving_frames is None
                   else f", moving during frames {art.moving_frames[0]}-{art.moving_frames[1]}")
         words = describe_axis(art.kind, art.axis.direction, art.up_direction)
-        parts.append(f"a {category} ({art.kind}, {words}) {verb} {span}{moving}")
+        article = "an" if category[:1].lower() in "aeiou" else "a"
+        parts.append(f"{article} {category} ({art.kind}, {words}) {verb} {span}{moving}")
     return f"{head}: " + "; ".join(parts)
 
 
