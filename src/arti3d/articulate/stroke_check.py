@@ -8,11 +8,12 @@ than the room under a hand-held camera (a strip of cabinet "pulled" 0.5 m toward
 generated clip), a region of moving pixels that drifts along an arm. One more flow pair, straight from the
 analysed frame where the fitted value is lowest to the one where it is highest, shows where the part's pixels
 really went: the part's pixels at the reference frame are lifted onto its plane, moved to the lowest state by the
-fitted model and projected, and the camera-compensated flow of that pair is read there. A part that opened or
-slid moves a good share of the image between those two frames (the least on the real dev set, a drawer front
-pulled 5 cm: 1.7 % of the image's longer side); a surface that only shook with the camera comes back within a
-few pixels (at most 0.5 %). The check gives the median of that observed displacement; ``articulate.video``
-drops an articulation below ``FlowTrackConfig.min_stroke_frac`` of the longer side.
+fitted model and projected, and followed to the highest state both by that pair and by the chain of short pairs,
+whichever matches the part's patches better (:func:`observed_stroke`). A part that opened or slid moves a good share
+of the image between those two frames (on the real dev set at least 1.4 % of the image's longer side; a drawer
+front pulled 5 cm, 1.7 %); a surface that only shook with the camera comes back within a few pixels (0.25-0.4 % on
+the demo's generated clip). ``articulate.video`` drops an articulation whose pixels moved less than
+``FlowTrackConfig.min_stroke_frac`` of the longer side (benchmarks/RESULTS.md, session 13).
 """
 
 from __future__ import annotations
