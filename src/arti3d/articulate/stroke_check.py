@@ -11,7 +11,7 @@ really went: the part's pixels at the reference frame are lifted onto its plane,
 fitted model and projected, and followed to the highest state both by that pair and by the chain of short pairs,
 whichever matches the part's patches better (:func:`observed_stroke`). A part that opened or slid moves a good share
 of the image between those two frames (on the real dev set at least 1.4 % of the image's longer side; a drawer
-front pulled 5 cm, 1.7 %); a surface that only shook with the camera comes back within a few pixels (0.25-0.4 % on
+front pulled 5 cm, 1.7 %); a surface that only shook with the camera comes back within a few pixels (under 0.4 % on
 the demo's generated clip). ``articulate.video`` drops an articulation whose pixels moved less than
 ``FlowTrackConfig.min_stroke_frac`` of the longer side (benchmarks/RESULTS.md, session 13).
 """
