@@ -5,8 +5,9 @@ Per frame: a :class:`~arti3d.results.FrameDetection` (score 1) of the labelled f
 its box (the mask's extent), the face's exact plane, and the 2D axis in the official convention: the
 projected hinge for rotations (spec 2.1-2.2), a segment from the box centre along the projected motion
 direction for translations (spec 2.3). Per clip: one Track and one Articulation with the exact 3D axis
-in the camera of frame 0, the reference state being the closed part (opening 0). Also the official
-``cached_set`` records of the key frames.
+in the camera of frame 0, the reference state being the closed part (opening 0), and its moving window by the
+rule of every fitted articulation (``articulate.articulation.moving_span``). Also the official ``cached_set``
+records of the key frames.
 """
 
 from __future__ import annotations
