@@ -1,13 +1,24 @@
-"""Shared fixtures: a seeded rng, the default camera, and the optional real data beside the checkout."""
+"""Shared fixtures: a seeded rng, the default camera, and the optional real data beside the checkout.
+
+Property tests (hypothesis) draw the same examples on every run (profile ``deterministic``, no example database),
+so that CI on a clean clone cannot fail by the luck of a draw; ``ARTI3D_HYPOTHESIS_PROFILE=explore`` draws new
+ones for a search.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from arti3d.geometry.camera import Camera
+
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("ARTI3D_HYPOTHESIS_PROFILE", "deterministic"))
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
