@@ -238,10 +238,6 @@ class VideoFlow:
     def grey(self, i: int) -> tuple[NDArray[np.uint8], float]:
         """The grey analysis image of analysed frame ``i`` (what the flow is computed on) and its scale (analysis
         pixels per working pixel); the last 8 are kept."""
-        return self._grey_frame(i)
-
-    def _grey_frame(self, i: int) -> tuple[NDArray[np.uint8], float]:
-        """Grey analysis image of frame ``i`` and its scale (analysis pixels per working pixel)."""
         if i in self._grey:
             self._grey.move_to_end(i)
             return self._grey[i]
@@ -261,7 +257,7 @@ class VideoFlow:
             self._pairs.move_to_end(key)
             return hit
         t0 = time.perf_counter()
-        (a, scale), (b, _) = self._grey_frame(key[0]), self._grey_frame(key[1])
+        (a, scale), (b, _) = self.grey(key[0]), self.grey(key[1])
         flow = dense_flow(a, b, self.config.preset)
         exclude = None
         if self._exclude is not None:

@@ -149,9 +149,9 @@ class FlowTrackConfig:
             second or more (the quickest stroke on the real dev set, d3dhoi_oven's door, takes 0.4 s), while a
             tracker's flicker or a jolt moves a few frames (at 30 fps three frames are 0.07 s).
         min_stroke_frac: least displacement of the part's pixels between its lowest and highest fitted state as
-            one direct flow pair between those two frames sees it (``articulate.stroke_check``), as a share of the
-            image's longer side; below it the pair-by-pair motion is a sum of biases (parallax under a hand-held
-            camera) and no articulation is reported. 0 turns the check off.
+            one direct look between those two frames sees it (``articulate.stroke_check``: the direct flow pair or
+            the chain of short pairs), as a share of the image's longer side; below it the pair-by-pair motion is a
+            sum of biases (parallax under a hand-held camera) and no articulation is reported. 0 turns the check off.
         evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.

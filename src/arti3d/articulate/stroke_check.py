@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.geometry.camera import Camera
-from arti3d.geometry.motion import rotate_points, translate_points
+from arti3d.geometry.motion import rotate_points, rotation_matrices, translate_points
 from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation
 
@@ -35,12 +35,13 @@ __all__ = ["StrokeCheck", "observed_stroke", "patch_difference", "stroke_pixels"
 
 @dataclass(frozen=True, slots=True)
 class StrokeCheck:
-    """What one direct flow pair saw of an articulation's stroke.
+    """What one direct look saw of an articulation's stroke.
 
     Attributes:
         first_frame, last_frame: the video frames of its lowest and highest fitted value (in time order).
         predicted_px: median displacement of the part's pixels between them by the fitted model, working pixels.
-        observed_px: median camera-compensated displacement the flow between them measures there, working pixels.
+        observed_px: median camera-compensated displacement of those pixels between them, by the direct flow pair or
+            the chain of short pairs (whichever matches their patches better), working pixels.
         side_px: the working image's longer side, pixels.
     """
 
@@ -58,16 +59,10 @@ class StrokeCheck:
 
 def _state_plane(art: Articulation, value: float) -> Plane:
     """The part's plane at fitted ``value`` (degrees or metres) from its reference-state plane."""
-    point = art.plane.n * art.plane.offset_m
     normal = art.plane.n
-    direction = np.asarray(art.axis.direction, dtype=np.float64)
     if art.kind == "rotation":
-        angle = [np.radians(value)]
-        point = rotate_points(point[None], art.axis.point_m, direction, angle)[0, 0]
-        normal = rotate_points(normal[None], np.zeros(3), direction, angle)[0, 0]
-    else:
-        point = point + value * direction
-    return Plane.from_point_normal(point, normal)
+        normal = rotation_matrices(art.axis.direction, [np.radians(value)])[0] @ normal
+    return Plane.from_point_normal(_moved(art, (art.plane.n * art.plane.offset_m)[None], value)[0], normal)
 
 
 def _moved(art: Articulation, points_m: NDArray[np.float64], by: float) -> NDArray[np.float64]:

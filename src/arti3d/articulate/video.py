@@ -161,8 +161,7 @@ def _apart_from_stronger(articulations: Sequence[Articulation], tracks: Sequence
         for other in kept:
             theirs = box_of[other.track_id]
             if other.part_boxes_px is None or other.moving_frames is None or not _windows_overlap(
-                    other.moving_frames, art.moving_frames) or max(
-                    _inside_share(mine, theirs), _inside_share(theirs, mine)) >= nested_min:
+                    other.moving_frames, art.moving_frames) or _nested_share(mine, theirs) >= nested_min:
                 continue  # not at the same time, or the same part (or one inside the other): one_per_part decides
             lo, hi = other.moving_frames
             for frame, box in zip(other.frames, other.part_boxes_px, strict=True):
