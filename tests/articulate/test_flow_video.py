@@ -719,3 +719,49 @@ def test_a_still_neighbour_moved_only_by_a_turning_doors_pixels_is_dropped(small
     shown = dataclasses.replace(cfg, hide_stronger_parts=False,
                                 flow=dataclasses.replace(cfg.flow, min_stroke_frac=0.0))
     assert len(articulate_video(both, small_camera, shown, timestamps_s=TIMES, flow=flow).articulations) == 2
+
+
+# ------------------------------------------------------------------------------ occluders at the later frame
+def test_part_pixels_an_arm_covers_by_the_later_frame_are_not_sampled(small_camera: Camera) -> None:
+    """A still door with an arm (a bar of its own texture) sweeping over it at 8 px per frame: the door's pixels
+    the arm covers by a pair's later frame have no match there, and their flow follows the arm. They are left
+    out (also those the flow carries under it), as the arm's own pixels are at the earlier frame."""
+    from arti3d.articulate.flow_track import track_flow_samples
+    from arti3d.articulate.observations import observe_track
+    from arti3d.results import Track
+
+    frames, detections = _clip(small_camera, 0.0)
+    arm = _texture(np.random.default_rng(7), H, W)
+    occluders = []
+    for k, frame in enumerate(frames):
+        x0 = 90 + 8 * k
+        cover = np.zeros((H, W), dtype=bool)
+        cover[105:135, x0:x0 + 40] = True
+        frame[cover] = arm[cover][:, None]
+        occluders.append(cover)
+    flow = _video_flow(frames, detections)
+    track = Track(track_id=0, kind="rotation", frames=tuple(range(N)), detection_indices=(0,) * N)
+    obs = observe_track(track, detections, {k: k for k in range(N)}, np.arange(N, dtype=np.int64), small_camera,
+                        ArticulationConfig(), occluders, TIMES)
+    assert obs is not None
+    samples = track_flow_samples(obs, flow, small_camera, occluders, max_points=400)
+    moved = np.concatenate([np.linalg.norm(r, axis=1) for r in samples.residuals_px])
+    # every sampled pixel of the still door stays still (measured: largest 0.05 px; 2.8 px with the pixels the arm
+    # covers at the later frame kept, 0.5 % of them above 1 px)
+    assert moved.size > 1000 and float(moved.max()) < 0.5
+
+
+def test_a_part_has_one_joint_so_a_fragment_of_the_other_type_is_dropped() -> None:
+    """The last press shutting a laptop lid (a few degrees about a far hinge) moves its pixels alike and reads as
+    a slide, more confident than the long turn before it: the turn is reported, with its own confidence."""
+    lid = _boxed(0, 0.25, (10, 40), PART)
+    press = dataclasses.replace(_boxed(1, 0.35, (45, 52), SAME_PART), kind="translation", angle_deg=None,
+                                displacement_m=(0.0,) * 80)
+    kept = one_per_part([lid, press], {0: PART, 1: SAME_PART}, iou_min=0.3, fragments=RULE)
+    assert [(a.track_id, a.kind, a.confidence) for a in kept] == [(0, "rotation", 0.25)]
+    assert kept[0].moving_frames == (10, 40)  # not followed across a fragment of the other type
+    # the longer motion decides the type: a long slide keeps its type over a brief turn after it
+    drawer = dataclasses.replace(press, moving_frames=(5, 40))
+    flick = dataclasses.replace(lid, confidence=0.5, moving_frames=(45, 50))
+    assert [a.track_id for a in one_per_part([drawer, flick], {0: PART, 1: SAME_PART}, iou_min=0.3,
+                                             fragments=RULE)] == [1]

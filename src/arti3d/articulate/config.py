@@ -49,14 +49,16 @@ class ArticulationConfig:
             part (with it, itaco_room_storage's drawer was reported by the detector's shorter track of it: window
             0.74 -> 0.43).
         fragment_gap_s, fragment_axis_deg, fragment_inside_min: an articulation is a *successive fragment* of a more
-            confident one of the same part and type when its moving window starts (ends) at most
-            ``fragment_gap_s`` after (before) the other's ends (starts) without overlapping it, its axis direction
-            is within ``fragment_axis_deg`` of the other's (either sign), and at the junction (the earlier's last
-            moving frame, the later's first) the smaller of their parts' boxes lies at least
-            ``fragment_inside_min`` inside the larger: the detector followed one part with two tracks in turn (a
-            laptop lid closing onto its base leaves the lid's box for the base's). Of such a chain
-            ``one_per_part`` (flow method) reports the fragment moving longest, followed across the others when
-            they are all detector tracks (``articulate.video.stitched``). 2 s: twice the tracker's own reach
+            confident one of the same part when its moving window starts (ends) at most ``fragment_gap_s`` after
+            (before) the other's ends (starts) without overlapping it, its axis direction is within
+            ``fragment_axis_deg`` of the other's (either sign; not tested between a rotation and a translation),
+            and at the junction (the earlier's last moving frame, the later's first) the smaller of their parts'
+            boxes lies at least ``fragment_inside_min`` inside the larger: the detector followed one part with two
+            tracks in turn (a laptop lid closing onto its base leaves the lid's box for the base's). Of such a
+            chain ``one_per_part`` (flow method) reports the fragment moving longest, followed across the others
+            of its type when they are all detector tracks (``articulate.video.stitched``): one part has one joint,
+            so the type of its longest motion is kept (the last press that shuts a laptop lid, a few degrees
+            about a far hinge, moves the lid's pixels alike and reads as a slide). 2 s: twice the tracker's own reach
             (``merge_max_gap`` 30 analysed frames, 1 s at 30 fps); the parts are told apart by the box and axis
             tests, not by the gap (at 1 s, itaco_cabinet_door2's two windows, exactly 1.0 s apart, sat at the
             limit; 2 s changed no scored result on the dev videos and dropped three motion-region duplicates of

@@ -141,6 +141,17 @@ def _grown(mask: NDArray[np.bool_], grow_px: int) -> NDArray[np.bool_]:
     return np.asarray(cv2.dilate(mask.astype(np.uint8), kernel) > 0)
 
 
+def _lands_on(mask: NDArray[np.bool_], points_px: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Per point (N, 2), whether it falls on ``mask`` (nearest pixel; points outside the image do not)."""
+    cols = np.rint(points_px[:, 0]).astype(np.int64)
+    rows = np.rint(points_px[:, 1]).astype(np.int64)
+    h, w = mask.shape
+    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    out = np.zeros(points_px.shape[0], dtype=bool)
+    out[inside] = mask[rows[inside], cols[inside]]
+    return out
+
+
 def _surround(obs: TrackObservations, camera: Camera, margin_frac: float) -> tuple[NDArray[np.bool_], tuple[int, int]]:
     """The ring around the union of the track's boxes (``margin_frac`` of its size wide) and its origin."""
     boxes = np.array([d.box_xyxy_px for d in obs.detections], dtype=np.float64)
@@ -180,7 +191,10 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
     under a laptop): a hand-held camera's parallax between the part's depth and a farther background is then
     compensated where it matters. The whole frame's background homography is used where the ring has too few
     usable points (a part filling the frame). People's masks are grown by ``occluder_grow_frac`` of the image
-    diagonal first: dense flow bleeds a few pixels across a moving arm's outline. Only textured points are kept
+    diagonal first: dense flow bleeds a few pixels across a moving arm's outline. They are left out at both frames
+    of a pair: a point of the part that a person covers at the later frame (where it was, or where its flow takes
+    it) has no match there, and its flow follows the arm (without this, a body passing in front of a still
+    dishwasher door made its flow values jump by 22 degrees: synthetic held-out clip 0). Only textured points are kept
     (structure-tensor eigenvalue ``PairFlow.texture`` >= ``min_texture``; the most textured quarter where fewer
     than 20 pass): on a blank screen or a plain door panel the flow is filled in from whatever moves nearby.
     Points come from a band along the part's outline (``band_frac`` of its size wide: its edges carry the
@@ -222,6 +236,9 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
         if inner.shape[0]:  # inside the part only its most textured points (corners, handles, edges)
             inner = inner[pair.texture_at(inner) >= corner_texture]
         uv = np.concatenate([uv, inner])
+        if occluders is not None and occluders[q] is not None and uv.shape[0]:
+            later = _grown(np.asarray(occluders[q], dtype=bool), grow_px)
+            uv = uv[~(_lands_on(later, uv) | _lands_on(later, uv + pair.displacement_px(uv)))]
         if uv.shape[0] < 8:
             continue
         ring_uv = _textured(pair, _grid_points(ring_p, max_points, ring_origin), min_texture)

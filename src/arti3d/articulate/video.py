@@ -360,14 +360,17 @@ class FragmentRule:
     def follows(self, art: Articulation, lead: Articulation) -> bool:
         """Whether ``art`` is a successive fragment of ``lead`` (see ``ArticulationConfig.fragment_gap_s``)."""
         a, b = art.moving_frames, lead.moving_frames
-        if art.kind != lead.kind or a is None or b is None or _windows_overlap(a, b):
+        if a is None or b is None or _windows_overlap(a, b):
             return False
         earlier, later = (art, lead) if a[1] < b[0] else (lead, art)
         assert earlier.moving_frames is not None and later.moving_frames is not None
         end, start = earlier.moving_frames[1], later.moving_frames[0]
-        cos = abs(float(np.dot(art.axis.d, lead.axis.d)))
-        if self.seconds(end, start) > self.gap_s or np.degrees(np.arccos(min(1.0, cos))) > self.axis_deg:
+        if self.seconds(end, start) > self.gap_s:
             return False
+        if art.kind == lead.kind:  # a hinge and a slide direction are not comparable: one part has one joint
+            cos = abs(float(np.dot(art.axis.d, lead.axis.d)))
+            if np.degrees(np.arccos(min(1.0, cos))) > self.axis_deg:
+                return False
         box_end, box_start = _box_at(earlier, end), _box_at(later, start)
         if box_end is None or box_start is None:
             return False
@@ -402,9 +405,10 @@ def one_per_part(articulations: Sequence[Articulation],
     of one door share its evidence, and the fragment that saw the hinge best describes it. Other groups report
     their most confident member. With ``fragments``, a group whose most confident member is a successive fragment
     of another group's (:meth:`FragmentRule.follows`) joins that one's chain, and of a chain only the group whose
-    most confident member moves longest is reported (as above), with the chain's best confidence: the tracker
-    followed one part with two tracks in turn, and the longer one saw more of its motion. The order of
-    ``articulations`` is kept."""
+    most confident member moves longest is reported (as above), with the chain's best confidence in its type: the
+    tracker followed one part with two tracks in turn, and the longer one saw more of its motion (a part has one
+    joint, so a fragment of the other type is dropped too: the last press closing a laptop lid looks like a
+    slide). The order of ``articulations`` is kept."""
     groups: list[list[Articulation]] = []
     continues: dict[int, int] = {}  # group of a successive fragment -> the group whose lead it continues
     for art in sorted(articulations, key=lambda a: -a.confidence):
@@ -429,7 +433,7 @@ def one_per_part(articulations: Sequence[Articulation],
         else:
             home.append(art)
     kept = []
-    for g, group in enumerate(groups):
+    for g in range(len(groups)):
         if g in continues:
             continue
         # of a part's successive fragments the one moving longest describes its motion best
@@ -445,10 +449,11 @@ def one_per_part(articulations: Sequence[Articulation],
         pick = lead
         if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
             pick = max(same, key=lambda a: -1.0 if a.fit.hinge_stillness is None else a.fit.hinge_stillness)
-        confidence = group[0].confidence
+        # the chain's best confidence in the reported type (a fragment of the other type lost on its length)
+        confidence = max(groups[k][0].confidence for k in chain if groups[k][0].kind == lead.kind)
         if pick.source == "detector":  # the detector's fragments of one part: one motion, followed across them
             for k in chain:
-                if k != best and groups[k][0].source == "detector":
+                if k != best and groups[k][0].source == "detector" and groups[k][0].kind == pick.kind:
                     pick = stitched(pick, groups[k][0])
         kept.append(pick if pick is lead and confidence == lead.confidence
                     else dataclasses.replace(pick, confidence=confidence))
