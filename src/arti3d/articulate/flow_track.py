@@ -212,6 +212,16 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
     grow_px = max(1, round(occluder_grow_frac * math.hypot(camera.width, camera.height)))
     edge_px = max(1, round(edge_frac * math.hypot(camera.width, camera.height)))
     rh, rw = ring.shape
+    grown: dict[int, NDArray[np.bool_]] = {}  # people's grown masks by position: a pair's later frame is a later
+    # pair's first
+
+    def people_at(position: int) -> NDArray[np.bool_] | None:
+        if occluders is None or occluders[position] is None:
+            return None
+        if position not in grown:
+            grown[position] = _grown(np.asarray(occluders[position], dtype=bool), grow_px)
+        return grown[position]
+
     for p in range(first, last) if pair_sources is None else pair_sources:
         q = flow.partner(p)
         if q is None or q > last:
@@ -221,8 +231,10 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
         else:
             mask = obs.masks[int(np.argmin(np.abs(obs.positions - p)))]
         ring_p = ring
-        if occluders is not None and occluders[p] is not None:
-            full = _grown(np.asarray(occluders[p], dtype=bool), grow_px)
+        for done in [k for k in grown if k < p]:
+            del grown[done]
+        full = people_at(p)
+        if full is not None:
             mask = mask & ~full[crop.row0:crop.row0 + crop.height, crop.col0:crop.col0 + crop.width]
             ring_p = ring & ~full[ring_origin[1]:ring_origin[1] + rh, ring_origin[0]:ring_origin[0] + rw]
         mask = _eroded(mask, edge_px)
@@ -236,8 +248,8 @@ def track_flow_samples(obs: TrackObservations, flow: PairSource, camera: Camera,
         if inner.shape[0]:  # inside the part only its most textured points (corners, handles, edges)
             inner = inner[pair.texture_at(inner) >= corner_texture]
         uv = np.concatenate([uv, inner])
-        if occluders is not None and occluders[q] is not None and uv.shape[0]:
-            later = _grown(np.asarray(occluders[q], dtype=bool), grow_px)
+        later = people_at(q)
+        if later is not None and uv.shape[0]:
             uv = uv[~(_lands_on(later, uv) | _lands_on(later, uv + pair.displacement_px(uv)))]
         if uv.shape[0] < 8:
             continue
