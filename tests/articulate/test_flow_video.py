@@ -371,6 +371,10 @@ def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
         dataclasses.replace(flow, upright_snap_deg=-1.0)
     with pytest.raises(ValueError, match="upright_tolerance"):
         dataclasses.replace(flow, upright_tolerance=1.0)
+    with pytest.raises(ValueError, match="hand_follow_weight"):
+        dataclasses.replace(flow, hand_follow_weight=-0.5)
+    with pytest.raises(ValueError, match="hand_follow_min_frac"):
+        dataclasses.replace(flow, hand_follow_min_frac=1.5)
 
 
 def test_a_jolt_shorter_than_a_hands_stroke_is_no_articulation(small_camera: Camera) -> None:
@@ -765,3 +769,42 @@ def test_a_part_has_one_joint_so_a_fragment_of_the_other_type_is_dropped() -> No
     flick = dataclasses.replace(lid, confidence=0.5, moving_frames=(45, 50))
     assert [a.track_id for a in one_per_part([drawer, flick], {0: PART, 1: SAME_PART}, iou_min=0.3,
                                              fragments=RULE)] == [1]
+
+
+# ------------------------------------------------------------------------------------- hands that move with it
+def test_hand_agreement_is_the_share_of_the_hands_motion_a_candidate_predicts(small_camera: Camera) -> None:
+    """A hand on the test door's free edge, seen every third frame: predicted exactly by the door's own turn (1),
+    not at all by a door that stays (0); a hand resting but for one 12 px shift is predicted worse by the turn than
+    by nothing (< 0)."""
+    from arti3d.articulate.flow_track import hand_following
+    from arti3d.articulate.hypotheses import Hypothesis
+    from arti3d.articulate.motion_fit import FitSummary
+    from arti3d.articulate.search import FrameFit
+    from arti3d.articulate.solve import Solution
+
+    corners = _door_corners()
+    plane = Plane.from_point_normal(corners.mean(axis=0), np.cross(corners[1] - corners[0], corners[3] - corners[0]))
+    hyp = Hypothesis(kind="rotation", reference_position=0, plane=plane,
+                     axis=Axis3D.from_point_direction(HINGE_POINT, HINGE_DIRECTION),
+                     outline_px=small_camera.project(corners), outline_m=corners,
+                     axis_px=small_camera.project(corners[[0, 3]]), direction_source="flow")
+    positions = np.arange(N, dtype=np.int64)
+    angles = np.radians(np.linspace(0.0, OPENING_DEG, N))
+
+    def solution(values: NDArray[np.float64]) -> Solution:
+        summary = FitSummary(inliers=np.ones(N, dtype=bool), r2=1.0, slope=0.0, normalised_slope=0.0,
+                             inlier_fraction=1.0, mean_iou=1.0, score=1.0, accepted=True, reason="")
+        return Solution(hyp, FrameFit(values=values, iou=np.ones(N)), summary)
+
+    edge = 0.5 * (corners[1] + corners[2])  # the middle of the free edge, where a hand pulls
+    held = [(int(p), small_camera.project(rotate_points(edge[None], HINGE_POINT, HINGE_DIRECTION,
+                                                        [angles[p]])[0])) for p in range(0, N, 3)]
+    turning, still = solution(angles), solution(np.zeros(N))
+    moved_px = sum(float(np.linalg.norm(b[1] - a[1])) for a, b in zip(held[:-1], held[1:], strict=True))
+    assert moved_px > 20.0
+    assert hand_following(turning, held, positions, small_camera, 1.0) == pytest.approx(1.0, abs=1e-6)
+    assert hand_following(still, held, positions, small_camera, 1.0) == pytest.approx(0.0, abs=1e-9)
+    resting = [(p, held[0][1]) for p, _ in held[:3]] + [(p, held[0][1] + 12.0) for p, _ in held[3:]]
+    assert hand_following(turning, resting, positions, small_camera, 1.0) < 0.0
+    # too little motion of the hands in all: no verdict
+    assert hand_following(turning, held, positions, small_camera, moved_px + 1.0) is None

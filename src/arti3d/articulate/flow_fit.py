@@ -210,9 +210,10 @@ class FlowTrackConfig:
             motion region's slide, mostly an arm, a tool or parallax: ``solve_track_by_flow(snap_slides)``); where
             none of these is kept, a hinge along its plane's horizontal or a slide along its horizontal share (a
             laptop set askew on its desk). The snapped axis, through the same point, its values refitted, is
-            reported where its ranking score is at least ``1 - upright_tolerance`` times the axis' own: the flow
-            and the masks rarely fix a hinge's direction to better than 10-25 deg on real footage, the room's
-            edges fix its axes to a degree or two. ``upright_snap_deg`` 0 turns it off.
+            reported where its ranking score falls short of the axis' own by at most ``upright_tolerance`` of the
+            latter's flow and mask share (the hands' agreement, ``hand_follow_weight``, is not part of the slack):
+            the flow and the masks rarely fix a hinge's direction to better than 10-25 deg on real footage, the
+            room's edges fix its axes to a degree or two. ``upright_snap_deg`` 0 turns it off.
         hand_lever_min, hand_min_contacts, hand_max_frames, hand_box_grow: where hands are found
             (``arti3d.occluders.HandFinder``, on the first ``hand_max_frames`` of the part's moving frames that are
             looked at: each costs 26-36 ms) inside the part's box grown by ``hand_box_grow`` of its size,
@@ -222,6 +223,13 @@ class FlowTrackConfig:
             hinge through the part's middle is half a width from any hand at most. Where no candidate does, the
             outline's side farthest from the hands is tried. Only the hinge is chosen so: the type is decided
             before. ``hand_lever_min`` 0 turns it off.
+        hand_follow_weight: a hand that holds a part moves with it: where hands are found on the part at two or
+            more of those frames and move by at least ``hand_follow_min_frac`` of the image's longer side in all,
+            each rotation candidate's ranking score (flow agreement, mask IoU, stillness) gains this weight times
+            its *hand agreement*: ``1 - sum |observed - predicted| / sum |observed|`` over the hands' steps between
+            those frames, the hand's pixel lifted onto the candidate's plane, moved by its values and projected
+            (``flow_track.hand_following``). It speaks where the flow is weakest: the hand hides the part's fastest
+            edge, and the part's flow there is the hand's. 0 turns it off.
     """
 
     fit: FlowFitConfig = FlowFitConfig()
@@ -252,6 +260,8 @@ class FlowTrackConfig:
     hand_min_contacts: int = 3
     hand_max_frames: int = 10
     hand_box_grow: float = 0.1
+    hand_follow_weight: float = 0.5
+    hand_follow_min_frac: float = 0.05
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.hand_lever_min <= 1.0 and 1 <= self.hand_min_contacts
@@ -259,6 +269,10 @@ class FlowTrackConfig:
             raise ValueError("FlowTrackConfig: hand_lever_min in [0, 1], hand_min_contacts >= 1, hand_max_frames >= 1 "
                              f"and hand_box_grow >= 0 are needed. Got {self.hand_lever_min}, {self.hand_min_contacts}, "
                              f"{self.hand_max_frames}, {self.hand_box_grow}")
+        if not (math.isfinite(self.hand_follow_weight) and self.hand_follow_weight >= 0
+                and 0.0 <= self.hand_follow_min_frac <= 1.0):
+            raise ValueError("FlowTrackConfig: hand_follow_weight >= 0 and hand_follow_min_frac in [0, 1] are needed. "
+                             f"Got {self.hand_follow_weight}, {self.hand_follow_min_frac}")
         if not (math.isfinite(self.upright_snap_deg) and 0.0 <= self.upright_snap_deg <= 90.0
                 and 0.0 <= self.upright_tolerance < 1.0):
             raise ValueError("FlowTrackConfig: upright_snap_deg in [0, 90] degrees and upright_tolerance in [0, 1) "

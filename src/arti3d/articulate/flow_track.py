@@ -78,8 +78,8 @@ AxesAt = Callable[[int], RoomAxes | None]
 #: (``arti3d.occluders.HandFinder``, run on every few analysed frames).
 HandsAt = Callable[[int], NDArray[np.float64] | None]
 
-__all__ = ["AxesAt", "FlowTrackFit", "HandsAt", "continue_by_flow", "flow_agreement", "hinge_lever", "move_points",
-           "moved_outlines_points", "outline_sides", "solve_track_by_flow", "track_flow_samples"]
+__all__ = ["AxesAt", "FlowTrackFit", "HandsAt", "continue_by_flow", "flow_agreement", "hand_following", "hinge_lever",
+           "move_points", "moved_outlines_points", "outline_sides", "solve_track_by_flow", "track_flow_samples"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -523,6 +523,8 @@ class _FitContext:
     cfg: FlowTrackConfig
     acfg: ArticulationConfig
     room: RoomAxes | None = None
+    #: the hands on the part at the frames looked at (``_hands_on_part``), for the hand agreement; None: not used
+    hands: list[tuple[int, NDArray[np.float64]]] | None = None
 
 
 def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str, str, Solution]]:
@@ -593,16 +595,12 @@ def hinge_lever(line_px: NDArray[np.float64], contacts_px: NDArray[np.float64], 
     return float(np.clip(np.median(np.abs((contacts_px - a) @ n)) / max(reach, 1e-9), 0.0, 1.0))
 
 
-def _hand_contacts(c: _FitContext, hands_at: HandsAt) -> NDArray[np.float64] | None:
-    """The hands on the part while it moves, in the reference frame's pixels, or None below
-    ``FlowTrackConfig.hand_min_contacts``: each hand centre inside the part's box (grown by ``hand_box_grow`` of
-    its size) at a moving pair's first frame (the first ``hand_max_frames`` of them that ``hands_at`` looked at),
-    placed at the same relative spot of the reference frame's box (the box follows the part and the camera; the
-    spot on the part stays)."""
+def _hands_on_part(c: _FitContext, hands_at: HandsAt) -> list[tuple[int, NDArray[np.float64]]]:
+    """(position, (K, 2) hand centres in that frame's pixels) of the hands inside the part's box (grown by
+    ``FlowTrackConfig.hand_box_grow`` of its size) at the moving pairs' first frames (the first ``hand_max_frames``
+    of them that ``hands_at`` looked at), frames without such a hand left out."""
     obs, cfg = c.obs, c.cfg
-    ref = int(np.argmin(np.abs(obs.positions - c.reference_position)))
-    rx1, ry1, rx2, ry2 = obs.detections[ref].box_xyxy_px
-    contacts, looked = [], 0
+    found, looked = [], 0
     for p in c.samples.sources[c.result.moving_pairs]:
         if looked >= cfg.hand_max_frames:
             break
@@ -613,14 +611,57 @@ def _hand_contacts(c: _FitContext, hands_at: HandsAt) -> NDArray[np.float64] | N
         if len(hands) == 0:
             continue
         x1, y1, x2, y2 = obs.detections[int(np.argmin(np.abs(obs.positions - p)))].box_xyxy_px
-        w, h = max(x2 - x1, 1.0), max(y2 - y1, 1.0)
-        su, sv = (hands[:, 0] - x1) / w, (hands[:, 1] - y1) / h
-        g = cfg.hand_box_grow
-        on = (su >= -g) & (su <= 1 + g) & (sv >= -g) & (sv <= 1 + g)
-        contacts += [(rx1 + u * (rx2 - rx1), ry1 + v * (ry2 - ry1)) for u, v in zip(su[on], sv[on], strict=True)]
-    if len(contacts) < cfg.hand_min_contacts:
+        gw, gh = cfg.hand_box_grow * max(x2 - x1, 1.0), cfg.hand_box_grow * max(y2 - y1, 1.0)
+        on = ((hands[:, 0] >= x1 - gw) & (hands[:, 0] <= x2 + gw) & (hands[:, 1] >= y1 - gh)
+              & (hands[:, 1] <= y2 + gh))
+        if on.any():
+            found.append((int(p), np.asarray(hands[on], dtype=np.float64)))
+    return found
+
+
+def _hand_contacts(c: _FitContext, on_part: list[tuple[int, NDArray[np.float64]]]) -> NDArray[np.float64] | None:
+    """The hands on the part while it moves (``_hands_on_part``), in the reference frame's pixels, or None below
+    ``FlowTrackConfig.hand_min_contacts``: each placed at the same relative spot of the reference frame's box (the
+    box follows the part and the camera; the spot on the part stays)."""
+    obs = c.obs
+    ref = int(np.argmin(np.abs(obs.positions - c.reference_position)))
+    rx1, ry1, rx2, ry2 = obs.detections[ref].box_xyxy_px
+    contacts = []
+    for p, hands in on_part:
+        x1, y1, x2, y2 = obs.detections[int(np.argmin(np.abs(obs.positions - p)))].box_xyxy_px
+        su, sv = (hands[:, 0] - x1) / max(x2 - x1, 1.0), (hands[:, 1] - y1) / max(y2 - y1, 1.0)
+        contacts += [(rx1 + u * (rx2 - rx1), ry1 + v * (ry2 - ry1)) for u, v in zip(su, sv, strict=True)]
+    if len(contacts) < c.cfg.hand_min_contacts:
         return None
     return np.array(contacts, dtype=np.float64)
+
+
+def hand_following(sol: Solution, on_part: Sequence[tuple[int, NDArray[np.float64]]],
+                   positions: NDArray[np.int64], camera: Camera, min_moved_px: float) -> float | None:
+    """How well a candidate predicts the hands that hold its part: over each step between successive frames of
+    ``on_part`` ((position, (K, 2) hand centres) on the part), every hand at the earlier frame is paired with the
+    nearest hand at the later one, its pixel lifted onto the candidate's plane as moved by its value there, moved by
+    the change of value and projected; ``1 - sum |observed - predicted| / sum |observed|`` (1: the hands move as
+    predicted; 0: no better than "they stay"; negative: worse). ``positions``: the analysed positions of
+    ``sol.fit.values``. None where the hands moved less than ``min_moved_px`` in all (pixels)."""
+    hyp, values = sol.hypothesis, sol.fit.values
+    lost = moved = 0.0
+    for (p0, h0), (p1, h1) in zip(on_part[:-1], on_part[1:], strict=True):
+        v0, v1 = (float(np.interp(p, positions, values)) for p in (p0, p1))
+        nearest = h1[np.argmin(np.linalg.norm(h1[None, :, :] - h0[:, None, :], axis=2), axis=1)]
+        before = moved_outlines_points(hyp, camera.rays(h0), v0)
+        if before is None:
+            continue
+        after = move_points(hyp, before, v1 - v0)
+        ok = np.all(np.isfinite(before), axis=1) & (after[:, 2] > 1e-3)
+        if not ok.any():
+            continue
+        predicted = camera.project(after[ok])
+        lost += float(np.sum(np.linalg.norm(nearest[ok] - predicted, axis=1)))
+        moved += float(np.sum(np.linalg.norm(nearest[ok] - h0[ok], axis=1)))
+    if moved < min_moved_px:
+        return None
+    return 1.0 - lost / moved
 
 
 def _held_rotations(c: _FitContext, rotations: list[tuple[float, float, float, Solution]],
@@ -685,8 +726,22 @@ def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kin
                    obs.track.track_id, sol.hypothesis.kind, source, values_from, agree, iou, still, _spread(sol),
                    ", vertical" if vertical else "")
         total = (agree + cfg.mask_weight * iou) * (1.0 - cfg.vertical_slide_penalty if vertical else 1.0)
+        follow = _hand_agreement(c, sol)
+        if follow is not None:
+            _LOG.debug("track %d   hand agreement %.3f", obs.track.track_id, follow)
+            total += cfg.hand_follow_weight * follow
         scored.append((total, agree, still, sol))
     return scored
+
+
+def _hand_agreement(c: _FitContext, sol: Solution) -> float | None:
+    """``hand_following`` of a rotation candidate where the context carries the hands on the part
+    (``FlowTrackConfig.hand_follow_weight``), clipped to [-1, 1]; else None."""
+    if c.hands is None or sol.hypothesis.kind != "rotation" or c.cfg.hand_follow_weight <= 0:
+        return None
+    min_moved = c.cfg.hand_follow_min_frac * max(c.camera.width, c.camera.height)
+    follow = hand_following(sol, c.hands, c.obs.positions, c.camera, min_moved)
+    return None if follow is None else float(np.clip(follow, -1.0, 1.0))
 
 
 def _refit_candidates(c: _FitContext, kind: MotionType, point_m: NDArray[np.float64],
@@ -800,7 +855,10 @@ def _snapped_upright(best: Solution, c: _FitContext) -> Solution:
         if not scored:
             continue
         top = max(scored, key=lambda item: item[0])
-        if top[0] >= own[0][0] - cfg.upright_tolerance * abs(own[0][0]):
+        # the slack is a share of the flow and mask score only: the hands' agreement is not traded for the prior
+        follow = _hand_agreement(c, best)
+        slack = cfg.upright_tolerance * abs(own[0][0] - (0.0 if follow is None else cfg.hand_follow_weight * follow))
+        if top[0] >= own[0][0] - slack:
             _LOG.debug("track %d: the axis snapped upright (score %.3f against %.3f)", c.obs.track.track_id, top[0],
                        own[0][0])
             return top[3]
@@ -877,9 +935,18 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         # the type (and the confidence in it) is decided; the hinge reported is the rotation whose axis line is
         # also the stillest, and far from the hands that turn the part
         rotations = [item for item in scored if item[3].hypothesis.kind == "rotation"]
-        contacts = None if hands_at is None else _hand_contacts(context, hands_at)
+        on_part = [] if hands_at is None else _hands_on_part(context, hands_at)
+        contacts = _hand_contacts(context, on_part) if on_part else None
         _LOG.debug("track %d: %s hand contacts while it moves", obs.track.track_id,
                    "no" if contacts is None else contacts.shape[0])
+        if len(on_part) >= 2 and cfg.hand_follow_weight > 0:  # a hand that holds the part moves with it
+            context = dataclasses.replace(context, hands=on_part)
+            rescored = []
+            for total, agree, still, sol in rotations:
+                follow = _hand_agreement(context, sol)
+                rescored.append((total if follow is None else total + cfg.hand_follow_weight * follow, agree,
+                                 still, sol))
+            rotations = rescored
         if contacts is not None:  # a hand turns a part from far off its hinge
             rotations = _held_rotations(context, rotations, contacts, stillness_of)
         chosen = max(rotations, key=lambda item: item[0] + cfg.still_edge_weight * item[2])
