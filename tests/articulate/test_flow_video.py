@@ -13,6 +13,7 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
+from arti3d.articulate.flow_track import HandsAt
 from arti3d.articulate.video import FragmentRule, _contradicts, moving_window, one_per_part, stitched
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
@@ -808,3 +809,25 @@ def test_hand_agreement_is_the_share_of_the_hands_motion_a_candidate_predicts(sm
     assert hand_following(turning, resting, positions, small_camera, 1.0) < 0.0
     # too little motion of the hands in all: no verdict
     assert hand_following(turning, held, positions, small_camera, moved_px + 1.0) is None
+
+
+def test_a_motion_region_no_hand_comes_near_while_hands_are_in_view_is_dropped(small_camera: Camera) -> None:
+    """A region in the image's corner (a head the segmenter missed) moving while the only hand seen works on a
+    door across the image: no part; with a hand at its edge, or no hand found at all, nothing is decided."""
+    from arti3d.articulate.motion_tracks import MotionTrackConfig
+    from arti3d.articulate.video import _far_from_hands
+
+    region = _boxed(5, 0.2, (10, 30), (0.0, 180.0, 60.0, 240.0))
+    positions = {f: f for f in range(N)}
+    cfg = MotionTrackConfig()  # 10 frames looked at, reach 0.1 of the diagonal (40 px at 320x240)
+
+    def hands(at: tuple[float, float] | None) -> HandsAt:
+        return lambda p: None if p % 3 else (np.zeros((0, 2)) if at is None else np.array([at]))
+
+    assert _far_from_hands(region, region.part_boxes_px[0], hands((250.0, 60.0)), positions, small_camera, cfg)
+    assert not _far_from_hands(region, region.part_boxes_px[0], hands((90.0, 200.0)), positions, small_camera, cfg)
+    assert not _far_from_hands(region, region.part_boxes_px[0], hands(None), positions, small_camera, cfg)
+    off = dataclasses.replace(cfg, hand_frames=0)
+    assert not _far_from_hands(region, region.part_boxes_px[0], hands((250.0, 60.0)), positions, small_camera, off)
+    with pytest.raises(ValueError, match="hand_frames"):
+        MotionTrackConfig(hand_frames=-1)

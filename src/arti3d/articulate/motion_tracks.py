@@ -57,6 +57,11 @@ class MotionTrackConfig:
         confidence_factor: its articulation's confidence is multiplied by this, so that where the detector found
             the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident,
             and the most confident articulation is the video's answer).
+        hand_frames, hand_reach_frac: where hands are looked for (``articulate_video(hands_at)``), a motion
+            track's articulation is dropped when hands are found at one or more of the first ``hand_frames``
+            frames of its moving window that are looked at and none comes within ``hand_reach_frac`` of the image
+            diagonal of its part's box (``articulate.video._far_from_hands``): a part moves because a hand moves
+            it. 0 frames turn it off.
         contradiction_overlap: a motion track's articulation is dropped when a detector track's articulation of
             the other type moves at the same time and the motion region's box lies at least this share inside
             that part's box (the region is then the moving share of that part, or of the hand moving it: one
@@ -77,6 +82,8 @@ class MotionTrackConfig:
     min_moving_pairs: int = 10
     confidence_factor: float = 0.25
     contradiction_overlap: float = 0.1
+    hand_frames: int = 10
+    hand_reach_frac: float = 0.1
 
     def __post_init__(self) -> None:
         if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
@@ -87,6 +94,9 @@ class MotionTrackConfig:
                              "person_grow_frac >= 0, person_reach_frac > 0, default_depth_m > 0 and "
                              "0 < score <= 1, 0 < confidence_factor <= 1 and 0 <= contradiction_overlap <= 1 "
                              "are needed")
+        if self.hand_frames < 0 or not self.hand_reach_frac >= 0:
+            raise ValueError("MotionTrackConfig: hand_frames >= 0 and hand_reach_frac >= 0 are needed. "
+                             f"Got {self.hand_frames}, {self.hand_reach_frac}")
 
 
 def _dilated(mask: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:

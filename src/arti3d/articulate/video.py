@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from arti3d.articulate.articulation import build_articulation
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
-from arti3d.articulate.motion_tracks import motion_detections
+from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_detections
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
 from arti3d.articulate.stroke_check import observed_stroke
@@ -287,11 +288,48 @@ def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_f
                        snap_slides=False, hands_at=hands_at)
         if art is not None:
             box = _part_box(art, track, records, positions)
+            if hands_at is not None and _far_from_hands(art, box, hands_at, positions, camera, cfg.motion_tracks):
+                continue
             art = dataclasses.replace(art, source="motion",
                                       confidence=art.confidence * cfg.motion_tracks.confidence_factor,
                                       part_outline_px=_reference_outline(art, track, records, positions))
             out.append((art, box))
     return out
+
+
+def _far_from_hands(art: Articulation, box: tuple[float, float, float, float] | None, hands_at: HandsAt,
+                    positions: dict[int, int], camera: Camera, cfg: MotionTrackConfig) -> bool:
+    """Whether a motion region's articulation moves far from every hand seen while it moves: hands were found at
+    one or more of the first ``cfg.hand_frames`` frames of its moving window that ``hands_at`` looks at, and none
+    came within ``cfg.hand_reach_frac`` of the image diagonal of its part's box. A part moves because a hand moves
+    it; a region no hand comes near while hands are in view is a person's other body part the segmenter missed (a
+    head at the image's corner), or a tool. Where no hand is found at all (a lone arm, a hand out of view), nothing
+    is decided."""
+    if art.moving_frames is None or box is None or cfg.hand_frames <= 0:
+        return False
+    reach = cfg.hand_reach_frac * math.hypot(camera.width, camera.height)
+    x1, y1, x2, y2 = box
+    looked = seen = 0
+    for frame in range(art.moving_frames[0], art.moving_frames[1] + 1):
+        if looked >= cfg.hand_frames:
+            break
+        if frame not in positions:
+            continue
+        hands = hands_at(positions[frame])
+        if hands is None:
+            continue
+        looked += 1
+        if len(hands) == 0:
+            continue
+        seen += 1
+        du = np.maximum(np.maximum(x1 - hands[:, 0], hands[:, 0] - x2), 0.0)
+        dv = np.maximum(np.maximum(y1 - hands[:, 1], hands[:, 1] - y2), 0.0)
+        if float(np.min(np.hypot(du, dv))) <= reach:
+            return False
+    if seen:
+        _LOG.debug("motion track %d (frames %s, box %s): no hand within %.0f px of it at %d frames with hands; "
+                   "dropped", art.track_id, art.moving_frames, np.round(box).tolist(), reach, seen)
+    return seen > 0
 
 
 def _reference_mask(art: Articulation, track: Track, records: Sequence[Sequence[FrameDetection]],
