@@ -726,22 +726,21 @@ def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kin
                    obs.track.track_id, sol.hypothesis.kind, source, values_from, agree, iou, still, _spread(sol),
                    ", vertical" if vertical else "")
         total = (agree + cfg.mask_weight * iou) * (1.0 - cfg.vertical_slide_penalty if vertical else 1.0)
-        follow = _hand_agreement(c, sol)
-        if follow is not None:
-            _LOG.debug("track %d   hand agreement %.3f", obs.track.track_id, follow)
-            total += cfg.hand_follow_weight * follow
-        scored.append((total, agree, still, sol))
+        hands = _hand_term(c, sol)
+        if hands:
+            _LOG.debug("track %d   hand term %.3f", obs.track.track_id, hands)
+        scored.append((total + hands, agree, still, sol))
     return scored
 
 
-def _hand_agreement(c: _FitContext, sol: Solution) -> float | None:
-    """``hand_following`` of a rotation candidate where the context carries the hands on the part
-    (``FlowTrackConfig.hand_follow_weight``), clipped to [-1, 1]; else None."""
+def _hand_term(c: _FitContext, sol: Solution) -> float:
+    """What the hands add to a rotation candidate's ranking score: ``FlowTrackConfig.hand_follow_weight`` times
+    its ``hand_following`` clipped to [-1, 1], where the context carries the hands on the part; else 0."""
     if c.hands is None or sol.hypothesis.kind != "rotation" or c.cfg.hand_follow_weight <= 0:
-        return None
+        return 0.0
     min_moved = c.cfg.hand_follow_min_frac * max(c.camera.width, c.camera.height)
     follow = hand_following(sol, c.hands, c.obs.positions, c.camera, min_moved)
-    return None if follow is None else float(np.clip(follow, -1.0, 1.0))
+    return 0.0 if follow is None else c.cfg.hand_follow_weight * float(np.clip(follow, -1.0, 1.0))
 
 
 def _refit_candidates(c: _FitContext, kind: MotionType, point_m: NDArray[np.float64],
@@ -856,8 +855,7 @@ def _snapped_upright(best: Solution, c: _FitContext) -> Solution:
             continue
         top = max(scored, key=lambda item: item[0])
         # the slack is a share of the flow and mask score only: the hands' agreement is not traded for the prior
-        follow = _hand_agreement(c, best)
-        slack = cfg.upright_tolerance * abs(own[0][0] - (0.0 if follow is None else cfg.hand_follow_weight * follow))
+        slack = cfg.upright_tolerance * abs(own[0][0] - _hand_term(c, best))
         if top[0] >= own[0][0] - slack:
             _LOG.debug("track %d: the axis snapped upright (score %.3f against %.3f)", c.obs.track.track_id, top[0],
                        own[0][0])
@@ -941,12 +939,8 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                    "no" if contacts is None else contacts.shape[0])
         if len(on_part) >= 2 and cfg.hand_follow_weight > 0:  # a hand that holds the part moves with it
             context = dataclasses.replace(context, hands=on_part)
-            rescored = []
-            for total, agree, still, sol in rotations:
-                follow = _hand_agreement(context, sol)
-                rescored.append((total if follow is None else total + cfg.hand_follow_weight * follow, agree,
-                                 still, sol))
-            rotations = rescored
+            rotations = [(total + _hand_term(context, sol), agree, still, sol)
+                         for total, agree, still, sol in rotations]
         if contacts is not None:  # a hand turns a part from far off its hinge
             rotations = _held_rotations(context, rotations, contacts, stillness_of)
         chosen = max(rotations, key=lambda item: item[0] + cfg.still_edge_weight * item[2])
