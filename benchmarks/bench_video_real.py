@@ -129,7 +129,8 @@ class Runner:
 
     def run(self, video: Path, cfg: RunConfig) -> Run:
         times = StageTimes()
-        entry = None if self.cache is None or self.refresh else self.cache.find(self.model_file, video, cfg.stride)
+        entry = None if self.cache is None or self.refresh else self.cache.find(
+            self.model_file, video, cfg.stride, cfg.intrinsics)
         if entry is not None:
             replay = Replay(entry)
             run_cfg = cfg if entry.occluders is not None else dataclasses.replace(cfg, person_mask=False)
@@ -155,7 +156,7 @@ class Runner:
                 segmenter.close()
         wall = time.perf_counter() - t
         if self.cache is not None and recorder is not None:
-            self.cache.store(self.model_file, video, cfg.stride, recorder)
+            self.cache.store(self.model_file, video, cfg.stride, recorder, cfg.intrinsics)
         return Run(result=result, times=times, wall_s=wall, cached=False, recorded_detect_s=None,
                    recorded_person_s=None, recorded_frames=None)
 

@@ -215,23 +215,32 @@ class DetectionCache:
             self._hashes[p] = file_sha256(p)
         return self._hashes[p]
 
-    def folder(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str], stride: int) -> Path:
-        """The entry folder of (model weights file, video file, stride)."""
+    def folder(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str], stride: int,
+               intrinsics: Sequence[float] | None = None) -> Path:
+        """The entry folder of (model weights file, video file, stride, intrinsics).
+
+        ``intrinsics`` (fx, fy, cx, cy; None = the default camera) is part of the key because the detector's
+        plane offsets depend on the camera (``arti3d.detect.detector``: depth under the default camera is
+        scaled by the focal ratio); the default camera's folder has no suffix."""
         m, v = Path(model_file), Path(video)
-        return self.root / f"{m.stem}-{self._sha(m)[:12]}" / f"{v.stem}-{self._sha(v)[:12]}-s{stride}"
+        name = f"{v.stem}-{self._sha(v)[:12]}-s{stride}"
+        if intrinsics is not None:
+            tag = ",".join(f"{float(x):.6g}" for x in intrinsics)
+            name += "-k" + hashlib.sha256(tag.encode()).hexdigest()[:8]
+        return self.root / f"{m.stem}-{self._sha(m)[:12]}" / name
 
     def find(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str],
-             stride: int) -> CachedDetections | None:
+             stride: int, intrinsics: Sequence[float] | None = None) -> CachedDetections | None:
         """The entry of this stride, else the stride-1 entry (which holds every frame), else None."""
         for s in dict.fromkeys((stride, 1)):
-            folder = self.folder(model_file, video, s)
+            folder = self.folder(model_file, video, s, intrinsics)
             if (folder / DETECTIONS_FILE).is_file():
                 return read_entry(folder)
         return None
 
     def store(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str], stride: int,
-              recorder: Recorder, **meta: Any) -> Path:
-        """Write what ``recorder`` saw as the entry of (model, video, stride); returns its folder."""
+              recorder: Recorder, intrinsics: Sequence[float] | None = None, **meta: Any) -> Path:
+        """Write what ``recorder`` saw as the entry of (model, video, stride, intrinsics); returns its folder."""
         if recorder.shape is None:
             raise ValueError("the recorder saw no frame")
         info = {"model_file": str(model_file), "model_sha256": self._sha(Path(model_file)), "video": str(video),
@@ -239,8 +248,9 @@ class DetectionCache:
                 "score_floor": recorder.score_floor, "run_score_threshold": recorder.run_score_threshold,
                 "person_masks": recorder.occluders is not None, "frames": len(recorder.detections),
                 "detect_s": recorder.detect_s, "person_s": recorder.person_s if recorder.occluders is not None
-                else None, **meta}
-        return write_entry(self.folder(model_file, video, stride), info, recorder.detections, recorder.occluders)
+                else None, "intrinsics": None if intrinsics is None else [float(x) for x in intrinsics], **meta}
+        return write_entry(self.folder(model_file, video, stride, intrinsics), info, recorder.detections,
+                           recorder.occluders)
 
 
 def write_entry(folder: Path, meta: dict[str, Any], detections: dict[int, list[FrameDetection]],

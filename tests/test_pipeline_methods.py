@@ -23,7 +23,7 @@ class FixedDetector:
     """The same two detections in every frame: the part (0.9, normal tilted) and a static front (0.2)."""
 
     def __call__(self, frames: Sequence[NDArray[np.uint8]],
-                 frame_indices: Sequence[int] | None = None) -> list[list[FrameDetection]]:
+                 frame_indices: Sequence[int] | None = None, camera: object = None) -> list[list[FrameDetection]]:
         idx = list(frame_indices) if frame_indices is not None else list(range(len(frames)))
         return [[FrameDetection(frame_index=i, box_xyxy_px=PART, score=0.9, kind="translation",
                                 plane_normal=(0.6, 0.0, 0.8), translation_axis=(0.0, 1.0)),

@@ -416,7 +416,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     cfg = dataclasses.replace(cfg, score_threshold=threshold)  # result.json records the value used
     keep_scores = getattr(det, "keeping_scores_from", None)
     with _torch_threads(cfg.threads), keep_scores(threshold) if keep_scores else contextlib.nullcontext():
-        detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress)
+        detections, occluders, indices, stamps, store = _detect_frames(reader, det, segmenter, cfg, st, progress,
+                                                                       work_cam)
     if not indices:
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
     t0 = time.perf_counter()
@@ -494,8 +495,8 @@ def _moving_things(detections: Sequence[Sequence[FrameDetection]], occluders: Se
     return exclude
 
 
-def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, st: StageTimes, progress: bool
-                   ) -> tuple[list[list[FrameDetection]], PackedMasks | None, list[int],
+def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, st: StageTimes, progress: bool,
+                   camera: Camera) -> tuple[list[list[FrameDetection]], PackedMasks | None, list[int],
                               list[float], _JpegFrames]:
     detections: list[list[FrameDetection]] = []
     occluders = PackedMasks() if segmenter is not None else None  # a dense mask per frame would be 8x larger
@@ -507,7 +508,7 @@ def _detect_frames(reader: Any, det: Detector, segmenter: Any, cfg: RunConfig, s
 
     def flush() -> None:
         t = time.perf_counter()
-        detections.extend(det(batch, frame_indices=batch_idx))
+        detections.extend(det(batch, frame_indices=batch_idx, camera=camera))
         st.detect_s += time.perf_counter() - t
         if segmenter is not None and occluders is not None:
             t = time.perf_counter()

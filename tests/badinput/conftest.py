@@ -42,5 +42,6 @@ def tiny_video(tmp_path_factory: pytest.TempPathFactory) -> Path:
 class NoDetections:
     """A detector that finds nothing (the pipeline still writes every file)."""
 
-    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None) -> list[list[object]]:
+    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None,
+                 camera: object = None) -> list[list[object]]:
         return [[] for _ in frames]

@@ -166,7 +166,8 @@ class _BoxDetector:
     def __init__(self) -> None:
         self.sizes: list[tuple[int, int]] = []
 
-    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None) -> list[list[FrameDetection]]:
+    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None,
+                 camera: object = None) -> list[list[FrameDetection]]:
         out = []
         for i, rgb in enumerate(frames):
             self.sizes.append((rgb.shape[1], rgb.shape[0]))

@@ -34,14 +34,15 @@ def _kill_self(signum: int = signal.SIGTERM) -> None:
 
 
 class _KillingDetector:
-    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None) -> list[list[object]]:
+    def __call__(self, frames: list[np.ndarray], frame_indices: list[int] | None = None,
+                 camera: object = None) -> list[list[object]]:
         _kill_self()
         return []
 
 
 def _stage_patches(stage: str, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(pipeline, "load_detector", lambda *a, **k: _KillingDetector() if stage == "detect" else
-                        (lambda frames, frame_indices=None: [[] for _ in frames]))
+                        (lambda frames, frame_indices=None, camera=None: [[] for _ in frames]))
     if stage == "decode":
         real_open = pipeline.open_video
 
@@ -181,7 +182,7 @@ def stuck(result, outdir, frames):
 
 WRITERS["html"] = stuck
 analyze(sys.argv[1], sys.argv[2], RunConfig(person_mask=False, formats=("json", "html")),
-        detector=lambda frames, frame_indices=None: [[] for _ in frames], progress=False)
+        detector=lambda frames, frame_indices=None, camera=None: [[] for _ in frames], progress=False)
 """
 
 

@@ -42,7 +42,7 @@ class Oracle:
         self.calls = 0
 
     def __call__(self, frames: Sequence[NDArray[np.uint8]],
-                 frame_indices: Sequence[int] | None = None) -> list[list[FrameDetection]]:
+                 frame_indices: Sequence[int] | None = None, camera: object = None) -> list[list[FrameDetection]]:
         self.calls += 1
         idx = list(frame_indices) if frame_indices is not None else list(range(len(frames)))
         score: float = np.float32(0.9)  # type: ignore[assignment]  # a numpy scalar, as a network gives it
@@ -107,6 +107,12 @@ def test_changed_video_or_model_misses_the_cache(clip, tmp_path) -> None:
     cache = cache_mod.DetectionCache(tmp_path / "cache")
     cache.store(model_file, video, 1, rec)
     assert cache.find(model_file, video, 1).occluders is None  # no segmenter ran
+    # the detector's plane offsets depend on the camera: other intrinsics are another entry
+    assert cache.find(model_file, video, 1, (500.0, 500.0, 31.5, 23.5)) is None
+    cache.store(model_file, video, 1, rec, (500.0, 500.0, 31.5, 23.5))
+    entry = cache.find(model_file, video, 1, (500.0, 500.0, 31.5, 23.5))
+    assert entry is not None and entry.meta["intrinsics"] == [500.0, 500.0, 31.5, 23.5]
+    assert cache.find(model_file, video, 1).meta["intrinsics"] is None
     model_file.write_bytes(b"other weights")
     assert cache_mod.DetectionCache(tmp_path / "cache").find(model_file, video, 1) is None
 

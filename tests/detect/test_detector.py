@@ -117,6 +117,25 @@ def test_plane_offset_from_the_depth_head_at_network_size(lite_model):
     assert d2.plane_normal == pytest.approx((0.0, 0.0, 1.0)) and d2.plane_offset_m == pytest.approx(2.5)
 
 
+@pytest.mark.parametrize("scale", [0.8, 1.25])
+def test_depth_follows_the_focal_length_of_the_given_camera(lite_model, scale: float):
+    """The depth head reads depth under the default camera: a camera with a focal length ``scale`` times the
+    default's puts the same-looking fronto-parallel plane ``scale`` times as far (and the default camera leaves
+    it where the head says)."""
+    det = Detector(lite_model)
+    out = {"boxes": torch.tensor([[10.0, 10.0, 100.0, 90.0]]), "scores": torch.tensor([0.9]),
+           "labels": torch.tensor([1]), "mask_probs": torch.ones(1, 28, 28), "normals": torch.tensor([[0.0, 0.0, 1.0]]),
+           "rot_axis": torch.tensor([[0.0, 1.0, 0.3]]), "tran_axis": torch.tensor([[1.0, 0.0]]),
+           "depth": torch.full((112, 150), 2.0)}
+    base = Camera.default(600, 448)
+    cam = dataclasses.replace(base, fx=base.fx * scale, fy=base.fy * scale)
+    assert cam.focal_ratio_to_default() == pytest.approx(scale)
+    (d,) = det._detections(out, 600, 448, 0, cam)
+    assert d.plane_offset_m == pytest.approx(2.0 * scale)
+    (d0,) = det._detections(out, 600, 448, 0, base)
+    assert d0.plane_offset_m == pytest.approx(2.0)
+
+
 def test_paste_mask_matches_a_loop():
     prob = torch.rand(28, 28, generator=torch.Generator().manual_seed(3))
     box = (10.3, 5.7, 40.2, 30.9)

@@ -24,7 +24,7 @@ class OracleDetector:
         self._by_frame = {i: frame for i, frame in zip(gt.video.frame_indices, gt.detections, strict=True)}
 
     def __call__(self, frames: Sequence[NDArray[np.uint8]],
-                 frame_indices: Sequence[int] | None = None) -> list[list[FrameDetection]]:
+                 frame_indices: Sequence[int] | None = None, camera: object = None) -> list[list[FrameDetection]]:
         idx = list(frame_indices) if frame_indices is not None else list(range(len(frames)))
         return [[replace(d, score=0.9) for d in self._by_frame.get(i, ())] for i in idx]
 

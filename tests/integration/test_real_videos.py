@@ -74,7 +74,7 @@ class DoorOnFrames:
     by 1.5 degrees a frame index, projected with the run's default camera (exact mask, box, plane and axis)."""
 
     def __call__(self, frames: Sequence[NDArray[np.uint8]],
-                 frame_indices: Sequence[int] | None = None) -> list[list[FrameDetection]]:
+                 frame_indices: Sequence[int] | None = None, camera: object = None) -> list[list[FrameDetection]]:
         idx = list(frame_indices) if frame_indices is not None else list(range(len(frames)))
         h, w = frames[0].shape[:2]
         camera = Camera.default(w, h)

@@ -14,6 +14,10 @@ network, and every output is mapped back to the frame's own pixels:
   camera (``Camera.default(W, H)`` unless given) is scaled to it with :meth:`Camera.scaled`. For a
   640 x 480 frame in the ``official`` preset this is exactly the official computation (480 x 640 depth,
   f 571.623718, c (319.5, 239.5)). If d < 0, (n, d) is flipped so that d > 0.
+* the depth head gives depth under the camera it was trained with (``Camera.default``); for frames of another
+  camera it is scaled by :meth:`Camera.focal_ratio_to_default` before the offset is computed (a part that
+  looks the same size lies farther under a longer focal length). 1 for the default camera, so the official
+  computation above is unchanged.
 """
 
 from __future__ import annotations
@@ -183,7 +187,7 @@ class Detector:
     def _detections(self, out: dict[str, torch.Tensor], width: int, height: int, frame_index: int,
                     camera: Camera) -> Iterator[FrameDetection]:
         cfg = self.config
-        depth = out["depth"].float().cpu().numpy().astype(np.float64)
+        depth = out["depth"].float().cpu().numpy().astype(np.float64) * camera.focal_ratio_to_default()
         h_net, w_net = depth.shape
         sx, sy = w_net / width, h_net / height
         cam_net = camera.scaled(w_net, h_net)

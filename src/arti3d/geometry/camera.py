@@ -110,6 +110,20 @@ class Camera:
         return Camera(fx=self.fx * sx, fy=self.fy * sy, cx=(self.cx + 0.5) * sx - 0.5,
                       cy=(self.cy + 0.5) * sy - 0.5, width=int(width), height=int(height))
 
+    def focal_ratio_to_default(self) -> float:
+        """sqrt(fx * fy) over :meth:`default`'s focal length for this image size.
+
+        A network that reads metric depth from appearance learns the depth of its training camera (for the
+        shipped models :meth:`default`, the centre of the synthetic data's focal lengths; the official
+        ScanNet camera for the official weights): a part of a given size in pixels lies at depth ~ f S / s, so
+        under a camera with a longer focal length it lies farther by this ratio (the "canonical camera" of
+        metric depth networks). 1 for the default camera.
+
+        >>> Camera.default(640, 480).focal_ratio_to_default()
+        1.0
+        """
+        return math.sqrt(self.fx * self.fy) / Camera.default(self.width, self.height).fx
+
     # ----------------------------------------------------------------- projection
     def rays(self, uv: ArrayLike) -> NDArray[np.float64]:
         """Rays K^-1 [u, v, 1]^T (z = 1) through pixels ``uv`` of shape (*, 2); returns (*, 3)."""
