@@ -112,9 +112,11 @@ def test_scale_keeps_the_axis_on_the_same_pixels(toy):
 
 
 def test_tiny_overfit_loss_falls_by_80_percent(toy, tmp_path):
+    """In fp32: on a CPU with native bf16 the default autocast's rounding left it at 77 % after 25 steps, so the
+    test would measure the CPU it runs on rather than the optimisation."""
     losses = []
     two = DataConfig(train_json=str(toy), max_images=2)
-    train(_cfg(toy, tmp_path, 25, data=two, batch_size=1, checkpoint_every=1000), progress=False,
+    train(_cfg(toy, tmp_path, 25, data=two, batch_size=1, checkpoint_every=1000, bf16=False), progress=False,
           on_step=lambda step, values: losses.append(values["total"]))
     first, last = np.mean(losses[:3]), np.mean(losses[-3:])
     assert last < 0.2 * first, (first, last)
