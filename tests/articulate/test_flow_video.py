@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.articulate.flow_track import HandsAt
-from arti3d.articulate.video import FragmentRule, _contradicts, moving_window, one_per_part, stitched
+from arti3d.articulate.video import FragmentRule, _contradicted, moving_window, one_per_part, stitched
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -515,7 +515,8 @@ def test_a_motion_region_inside_a_part_explained_otherwise_is_dropped(
         dropped: bool) -> None:
     detector = _articulation(0, 0.4, (0, 12))
     motion = _translation(5, moving) if motion_kind == "translation" else _articulation(5, 0.5, moving)
-    assert _contradicts(motion, box, [detector], {0: PART}, overlap_min=0.3) is dropped
+    against = _contradicted(motion, box, [detector], {0: PART}, overlap_min=0.3)
+    assert against == ([detector] if dropped else [])
 
 
 def test_moving_window_is_where_the_flow_moves_and_the_values_change() -> None:

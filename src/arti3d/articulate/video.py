@@ -352,24 +352,30 @@ def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequen
     return None if simple is None else tuple((float(u), float(v)) for u, v in simple)
 
 
-def _contradicts(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
-                 boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float) -> bool:
-    """Whether a motion track's articulation is the moving share of a part that a detector track explained as the
-    other motion type: their moving windows overlap and the motion region's box lies at least ``overlap_min``
-    inside the part's box (a region of moving pixels leaves out a door's still hinge side, so it can look like a
-    translation; the detector's track holds the whole part and decides)."""
+def _contradicted(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
+                  boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float
+                  ) -> list[Articulation]:
+    """The detector tracks' articulations that a motion track's articulation contradicts: of the other type, their
+    moving windows overlap, and the motion region's box lies at least ``overlap_min`` inside the part's box (or
+    either box is unknown). A region of moving pixels leaves out a door's still hinge side, so it can look like a
+    translation: the detector's track holds the whole part and decides (``articulate_video`` drops the motion
+    track's articulation). Comparing the two confidences instead was tried (session 15): it let a steadily
+    opening door's moving region, a confident slide, replace the door's rotation (itaco_cabinet_door2)."""
+    out = []
     for other in found:
         if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
             continue
         ob = boxes.get(other.track_id)
         if box is None or ob is None:
-            return True
+            out.append(other)
+            continue
         share = _inside_share(box, ob)
         if share >= overlap_min:
-            return True
+            out.append(other)
+            continue
         _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
                    np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
-    return False
+    return out
 
 
 def _inside_share(box: tuple[float, float, float, float], outer: tuple[float, float, float, float]) -> float:
@@ -634,9 +640,11 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         found = list(articulations)
         for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,
                                               first_id, axes_at, hands_at):
-            if _contradicts(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap):
-                _LOG.debug("motion track %d: %s contradicts a detector track's articulation; dropped", art.track_id,
-                           art.kind)
+            against = _contradicted(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap)
+            if against:
+                _LOG.debug("motion track %d: %s (%.3f) contradicts track %s's articulation; dropped", art.track_id,
+                           art.kind, art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})"
+                                                               for a in against))
                 continue
             articulations.append(art)
             boxes[art.track_id] = box
