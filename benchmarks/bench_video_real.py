@@ -116,7 +116,14 @@ class Runner:
         self.model_file = resolve_weights(model)
         self.cache = cache
         self.refresh = refresh
-        self._detector: Any = None
+        self._detectors: dict[tuple[str, str], Any] = {}
+
+    def _loaded(self, cfg: RunConfig) -> Any:
+        """The real detector for ``cfg``'s device and precision (loaded once each)."""
+        key = (cfg.device, cfg.precision)
+        if key not in self._detectors:
+            self._detectors[key] = load_detector(self.model, cfg.device, cfg.precision)
+        return self._detectors[key]
 
     def _person_segmenter(self) -> Any:
         try:
@@ -129,8 +136,9 @@ class Runner:
 
     def run(self, video: Path, cfg: RunConfig) -> Run:
         times = StageTimes()
+        bf16 = self._loaded(cfg).uses_bf16  # the detections depend on the precision: part of the cache key
         entry = None if self.cache is None or self.refresh else self.cache.find(
-            self.model_file, video, cfg.stride, cfg.intrinsics)
+            self.model_file, video, cfg.stride, cfg.intrinsics, bf16)
         if entry is not None:
             replay = Replay(entry)
             run_cfg = cfg if entry.occluders is not None else dataclasses.replace(cfg, person_mask=False)
@@ -141,29 +149,29 @@ class Runner:
             meta = entry.meta
             return Run(result=result, times=times, wall_s=wall, cached=True, recorded_detect_s=meta.get("detect_s"),
                        recorded_person_s=meta.get("person_s"), recorded_frames=meta.get("frames"))
-        if self._detector is None:
-            self._detector = load_detector(self.model, cfg.device)
+        detector = self._loaded(cfg)
         segmenter = self._person_segmenter() if cfg.person_mask else None
-        recorder = Recorder(self._detector, segmenter) if self.cache is not None else None
+        recorder = Recorder(detector, segmenter) if self.cache is not None else None
         t = time.perf_counter()
         try:
             result = analyze(video, None, cfg if segmenter is not None else dataclasses.replace(cfg, person_mask=False),
                              progress=False, times=times,
-                             detector=recorder.detector if recorder else self._detector,  # type: ignore[arg-type]
+                             detector=recorder.detector if recorder else detector,  # type: ignore[arg-type]
                              segmenter=recorder.segmenter if recorder else segmenter)
         finally:
             if segmenter is not None:
                 segmenter.close()
         wall = time.perf_counter() - t
         if self.cache is not None and recorder is not None:
-            self.cache.store(self.model_file, video, cfg.stride, recorder, cfg.intrinsics)
+            self.cache.store(self.model_file, video, cfg.stride, recorder, cfg.intrinsics, bf16)
         return Run(result=result, times=times, wall_s=wall, cached=False, recorded_detect_s=None,
                    recorded_person_s=None, recorded_frames=None)
 
 
 def run_config(args: argparse.Namespace, **overrides: Any) -> RunConfig:
     """The default RunConfig with the benchmark's flags (``method`` only when given and known to RunConfig)."""
-    kwargs: dict[str, Any] = {"model": args.model, "stride": args.stride, "threads": args.threads, "formats": ()}
+    kwargs: dict[str, Any] = {"model": args.model, "stride": args.stride, "threads": args.threads, "formats": (),
+                              "precision": args.precision}
     if args.method is not None:
         kwargs["method"] = args.method
     return RunConfig(**kwargs, **overrides)
@@ -391,6 +399,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--videos", nargs="+", default=None, help="only these clips (names = file stems)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads while detecting")
     parser.add_argument("--method", default=None, help="RunConfig.method, passed only when given (needs the field)")
+    parser.add_argument("--precision", choices=("auto", "fp32"), default="auto",
+                        help="RunConfig.precision: auto = bf16 where the CPU runs it natively (the default), fp32")
     parser.add_argument("--cache", type=Path, default=None, help="detection cache folder (recorded, then replayed)")
     parser.add_argument("--refresh", action="store_true", help="re-run the detector and rewrite the cache entries")
     parser.add_argument("--out", type=Path, default=None, help="folder for the JSON of every number and result.json")

@@ -2,8 +2,8 @@
 replay them on later runs, so that the stages after detection (tracking, the 3D fit) can be iterated on in
 seconds instead of minutes.
 
-One entry per (model, video, stride), in ``ROOT/<model stem>-<weights sha256[:12]>/<video stem>-<video
-sha256[:12]>-s<stride>/``:
+One entry per (model, video, stride, camera, precision), in ``ROOT/<model stem>-<weights sha256[:12]>/<video
+stem>-<video sha256[:12]>-s<stride>[-k<intrinsics hash>][-bf16]/`` (:meth:`DetectionCache.folder`):
 
 * ``detections.json.gz``: ``{"version": 1, "meta": {...}, "frames": [{"index": i, "detections": [...]}]}``,
   one item per analysed frame, the detections as ``FrameDetection.to_dict()`` (result.json's form), at the
@@ -216,31 +216,36 @@ class DetectionCache:
         return self._hashes[p]
 
     def folder(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str], stride: int,
-               intrinsics: Sequence[float] | None = None) -> Path:
-        """The entry folder of (model weights file, video file, stride, intrinsics).
+               intrinsics: Sequence[float] | None = None, bf16: bool = False) -> Path:
+        """The entry folder of (model weights file, video file, stride, intrinsics, precision).
 
         ``intrinsics`` (fx, fy, cx, cy; None = the default camera) is part of the key because the detector's
         plane offsets depend on the camera (``arti3d.detect.detector``: depth under the default camera is
-        scaled by the focal ratio); the default camera's folder has no suffix."""
+        scaled by the focal ratio), and so is the precision (``bf16``: the detector ran under bf16 autocast,
+        whose rounding moves its outputs); the default camera in fp32 has no suffix."""
         m, v = Path(model_file), Path(video)
         name = f"{v.stem}-{self._sha(v)[:12]}-s{stride}"
         if intrinsics is not None:
             tag = ",".join(f"{float(x):.6g}" for x in intrinsics)
             name += "-k" + hashlib.sha256(tag.encode()).hexdigest()[:8]
+        if bf16:
+            name += "-bf16"
         return self.root / f"{m.stem}-{self._sha(m)[:12]}" / name
 
     def find(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str],
-             stride: int, intrinsics: Sequence[float] | None = None) -> CachedDetections | None:
+             stride: int, intrinsics: Sequence[float] | None = None, bf16: bool = False) -> CachedDetections | None:
         """The entry of this stride, else the stride-1 entry (which holds every frame), else None."""
         for s in dict.fromkeys((stride, 1)):
-            folder = self.folder(model_file, video, s, intrinsics)
+            folder = self.folder(model_file, video, s, intrinsics, bf16)
             if (folder / DETECTIONS_FILE).is_file():
                 return read_entry(folder)
         return None
 
     def store(self, model_file: str | os.PathLike[str], video: str | os.PathLike[str], stride: int,
-              recorder: Recorder, intrinsics: Sequence[float] | None = None, **meta: Any) -> Path:
-        """Write what ``recorder`` saw as the entry of (model, video, stride, intrinsics); returns its folder."""
+              recorder: Recorder, intrinsics: Sequence[float] | None = None, bf16: bool = False,
+              **meta: Any) -> Path:
+        """Write what ``recorder`` saw as the entry of (model, video, stride, intrinsics, precision); returns its
+        folder."""
         if recorder.shape is None:
             raise ValueError("the recorder saw no frame")
         info = {"model_file": str(model_file), "model_sha256": self._sha(Path(model_file)), "video": str(video),
@@ -248,8 +253,9 @@ class DetectionCache:
                 "score_floor": recorder.score_floor, "run_score_threshold": recorder.run_score_threshold,
                 "person_masks": recorder.occluders is not None, "frames": len(recorder.detections),
                 "detect_s": recorder.detect_s, "person_s": recorder.person_s if recorder.occluders is not None
-                else None, "intrinsics": None if intrinsics is None else [float(x) for x in intrinsics], **meta}
-        return write_entry(self.folder(model_file, video, stride, intrinsics), info, recorder.detections,
+                else None, "intrinsics": None if intrinsics is None else [float(x) for x in intrinsics],
+                "precision": "bf16" if bf16 else "fp32", **meta}
+        return write_entry(self.folder(model_file, video, stride, intrinsics, bf16), info, recorder.detections,
                            recorder.occluders)
 
 

@@ -40,3 +40,22 @@ def test_run_config_rejects_devices(device: str) -> None:
 def test_run_config_defaults_to_the_shipped_model_and_automatic_threads() -> None:
     cfg = RunConfig()
     assert cfg.model is None and cfg.threads is None
+
+
+def test_precision_reaches_the_loaded_detector() -> None:
+    """``--precision fp32`` (``RunConfig.precision``) loads a detector that never autocasts; "auto" leaves it to the
+    model and the CPU; anything else is refused."""
+    import argparse
+
+    from arti3d.cli.run import add_arguments, config_from_args
+    from arti3d.pipeline import load_detector
+
+    assert RunConfig().precision == "auto"
+    assert load_detector(None, "cpu", "fp32").fp32 and not load_detector(None, "cpu", "fp32").uses_bf16
+    assert not load_detector(None, "cpu").fp32
+    with pytest.raises(ValueError, match="'auto' or 'fp32'"):
+        RunConfig(precision="bf16")  # type: ignore[arg-type]
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert config_from_args(parser.parse_args(["clip.mp4", "-o", "out", "--precision", "fp32"])).precision == "fp32"
+    assert config_from_args(parser.parse_args(["clip.mp4", "-o", "out"])).precision == "auto"

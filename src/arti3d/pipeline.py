@@ -129,6 +129,10 @@ class RunConfig:
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
         batch_size: frames per detector call.
+        precision: ``"auto"``: the detector runs under bf16 autocast where its model asks for it and the CPU runs
+            bf16 natively (about 2x faster there), else fp32; ``"fp32"``: fp32 everywhere, so that a video gives
+            the same result on every CPU (bf16 rounding moves detections a little, and the video results with
+            them: benchmarks/RESULTS.md, session 15). A detector passed to :func:`analyze` keeps its own.
         threads: torch intra-op threads while detecting; None: :func:`auto_threads` (half the usable cores, 1 on
             2 cores, where 1 thread ran 4-7x faster than 2 under load; see benchmarks/RESULTS.md). The previous
             setting is restored afterwards.
@@ -167,6 +171,7 @@ class RunConfig:
     max_side_px: int = 1280
     batch_size: int = 4
     threads: int | None = None
+    precision: Literal["auto", "fp32"] = "auto"
     method: Literal["flow", "masks", "detector", "flow-normal"] = "flow"
     flow: FlowConfig = field(default_factory=FlowConfig)
     flow_normal: FlowNormalConfig = field(default_factory=FlowNormalConfig)
@@ -181,6 +186,8 @@ class RunConfig:
             raise ValueError(f"RunConfig.device must be 'cpu', 'cuda' or 'cuda:N'. Got {self.device!r}")
         if self.stride < 1:
             raise ValueError(f"RunConfig.stride must be >= 1. Got {self.stride}")
+        if self.precision not in ("auto", "fp32"):
+            raise ValueError(f"RunConfig.precision must be 'auto' or 'fp32'. Got {self.precision!r}")
         if self.hand_every < 0:
             raise ValueError(f"RunConfig.hand_every must be >= 0 (0: no hands). Got {self.hand_every}")
         if self.start < 0 or (self.end is not None and self.end <= self.start):
@@ -330,9 +337,9 @@ def _torch_threads(threads: int | None) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def load_detector(model: str | None, device: str = "cpu") -> Detector:
-    """:meth:`Detector.load` (``model`` None: the shipped default model), with any malformed weights file
-    reported as one :class:`InputError`.
+def load_detector(model: str | None, device: str = "cpu", precision: str = "auto") -> Detector:
+    """:meth:`Detector.load` (``model`` None: the shipped default model; ``precision`` as
+    :attr:`RunConfig.precision`), with any malformed weights file reported as one :class:`InputError`.
 
     ``Detector.load`` checks the file's format tag; a file that carries the tag but not the layout (no
     ``config``, a state dict that is not a mapping of tensors...) would otherwise fail deep inside.
@@ -342,7 +349,7 @@ def load_detector(model: str | None, device: str = "cpu") -> Detector:
     _check_device(device)
     model = DEFAULT_MODEL if model is None else model
     try:
-        return Detector.load(model, device=device)
+        return Detector.load(model, device=device, fp32=precision == "fp32")
     except (KeyError, AttributeError, TypeError, ValueError, IndexError) as exc:
         reason = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
         raise InputError(f"{model}: not a valid arti3d detector file ({reason})") from None
@@ -405,7 +412,7 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
     st.decode_s += time.perf_counter() - t0
     if out is not None and "overlay" in cfg.formats:
         overlay_size(info.native_width, info.native_height)  # fails now, not after the analysis
-    det = detector if detector is not None else load_detector(cfg.model, cfg.device)
+    det = detector if detector is not None else load_detector(cfg.model, cfg.device, cfg.precision)
     if segmenter is None and cfg.person_mask:
         segmenter = _optional(PersonSegmenter, "person masks")
     work_cam = cfg.camera_for(info.native_width, info.native_height).scaled(info.width, info.height)

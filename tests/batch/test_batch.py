@@ -71,7 +71,7 @@ def test_batch_rows_failures_and_resume(tmp_path: Path, videos: list[Path], mode
                                         monkeypatch: pytest.MonkeyPatch) -> None:
     loads: list[str] = []
     real_load = batch_runner.load_detector
-    monkeypatch.setattr(batch_runner, "load_detector", lambda m, d: loads.append(m) or real_load(m, d))
+    monkeypatch.setattr(batch_runner, "load_detector", lambda m, d, *a: loads.append(m) or real_load(m, d, *a))
     batch_runner._cached_detector.cache_clear()
     out = tmp_path / "out"
     summary = run_batch(expand_inputs(videos), out, _cfg(model_path))

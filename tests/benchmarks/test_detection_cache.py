@@ -113,6 +113,11 @@ def test_changed_video_or_model_misses_the_cache(clip, tmp_path) -> None:
     entry = cache.find(model_file, video, 1, (500.0, 500.0, 31.5, 23.5))
     assert entry is not None and entry.meta["intrinsics"] == [500.0, 500.0, 31.5, 23.5]
     assert cache.find(model_file, video, 1).meta["intrinsics"] is None
+    # ... and so does the precision: bf16 detections are another entry
+    assert cache.find(model_file, video, 1, None, True) is None
+    cache.store(model_file, video, 1, rec, None, True)
+    assert cache.find(model_file, video, 1, None, True).meta["precision"] == "bf16"
+    assert cache.find(model_file, video, 1).meta["precision"] == "fp32"
     model_file.write_bytes(b"other weights")
     assert cache_mod.DetectionCache(tmp_path / "cache").find(model_file, video, 1) is None
 

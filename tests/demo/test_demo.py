@@ -159,7 +159,8 @@ def test_cli_demo_prints_both_verdicts(tmp_path: Path, model_path: Path,  # noqa
                                        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     import arti3d.pipeline
 
-    monkeypatch.setattr(arti3d.pipeline, "load_detector", lambda model, device="cpu": NoDetections())  # fast
+    monkeypatch.setattr(arti3d.pipeline, "load_detector",  # fast
+                        lambda model, device="cpu", precision="auto": NoDetections())
     out = tmp_path / "demo_out"
     code = main(["demo", "-o", str(out), "--frames", "3", "--model", str(model_path), "--no-progress"])
     text = capsys.readouterr().out

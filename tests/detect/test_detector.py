@@ -243,6 +243,12 @@ def test_bf16_autocast_only_where_the_cpu_runs_bf16(lite_model, native: bool, mo
     with torch.inference_mode(), det._autocast():
         out = torch.nn.functional.linear(torch.ones(1, 4), torch.ones(2, 4))
     assert out.dtype == (torch.bfloat16 if native else torch.float32)
+    assert det.uses_bf16 is native
+    # fp32 asked for (RunConfig.precision "fp32"): never bf16, the same detections on every CPU
+    forced = Detector(lite_model, fp32=True)
+    with torch.inference_mode(), forced._autocast():
+        out = torch.nn.functional.linear(torch.ones(1, 4), torch.ones(2, 4))
+    assert out.dtype == torch.float32 and not forced.uses_bf16
 
 
 def test_cpu_runs_bf16_follows_the_cpu_probes(monkeypatch: pytest.MonkeyPatch):

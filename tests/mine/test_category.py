@@ -38,7 +38,7 @@ def test_detector_scorer_takes_the_best_detection(monkeypatch: pytest.MonkeyPatc
         def __call__(self, frames: list) -> list[list[SimpleNamespace]]:
             return [[SimpleNamespace(score=0.2 * k)] if k % 2 else [] for k in range(len(frames))]
 
-    def load(path: object, device: str = "cpu") -> FakeDetector:
+    def load(path: object, device: str = "cpu", **_: object) -> FakeDetector:
         calls.append((path, device))
         return FakeDetector()
 

@@ -64,13 +64,13 @@ class BatchSummary:
 
 
 @functools.lru_cache(maxsize=2)
-def _cached_detector(model: str | None, device: str) -> Any:
-    return load_detector(model, device)
+def _cached_detector(model: str | None, device: str, precision: str = "auto") -> Any:
+    return load_detector(model, device, precision)
 
 
-def _detector(model: str | None, device: str) -> Any:
+def _detector(model: str | None, device: str, precision: str = "auto") -> Any:
     with _DETECTOR_LOCK:  # dask may run tasks in threads: load once, not once per thread
-        return _cached_detector(model, device)
+        return _cached_detector(model, device, precision)
 
 
 def analyse_video(path: str, outdir: str, video_id: str, given: str, config: RunConfig) -> VideoRow:
@@ -82,7 +82,7 @@ def analyse_video(path: str, outdir: str, video_id: str, given: str, config: Run
     started = time.perf_counter()
     resolved = str(Path(path).resolve())
     try:
-        detector = _detector(config.model, config.device)
+        detector = _detector(config.model, config.device, config.precision)
         result = analyze(path, folder, config, overwrite=True, progress=False, detector=detector,
                          times=StageTimes())
         return done_row(video_id, given, resolved, video_id, result, time.perf_counter() - started)

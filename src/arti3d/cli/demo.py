@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", default=None, metavar="NAME|PATH",
                         help="shipped model name or checkpoint path (default: the shipped model)")
     parser.add_argument("--device", type=flags.device, default="cpu", help=flags.DEVICE_HELP)
+    parser.add_argument("--precision", choices=("auto", "fp32"), default="auto",
+                        help="as arti3d run: auto = bf16 where the CPU runs it natively, fp32 = the same verdict on "
+                             "every CPU")
     parser.add_argument("--frames", type=flags.bounded_int(2, MAX_DEMO_FRAMES), default=90,
                         help=f"generated clip length in frames (at most {MAX_DEMO_FRAMES})")
     parser.add_argument("--check", action="store_true", help="exit with status 1 when a verdict fails")
@@ -56,9 +59,9 @@ def run(args: argparse.Namespace) -> int:
     from arti3d.pipeline import RunConfig, load_detector, prepare_outdir
 
     out = sys.stdout
-    cfg = RunConfig(model=args.model, device=args.device)
+    cfg = RunConfig(model=args.model, device=args.device, precision=args.precision)
     prepare_outdir(args.out, True)  # a folder that cannot take the demo is refused before anything is loaded
-    detector = load_detector(cfg.model, cfg.device)  # once for both clips; a bad --model fails first
+    detector = load_detector(cfg.model, cfg.device, cfg.precision)  # once for both clips; a bad --model fails first
     verdicts = []
     if args.only in (None, "synthetic"):
         rep = run_demo(args.out, seed=args.seed, model=args.model, device=args.device, num_frames=args.frames,

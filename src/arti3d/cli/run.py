@@ -73,6 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=flags.positive_int, default=defaults.threads, metavar="N",
                         help="torch threads per process while detecting (default: half the usable cores shared "
                              "by the workers, 1 to 8; 1 on 2 cores, where it was 4-7x faster than 2 under load)")
+    parser.add_argument("--precision", choices=("auto", "fp32"), default=defaults.precision,
+                        help="auto: the detector runs in bf16 where the CPU runs it natively (about 2x faster), "
+                             "else fp32; fp32: everywhere, for the same result on every CPU")
     batch = parser.add_mutually_exclusive_group()
     batch.add_argument("--workers", type=flags.positive_int, default=1, metavar="N",
                        help="batch: videos analysed in parallel processes, each loading the detector once")
@@ -109,7 +112,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
                          hfov_deg=args.fov, intrinsics=args.intrinsics, image_fps=args.fps,
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
-                         hand_every=args.hand_every, formats=formats, threads=args.threads, method=args.method)
+                         hand_every=args.hand_every, formats=formats, threads=args.threads, method=args.method,
+                         precision=args.precision)
     except ValueError as exc:
         raise flags.flag_error(exc, _FLAGS) from None
 

@@ -97,17 +97,21 @@ class Detector:
     """
 
     def __init__(self, model: ArtiRCNN, device: str | torch.device = "cpu", *,
-                 run_score_threshold: float | None = None) -> None:
+                 run_score_threshold: float | None = None, fp32: bool = False) -> None:
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.run_score_threshold = run_score_threshold
         """The tracking threshold its training calibrated its scores for (weights ``meta``), or None."""
+        self.fp32 = bool(fp32)
+        """Run in fp32 even where the model's ``autocast_cpu_bf16`` and the CPU would use bf16: the same
+        detections on every CPU (bf16 rounding moves scores and masks a little, and the video results with them)."""
 
     @classmethod
     def load(cls, path_or_name: str | Path = DEFAULT_MODEL, device: str | torch.device = "cpu", *,
-             score_threshold: float | None = None, score_thresh: float | None = None) -> Detector:
+             score_threshold: float | None = None, score_thresh: float | None = None, fp32: bool = False) -> Detector:
         """Load a weights file or a shipped model by name (``DEFAULT_MODEL``); ``score_threshold`` replaces the
-        model's own (``DetectorConfig.score_threshold``). ``score_thresh`` is its deprecated name."""
+        model's own (``DetectorConfig.score_threshold``). ``score_thresh`` is its deprecated name. ``fp32``: see
+        :attr:`fp32`."""
         if score_thresh is not None:
             warnings.warn("Detector.load(score_thresh=...) is deprecated; use score_threshold=", DeprecationWarning,
                           stacklevel=2)
@@ -117,7 +121,7 @@ class Detector:
         payload = read_weights(path)  # read once: the model and its meta
         run_threshold = payload.get("meta", {}).get("run_score_threshold")
         return cls(model_from_payload(payload, path, device, **overrides), device,
-                   run_score_threshold=None if run_threshold is None else float(run_threshold))
+                   run_score_threshold=None if run_threshold is None else float(run_threshold), fp32=fp32)
 
     @contextlib.contextmanager
     def keeping_scores_from(self, score_threshold: float) -> Iterator[None]:
@@ -143,10 +147,15 @@ class Detector:
         s = min(max_w / width, max_h / height)
         return max(1, round(width * s)), max(1, round(height * s))
 
+    @property
+    def uses_bf16(self) -> bool:
+        """Whether inference runs under bf16 autocast: the model asks for it, the device is a CPU that runs bf16
+        natively, and :attr:`fp32` is off."""
+        return (self.config.autocast_cpu_bf16 and not self.fp32 and self.device.type == "cpu"
+                and cpu_runs_bf16())
+
     def _autocast(self) -> contextlib.AbstractContextManager[object]:
-        if self.config.autocast_cpu_bf16 and self.device.type == "cpu" and cpu_runs_bf16():
-            return torch.autocast("cpu", dtype=torch.bfloat16)
-        return contextlib.nullcontext()
+        return torch.autocast("cpu", dtype=torch.bfloat16) if self.uses_bf16 else contextlib.nullcontext()
 
     def _prepare(self, frame: NDArray[np.uint8], position: int) -> torch.Tensor:
         if not (isinstance(frame, np.ndarray) and frame.dtype == np.uint8 and frame.ndim == 3
