@@ -58,7 +58,7 @@ from arti3d.detect.detector import resolve_weights  # noqa: E402
 from arti3d.eval import evaluate_paths  # noqa: E402
 from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips  # noqa: E402
 from arti3d.eval.realvideo_video import VideoScore, score_video, summarize_video_scores  # noqa: E402
-from arti3d.pipeline import RunConfig, StageTimes, analyze, load_detector  # noqa: E402
+from arti3d.pipeline import PRECISIONS, RunConfig, StageTimes, analyze, load_detector  # noqa: E402
 from arti3d.results import VideoResult  # noqa: E402
 from detection_cache import DetectionCache, Recorder, Replay  # noqa: E402
 
@@ -399,7 +399,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--videos", nargs="+", default=None, help="only these clips (names = file stems)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads while detecting")
     parser.add_argument("--method", default=None, help="RunConfig.method, passed only when given (needs the field)")
-    parser.add_argument("--precision", choices=("auto", "fp32"), default="auto",
+    parser.add_argument("--precision", choices=PRECISIONS, default="auto",
                         help="RunConfig.precision: auto = bf16 where the CPU runs it natively (the default), fp32")
     parser.add_argument("--cache", type=Path, default=None, help="detection cache folder (recorded, then replayed)")
     parser.add_argument("--refresh", action="store_true", help="re-run the detector and rewrite the cache entries")

@@ -54,8 +54,8 @@ from arti3d.upright import SceneAxes, UprightConfig
 if TYPE_CHECKING:  # torch is imported when a detector is first loaded, so that importing this module stays light
     from arti3d.detect import Detector
 
-__all__ = ["ALL_FORMATS", "DEVICE_PATTERN", "METHODS", "RunConfig", "StageTimes", "analyze", "auto_threads",
-           "load_detector", "prepare_outdir", "usable_cores"]
+__all__ = ["ALL_FORMATS", "DEVICE_PATTERN", "METHODS", "PRECISIONS", "RunConfig", "StageTimes", "analyze",
+           "auto_threads", "load_detector", "prepare_outdir", "usable_cores"]
 
 logger = logging.getLogger(__name__)
 
@@ -66,6 +66,9 @@ DEVICE_PATTERN = re.compile(r"cpu|cuda(:\d+)?")
 
 #: Accepted ``RunConfig.method`` values.
 METHODS: tuple[str, ...] = ("flow", "masks", "detector", "flow-normal")
+
+#: Accepted ``RunConfig.precision`` values.
+PRECISIONS: tuple[str, ...] = ("auto", "fp32")
 
 #: Most torch threads the automatic rule picks (the lite model gains little beyond this; see benchmarks/RESULTS.md).
 MAX_AUTO_THREADS = 8
@@ -186,7 +189,7 @@ class RunConfig:
             raise ValueError(f"RunConfig.device must be 'cpu', 'cuda' or 'cuda:N'. Got {self.device!r}")
         if self.stride < 1:
             raise ValueError(f"RunConfig.stride must be >= 1. Got {self.stride}")
-        if self.precision not in ("auto", "fp32"):
+        if self.precision not in PRECISIONS:
             raise ValueError(f"RunConfig.precision must be 'auto' or 'fp32'. Got {self.precision!r}")
         if self.hand_every < 0:
             raise ValueError(f"RunConfig.hand_every must be >= 0 (0: no hands). Got {self.hand_every}")

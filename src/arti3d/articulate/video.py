@@ -366,15 +366,11 @@ def _contradicted(art: Articulation, box: tuple[float, float, float, float] | No
         if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
             continue
         ob = boxes.get(other.track_id)
-        if box is None or ob is None:
-            out.append(other)
+        if box is not None and ob is not None and (share := _inside_share(box, ob)) < overlap_min:
+            _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
+                       np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
             continue
-        share = _inside_share(box, ob)
-        if share >= overlap_min:
-            out.append(other)
-            continue
-        _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
-                   np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
+        out.append(other)
     return out
 
 

@@ -64,11 +64,11 @@ class BatchSummary:
 
 
 @functools.lru_cache(maxsize=2)
-def _cached_detector(model: str | None, device: str, precision: str = "auto") -> Any:
+def _cached_detector(model: str | None, device: str, precision: str) -> Any:
     return load_detector(model, device, precision)
 
 
-def _detector(model: str | None, device: str, precision: str = "auto") -> Any:
+def _detector(model: str | None, device: str, precision: str) -> Any:
     with _DETECTOR_LOCK:  # dask may run tasks in threads: load once, not once per thread
         return _cached_detector(model, device, precision)
 

@@ -22,6 +22,7 @@ MAX_DEMO_FRAMES = 900
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
     from arti3d.demo.synthetic import DEMO_SEED
+    from arti3d.pipeline import PRECISIONS, RunConfig
 
     parser.add_argument("-o", "--out", default="demo_out",
                         help="output folder: the generated clip's outputs, the real clip's in OUT/real/ (an "
@@ -34,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", default=None, metavar="NAME|PATH",
                         help="shipped model name or checkpoint path (default: the shipped model)")
     parser.add_argument("--device", type=flags.device, default="cpu", help=flags.DEVICE_HELP)
-    parser.add_argument("--precision", choices=("auto", "fp32"), default="auto",
+    parser.add_argument("--precision", choices=PRECISIONS, default=RunConfig().precision,
                         help="as arti3d run: auto = bf16 where the CPU runs it natively, fp32 = the same verdict on "
                              "every CPU")
     parser.add_argument("--frames", type=flags.bounded_int(2, MAX_DEMO_FRAMES), default=90,

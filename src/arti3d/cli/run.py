@@ -27,7 +27,7 @@ HELP = ("find the articulating parts in a video, or in each of many, and write r
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add this subcommand's flags."""
-    from arti3d.pipeline import ALL_FORMATS, METHODS, RunConfig
+    from arti3d.pipeline import ALL_FORMATS, METHODS, PRECISIONS, RunConfig
 
     defaults = RunConfig()
     parser.add_argument("inputs", nargs="+", metavar="INPUT",
@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=flags.positive_int, default=defaults.threads, metavar="N",
                         help="torch threads per process while detecting (default: half the usable cores shared "
                              "by the workers, 1 to 8; 1 on 2 cores, where it was 4-7x faster than 2 under load)")
-    parser.add_argument("--precision", choices=("auto", "fp32"), default=defaults.precision,
+    parser.add_argument("--precision", choices=PRECISIONS, default=defaults.precision,
                         help="auto: the detector runs in bf16 where the CPU runs it natively (about 2x faster), "
                              "else fp32; fp32: everywhere, for the same result on every CPU")
     batch = parser.add_mutually_exclusive_group()
