@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.articulate.flow_track import HandsAt
-from arti3d.articulate.video import FragmentRule, _contradicted, moving_window, one_per_part, stitched
+from arti3d.articulate.video import FragmentRule, _contradicted, moving_window, one_per_part, stitched, window_iou
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -517,6 +517,28 @@ def test_a_motion_region_inside_a_part_explained_otherwise_is_dropped(
     motion = _translation(5, moving) if motion_kind == "translation" else _articulation(5, 0.5, moving)
     against = _contradicted(motion, box, [detector], {0: PART}, overlap_min=0.3)
     assert against == ([detector] if dropped else [])
+
+
+def test_a_detector_fit_that_misses_its_own_masks_contradicts_nothing() -> None:
+    # the detector's rotation models its part at IoU 0.3 over its moving window (0.9 elsewhere): no witness
+    detector = _articulation(0, 0.4, (0, 12))
+    poor = dataclasses.replace(detector, iou=tuple(0.3 if f <= 12 else 0.9 for f in detector.frames))
+    motion = _translation(5, (5, 19))
+    assert window_iou(poor) == pytest.approx(0.3)
+    assert _contradicted(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5) == []
+    assert _contradicted(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.25) == [poor]
+    assert _contradicted(motion, SAME_PART, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5) == [detector]
+
+
+def test_window_iou_skips_frames_without_a_detection_and_falls_back_to_all() -> None:
+    art = _articulation(0, 0.4, (0, 3))
+    n = len(art.frames)
+    filled = dataclasses.replace(art, iou=(0.8, 0.0, 0.6, 0.7) + (0.1,) * (n - 4),
+                                 interpolated=(False, True, False, False) + (False,) * (n - 4))
+    assert window_iou(filled) == pytest.approx(0.7)  # frames 0, 2, 3; frame 1 was filled in
+    outside = dataclasses.replace(art, moving_frames=(30, 40), iou=(0.5,) * n)
+    assert window_iou(outside) == pytest.approx(0.5)
+    assert window_iou(dataclasses.replace(art, moving_frames=None, iou=(0.2,) * n)) == pytest.approx(0.2)
 
 
 def test_moving_window_is_where_the_flow_moves_and_the_values_change() -> None:

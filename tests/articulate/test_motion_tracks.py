@@ -119,7 +119,8 @@ def test_disabled_candidates_are_none(flow: VideoFlow) -> None:
 
 
 @pytest.mark.parametrize("kwargs", [{"min_flow_px": 0.0}, {"min_area_frac": 1.0}, {"score": 0.0},
-                                    {"default_depth_m": -1.0}, {"person_reach_frac": 0.0}])
+                                    {"default_depth_m": -1.0}, {"person_reach_frac": 0.0},
+                                    {"contradiction_iou_min": 1.5}])
 def test_config_rejects_bad_values(kwargs: dict[str, float]) -> None:
     with pytest.raises(ValueError, match="MotionTrackConfig: min_flow_px > 0"):
         MotionTrackConfig(**kwargs)  # type: ignore[arg-type]

@@ -67,6 +67,12 @@ class MotionTrackConfig:
             that part's box (the region is then the moving share of that part, or of the hand moving it: one
             hand moves one part at a time; see ``articulate.video``). The region's box often reaches past the
             part's, over the arm: 0.29 inside the door's box on a3d_teaser_microwave.
+        contradiction_iou_min: ... and only when that articulation explains its own detected masks over its moving
+            window at a mean IoU of at least this (``articulate.video.window_iou``; the paper's inlier IoU, 0.5):
+            a fit whose modelled part misses the detected one (rbo_ikeasmall01's drawer front, fitted as a turning
+            panel at IoU 0.22 on bf16 detections) does not outweigh a region whose pixels slide. Every detector
+            articulation that vetoes a motion region on the real dev set explains its masks at 0.66 or more. 0
+            turns the test off.
     """
 
     enabled: bool = True
@@ -82,6 +88,7 @@ class MotionTrackConfig:
     min_moving_pairs: int = 10
     confidence_factor: float = 0.25
     contradiction_overlap: float = 0.1
+    contradiction_iou_min: float = 0.5
     hand_frames: int = 10
     hand_reach_frac: float = 0.1
 
@@ -89,10 +96,11 @@ class MotionTrackConfig:
         if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
                 and self.person_grow_frac >= 0 and self.person_reach_frac > 0 and self.default_depth_m > 0
                 and 0 < self.score <= 1 and 0 < self.confidence_factor <= 1
-                and 0 <= self.contradiction_overlap <= 1):
+                and 0 <= self.contradiction_overlap <= 1 and 0 <= self.contradiction_iou_min <= 1):
             raise ValueError("MotionTrackConfig: min_flow_px > 0, noise_factor >= 0, 0 < min_area_frac < 1, "
                              "person_grow_frac >= 0, person_reach_frac > 0, default_depth_m > 0 and "
-                             "0 < score <= 1, 0 < confidence_factor <= 1 and 0 <= contradiction_overlap <= 1 "
+                             "0 < score <= 1, 0 < confidence_factor <= 1, 0 <= contradiction_overlap <= 1 and "
+                             "0 <= contradiction_iou_min <= 1 "
                              "are needed")
         if self.hand_frames < 0 or not self.hand_reach_frac >= 0:
             raise ValueError("MotionTrackConfig: hand_frames >= 0 and hand_reach_frac >= 0 are needed. "

@@ -353,17 +353,24 @@ def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequen
 
 
 def _contradicted(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
-                  boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float
-                  ) -> list[Articulation]:
+                  boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float,
+                  iou_min: float = 0.0) -> list[Articulation]:
     """The detector tracks' articulations that a motion track's articulation contradicts: of the other type, their
-    moving windows overlap, and the motion region's box lies at least ``overlap_min`` inside the part's box (or
-    either box is unknown). A region of moving pixels leaves out a door's still hinge side, so it can look like a
-    translation: the detector's track holds the whole part and decides (``articulate_video`` drops the motion
-    track's articulation). Comparing the two confidences instead was tried (session 15): it let a steadily
-    opening door's moving region, a confident slide, replace the door's rotation (itaco_cabinet_door2)."""
+    moving windows overlap, the motion region's box lies at least ``overlap_min`` inside the part's box (or
+    either box is unknown), and the detector's articulation explains its own masks over its moving window
+    (:func:`window_iou` at least ``iou_min``). A region of moving pixels leaves out a door's still hinge side, so
+    it can look like a translation: the detector's track holds the whole part and decides (``articulate_video``
+    drops the motion track's articulation) -- but only where its articulation is a fit of that part: one whose
+    modelled masks miss the detected ones (a drawer's front fitted as a turning panel) is no witness against the
+    pixels' motion. Comparing the two confidences instead was tried (session 15): it let a steadily opening door's
+    moving region, a confident slide, replace the door's rotation (itaco_cabinet_door2)."""
     out = []
     for other in found:
         if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
+            continue
+        if (explained := window_iou(other)) < iou_min:
+            _LOG.debug("motion track %d: track %d's %s explains its masks at IoU %.2f < %.2f over its moving window; "
+                       "no contradiction", art.track_id, other.track_id, other.kind, explained, iou_min)
             continue
         ob = boxes.get(other.track_id)
         if box is not None and ob is not None and (share := _inside_share(box, ob)) < overlap_min:
@@ -372,6 +379,17 @@ def _contradicted(art: Articulation, box: tuple[float, float, float, float] | No
             continue
         out.append(other)
     return out
+
+
+def window_iou(art: Articulation) -> float:
+    """The mean IoU of an articulation's modelled masks with the observed ones over its moving window (its
+    frames with a detection; every frame when it has no window, or none inside it): how well the fitted motion
+    explains the part it was fitted to."""
+    lo, hi = art.moving_frames if art.moving_frames is not None else (art.frames[0], art.frames[-1])
+    inside = [iou for f, iou, filled in zip(art.frames, art.iou, art.interpolated, strict=True)
+              if lo <= f <= hi and not filled]
+    values = inside or list(art.iou)
+    return float(np.mean(values)) if values else 0.0
 
 
 def _inside_share(box: tuple[float, float, float, float], outer: tuple[float, float, float, float]) -> float:
@@ -636,7 +654,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         found = list(articulations)
         for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,
                                               first_id, axes_at, hands_at):
-            against = _contradicted(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap)
+            against = _contradicted(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap,
+                                    cfg.motion_tracks.contradiction_iou_min)
             if against:
                 _LOG.debug("motion track %d: %s (%.3f) contradicts track %s's articulation; dropped", art.track_id,
                            art.kind, art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})"
