@@ -2,7 +2,8 @@
 scored against ``../shared/data/realvideo_dev.json``; ``--synthetic``: the synthetic held-out check instead.
 
     .venv/bin/python benchmarks/bench_video_real.py [--model NAME|PATH] [--stride 1] [--videos NAME ...]
-        [--threads 1] [--method M] [--cache DIR [--refresh]] [--out DIR] [--synthetic [--synthetic-dir DIR]]
+        [--threads 1] [--method M] [--cache DIR [--refresh]] [--out DIR [--debug-logs]]
+        [--synthetic [--synthetic-dir DIR]]
 
 Real dev set, per video (scoring: :mod:`arti3d.eval.realvideo_video`, whose docstring states every rule):
 
@@ -33,26 +34,33 @@ them on the next run (``benchmarks/detection_cache.py``), so that only decoding 
 run again; the times the real detector and segmenter took are kept in the cache, and "s / 90 f" adds them back
 (it is "n/a" for entries converted from elsewhere, which carry no times). ``--refresh`` rebuilds the entries.
 ``--out DIR`` writes every number to ``DIR/bench_video_real.json`` (or ``bench_video_synthetic.json``) and each
-result.json under ``DIR/results/``. Exits 0 without doing anything when ../shared/data is absent.
+result.json under ``DIR/results/``; each articulation listed there carries its source, its ``window_iou`` (how
+well it explains its own masks over its moving window) and its hinge stillness. ``--debug-logs`` (with ``--out``)
+also writes each run's ``arti3d`` debug log to ``DIR/logs/VIDEO.log`` (synthetic: ``DIR/logs/FIT/CLIP.log``):
+every flow candidate with its scores, every stroke check, contradiction and merge, so that why a video came out as
+it did can be read without rerunning it. Exits 0 without doing anything when ../shared/data is absent.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import logging
 import os
 import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from arti3d.articulate import ArticulationConfig  # noqa: E402
+from arti3d.articulate.video import window_iou  # noqa: E402
 from arti3d.detect import DEFAULT_MODEL  # noqa: E402
 from arti3d.detect.detector import resolve_weights  # noqa: E402
 from arti3d.eval import evaluate_paths  # noqa: E402
@@ -168,6 +176,36 @@ class Runner:
                    recorded_person_s=None, recorded_frames=None)
 
 
+@contextlib.contextmanager
+def debug_log(path: Path | None) -> Iterator[None]:
+    """While inside, the library's ``arti3d`` debug log goes to ``path`` (written anew; nothing when None): every
+    candidate, score and decision of one run, for reading why a video came out as it did."""
+    if path is None:
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    logger = logging.getLogger("arti3d")
+    handler = logging.FileHandler(path, mode="w", encoding="utf-8")
+    handler.setLevel(logging.DEBUG)
+    handler.setFormatter(logging.Formatter("%(name)s: %(message)s"))
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        handler.close()
+
+
+def _log_path(args: argparse.Namespace, out: Path | None, *parts: str) -> Path | None:
+    """Where ``--debug-logs`` puts one run's log: ``OUT/logs/PARTS.log``; None without the flag."""
+    if not args.debug_logs or out is None:
+        return None
+    return out.joinpath("logs", *parts[:-1], f"{parts[-1]}.log")
+
+
 def run_config(args: argparse.Namespace, **overrides: Any) -> RunConfig:
     """The default RunConfig with the benchmark's flags (``method`` only when given and known to RunConfig)."""
     kwargs: dict[str, Any] = {"model": args.model, "stride": args.stride, "threads": args.threads, "formats": (),
@@ -257,7 +295,8 @@ def bench_real(args: argparse.Namespace, runner: Runner, out: Path | None) -> di
     cfg = run_config(args)
     scores, runs = [], []
     for clip in clips:
-        run = runner.run(clip.video_path, cfg)
+        with debug_log(_log_path(args, out, clip.name)):
+            run = runner.run(clip.video_path, cfg)
         score = score_video(clip, run.result)
         scores.append(score)
         runs.append(run)
@@ -286,9 +325,10 @@ def bench_real(args: argparse.Namespace, runner: Runner, out: Path | None) -> di
 
 
 def _articulations(result: VideoResult) -> list[dict[str, Any]]:
-    return [{"track_id": a.track_id, "kind": a.kind, "frames": [a.frames[0], a.frames[-1]],
+    return [{"track_id": a.track_id, "kind": a.kind, "source": a.source, "frames": [a.frames[0], a.frames[-1]],
              "moving_frames": None if a.moving_frames is None else list(a.moving_frames),
-             "confidence": a.confidence, "axis_direction": list(map(float, a.axis.direction)),
+             "confidence": a.confidence, "window_iou": window_iou(a), "hinge_stillness": a.fit.hinge_stillness,
+             "axis_direction": list(map(float, a.axis.direction)),
              "range": [min(a.values_deg_or_m), max(a.values_deg_or_m)]} for a in result.articulations]
 
 
@@ -359,7 +399,8 @@ def bench_synthetic(args: argparse.Namespace, runner: Runner, out: Path | None) 
             runs = {}
             for clip in clips:
                 cfg = run_config(args, articulation=art_cfg, intrinsics=_clip_intrinsics(clip) if own_camera else None)
-                run = runner.run(clip / "clip.mp4", cfg)
+                with debug_log(_log_path(args, out, pred.name, clip.name)):
+                    run = runner.run(clip / "clip.mp4", cfg)
                 run.result.save(pred / clip.name / "result.json")
                 runs[clip.name] = run
                 print(f"{label} {clip.name}: {len(run.result.articulations)} articulation(s), {run.wall_s:.1f} s",
@@ -404,6 +445,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--cache", type=Path, default=None, help="detection cache folder (recorded, then replayed)")
     parser.add_argument("--refresh", action="store_true", help="re-run the detector and rewrite the cache entries")
     parser.add_argument("--out", type=Path, default=None, help="folder for the JSON of every number and result.json")
+    parser.add_argument("--debug-logs", action="store_true",
+                        help="with --out: each run's arti3d debug log in OUT/logs/ (every candidate and decision)")
     parser.add_argument("--annotations", type=Path, default=REALVIDEO_JSON, help="realvideo annotation JSON")
     parser.add_argument("--synthetic", action="store_true", help="run the synthetic held-out check instead")
     parser.add_argument("--synthetic-dir", type=Path, default=None,
@@ -416,6 +459,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.method is not None and "method" not in {f.name for f in dataclasses.fields(RunConfig)}:
         parser.error("--method: this RunConfig has no 'method' field yet")
+    if args.debug_logs and args.out is None:
+        parser.error("--debug-logs needs --out (the logs go to OUT/logs/)")
     if not args.synthetic and not args.annotations.is_file():
         print(f"{args.annotations} is absent; nothing to benchmark")
         return 0
