@@ -353,6 +353,7 @@ def synthetic_summary(metrics: dict[str, Any]) -> dict[str, Any]:
     s = metrics["summary"]
     rot, tra = s["rotation"], s["translation"]
     directions = [e["axis_direction_deg"] for e in metrics["per_articulation"] if e["axis_direction_deg"] is not None]
+    windows = [e["moving_iou"] for e in metrics["per_articulation"] if e.get("moving_iou") is not None]
     return {
         "type_accuracy": s["type_accuracy"], "gt_articulations": s["n_gt"], "matched": s["n_matched"],
         "axis_direction_deg_median": statistics.median(directions) if directions else None,
@@ -365,6 +366,7 @@ def synthetic_summary(metrics: dict[str, Any]) -> dict[str, Any]:
         "negative_clips": s["negative_clips"],
         "negative_clips_with_articulation": s["negative_clips_with_articulation"],
         "false_articulations": s["false_articulations"],
+        "moving_iou_median": statistics.median(windows) if windows else None,
     }
 
 
@@ -412,12 +414,13 @@ def bench_synthetic(args: argparse.Namespace, runner: Runner, out: Path | None) 
     print(f"\nSynthetic held-out check: {len(clips)} clips of seed {SYNTH_SEED} (arti3d synth), model {args.model}, "
           f"scored by arti3d.eval.evaluate_paths\n")
     print("| fit | type acc. | axis dir. median deg (rot / tra) | hinge pos. median m | angle RMSE median / mean deg "
-          "| displacement RMSE median m | negatives with articulation | false articulations | s / 90 f median |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| displacement RMSE median m | moving-window IoU median | negatives with articulation | false articulations "
+          "| s / 90 f median |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for label, row in rows.items():
         s = row["summary"]
         if s is None:
-            print(f"| {label} | no 3D ground truth | | | | | | | |")
+            print(f"| {label} | no 3D ground truth | | | | | | | | |")
             continue
         per90 = [t["s_per_90_frames"] for t in row["timing"].values() if t["s_per_90_frames"] is not None]
         print(f"| {label} | {_num(s['type_accuracy'], '.0%')} of {s['gt_articulations']} | "
@@ -425,7 +428,8 @@ def bench_synthetic(args: argparse.Namespace, runner: Runner, out: Path | None) 
               f"({_num(s['rotation_axis_direction_deg_median'], '.1f')} / "
               f"{_num(s['translation_direction_deg_median'], '.1f')}) | {_num(s['axis_position_m_median'], '.3f')} | "
               f"{_num(s['angle_rmse_deg_median'], '.1f')} / {_num(s['angle_rmse_deg_mean'], '.1f')} | "
-              f"{_num(s['displacement_rmse_m_median'], '.3f')} | {s['negative_clips_with_articulation']}/"
+              f"{_num(s['displacement_rmse_m_median'], '.3f')} | {_num(s['moving_iou_median'], '.2f')} | "
+              f"{s['negative_clips_with_articulation']}/"
               f"{s['negative_clips']} | {s['false_articulations']} | "
               f"{_num(statistics.median(per90) if per90 else None, '.1f')} |")
     print("\ntargets: median 3D axis error <= 5 deg, angle RMSE <= 5 deg, type accuracy >= 95 %")

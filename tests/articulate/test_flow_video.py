@@ -14,7 +14,15 @@ from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.articulate.flow_track import HandsAt
-from arti3d.articulate.video import FragmentRule, _contradicted, moving_window, one_per_part, stitched, window_iou
+from arti3d.articulate.video import (
+    FragmentRule,
+    _contradicted,
+    held_strokes,
+    moving_window,
+    one_per_part,
+    stitched,
+    window_iou,
+)
 from arti3d.flow import VideoFlow
 from arti3d.geometry.axis2d import line_params_from_points
 from arti3d.geometry.axis3d import Axis3D
@@ -539,6 +547,50 @@ def test_window_iou_skips_frames_without_a_detection_and_falls_back_to_all() -> 
     outside = dataclasses.replace(art, moving_frames=(30, 40), iou=(0.5,) * n)
     assert window_iou(outside) == pytest.approx(0.5)
     assert window_iou(dataclasses.replace(art, moving_frames=None, iou=(0.2,) * n)) == pytest.approx(0.2)
+
+
+def _opened_held_shut(rest_after: float) -> Articulation:
+    """A door opened 0 -> 30 deg over frames 10-20, held open over 20-40, shut to ``rest_after`` over 40-50."""
+    frames = np.arange(0, 70)
+    angle = np.interp(frames, [0, 10, 20, 40, 50, 69], [0.0, 0.0, 30.0, 30.0, rest_after, rest_after])
+    art = _articulation(0, 0.5, (9, 51))
+    n = frames.size
+    return dataclasses.replace(art, frames=tuple(int(f) for f in frames), angle_deg=tuple(map(float, angle)),
+                               interpolated=(False,) * n, inliers=(True,) * n, iou=(0.9,) * n,
+                               axis_lines_px=(None,) * n)
+
+
+def test_a_stroke_after_a_hold_open_joins_the_main_one() -> None:
+    door = _opened_held_shut(rest_after=0.0)
+    # the shutting stroke: 30 deg of change, and the door stays open in between
+    assert held_strokes(door, (10, 20), [(40, 50)], 0.25) == [(40, 50)]
+    assert held_strokes(door, (40, 50), [(10, 20)], 0.25) == [(10, 20)]  # the other way round too
+    # a blip of flow inside the hold changes nothing: not a stroke
+    assert held_strokes(door, (10, 20), [(28, 31), (40, 50)], 0.25) == [(40, 50)]
+    assert held_strokes(door, (10, 20), [(40, 50)], 0.0) == []  # turned off
+    # after the door is back at rest, a later stretch (a wobble, another visit) is another motion
+    wobble = dataclasses.replace(door, angle_deg=tuple(a + (8.0 if 58 <= f <= 62 else 0.0)
+                                                     for f, a in zip(door.frames, door.angle_deg, strict=True)))
+    assert held_strokes(wobble, (10, 50), [(56, 64)], 0.25) == []
+    span = np.arange(0, 70, dtype=np.int64)
+    assert moving_window((10, 20), (9, 51), span, 3, [(40, 50)]) == (10, 50)
+    assert moving_window((10, 20), (9, 51), span, 3) == (10, 20)
+    # a joined stretch is cut to the values' window; one outside it is not joined
+    assert moving_window((10, 20), (9, 45), span, 3, [(40, 50), (60, 66)]) == (10, 45)
+
+
+@pytest.mark.parametrize("share", [-0.1, 0.6])
+def test_held_stroke_share_out_of_range_is_rejected(share: float) -> None:
+    from arti3d.articulate.flow_fit import FlowTrackConfig
+
+    with pytest.raises(ValueError, match="held_stroke_share must be in"):
+        FlowTrackConfig(held_stroke_share=share)
+
+
+def test_a_door_shut_only_halfway_back_is_still_one_motion() -> None:
+    door = _opened_held_shut(rest_after=20.0)  # closes from 30 to 20: a third of its range
+    assert held_strokes(door, (10, 20), [(40, 50)], 0.25) == [(40, 50)]
+    assert held_strokes(door, (10, 20), [(40, 50)], 0.4) == []  # 10 of 30 deg is under 0.4 of the range
 
 
 def test_moving_window_is_where_the_flow_moves_and_the_values_change() -> None:

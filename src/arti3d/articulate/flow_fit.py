@@ -156,7 +156,11 @@ class FlowTrackConfig:
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
         stretch_gap_s: moving pairs closer in time than this form one stretch of motion; an articulation's
-            ``moving_frames`` is its stretch with the most flow (``flow_track.moving_stretch``).
+            ``moving_frames`` is its stretch with the most flow (``flow_track.moving_stretch``) ...
+        held_stroke_share: ... joined by its other stretches that are strokes after a hold
+            (``articulate.video.held_strokes``: each changes the fitted value by this share of its range, and in
+            between the part stays this share of the range away from both its start and end values): a door
+            opened, held open for a second and shut is one motion. 0 turns it off.
         mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
         still_edge_weight: among the rotation candidates (once the type is decided by the ranking above), the
             reported one maximises that score plus ``still_edge_weight`` times its hinge's stillness
@@ -246,6 +250,7 @@ class FlowTrackConfig:
     side_stillness_min: float = 0.5
     rotation_uniformity: float = 0.4
     stretch_gap_s: float = 0.5
+    held_stroke_share: float = 0.25
     translation_uniformity: float = 0.55
     normal_window: int = 15
     continue_frames: int = 15
@@ -285,6 +290,8 @@ class FlowTrackConfig:
                              f"degrees. Got {self.view_turns_deg}")
         if not (math.isfinite(self.min_moving_s) and self.min_moving_s >= 0):
             raise ValueError(f"FlowTrackConfig.min_moving_s must be >= 0 seconds. Got {self.min_moving_s}")
+        if not 0.0 <= self.held_stroke_share <= 0.5:
+            raise ValueError(f"FlowTrackConfig.held_stroke_share must be in [0, 0.5]. Got {self.held_stroke_share}")
         if not 0.0 <= self.min_stroke_frac < 1.0:
             raise ValueError(f"FlowTrackConfig.min_stroke_frac must be in [0, 1). Got {self.min_stroke_frac}")
         if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):

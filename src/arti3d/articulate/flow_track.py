@@ -96,6 +96,8 @@ class FlowTrackFit:
     hinge_stillness: float | None = None
     samples: FlowSamples | None = None
     room: RoomAxes | None = None
+    #: (first, last) analysed positions of every stretch of moving pairs, the main one among them, in time order
+    moving_runs: tuple[tuple[int, int], ...] = ()
 
 
 def _grid_points(mask: NDArray[np.bool_], max_points: int, origin: tuple[int, int]) -> NDArray[np.float64]:
@@ -952,8 +954,9 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     if snap_slides or best.hypothesis.kind == "rotation":
         best = _snapped_upright(best, context)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
-    return FlowTrackFit(result, final, "", moving_stretch(samples, moving, flow_gap_positions(obs, cfg)),
-                        stillness, samples, room)
+    gap = flow_gap_positions(obs, cfg)
+    return FlowTrackFit(result, final, "", moving_stretch(samples, moving, gap), stillness, samples, room,
+                        tuple((a, b) for a, b, _ in moving_stretches(samples, moving, gap)))
 
 
 def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:
@@ -964,12 +967,12 @@ def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:
     return max(1, round(cfg.stretch_gap_s / step)) if step > 0 else 1
 
 
-def moving_stretch(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) -> tuple[int, int] | None:
-    """(first, last) analysed positions of the stretch of moving pairs (pairs closer than ``gap`` positions
-    joined) whose flow is largest in total: the part's motion, without isolated glitches elsewhere."""
+def moving_stretches(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) -> list[tuple[int, int, float]]:
+    """(first, last, total flow px) of every stretch of moving pairs (pairs closer than ``gap`` positions
+    joined), in time order: analysed positions and the sum of the pairs' mean flow magnitudes."""
     index = np.flatnonzero(moving)
     if index.size == 0:
-        return None
+        return []
     flow_px = samples.mean_flow_px
     runs: list[list[int]] = [[int(index[0])]]
     for i in index[1:]:
@@ -977,8 +980,17 @@ def moving_stretch(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) ->
             runs[-1].append(int(i))
         else:
             runs.append([int(i)])
-    best = max(runs, key=lambda run: float(sum(flow_px[run])))
-    return int(samples.sources[best[0]]), int(samples.targets[best[-1]])
+    return [(int(samples.sources[run[0]]), int(samples.targets[run[-1]]), float(sum(flow_px[run]))) for run in runs]
+
+
+def moving_stretch(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) -> tuple[int, int] | None:
+    """(first, last) analysed positions of the stretch of moving pairs (:func:`moving_stretches`) whose flow is
+    largest in total: the part's motion, without isolated glitches elsewhere."""
+    runs = moving_stretches(samples, moving, gap)
+    if not runs:
+        return None
+    best = max(runs, key=lambda run: run[2])
+    return best[0], best[1]
 
 
 def _axis_points(axis: Axis3D, camera: Camera, radius_m: float) -> NDArray[np.float64]:

@@ -196,10 +196,12 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     if obs is None:
         return None
     stretch = stillness = room = None
+    runs: tuple[tuple[int, int], ...] = ()
     if flow is not None:
         fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
                                   snap_slides, hands_at)
         sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
+        runs = tuple(r for r in fit.moving_runs if r != stretch)
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
             return None
@@ -223,7 +225,13 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     if stretch is not None:  # the part moves where its pixels move (flow) and its fitted state changes (values)
         frames = span_frames[list(stretch)]
         least = cfg.flow.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
-        window = moving_window((int(frames[0]), int(frames[1])), art.moving_frames, span_frames, least)
+        main = (int(frames[0]), int(frames[1]))
+        others = [(int(span_frames[a]), int(span_frames[b])) for a, b in runs]
+        held = held_strokes(art, main, others, cfg.flow.held_stroke_share)
+        window = moving_window(main, art.moving_frames, span_frames, least, held)
+        if held:
+            _LOG.debug("track %d: its stretches of moving pixels %s continue the main one %s after a hold (values "
+                       "%s): moving window %s", track.track_id, held, main, art.moving_frames, window)
         if window is None:  # flow and values agree on no real motion
             _LOG.debug("track %d: its flow and its values move together over < %d analysed frames; "
                        "no articulation", track.track_id, least)
@@ -252,17 +260,58 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
 
 
 def moving_window(flow_window: tuple[int, int], value_window: tuple[int, int] | None,
-                  span_frames: NDArray[np.int64], least_frames: int) -> tuple[int, int] | None:
+                  span_frames: NDArray[np.int64], least_frames: int,
+                  other_stretches: Sequence[tuple[int, int]] = ()) -> tuple[int, int] | None:
     """The moving window of a flow-explained track: where the flow says its pixels move and its fitted values
     change (flow alone also moves with a hand passing over a still part); the flow's window when the values
     never change or the two do not meet. None when that window holds fewer than ``least_frames`` of the
-    analysed ``span_frames``: no motion worth reporting."""
+    analysed ``span_frames``: no motion worth reporting.
+
+    ``flow_window`` is the stretch of moving pixels with the most flow; ``other_stretches`` (frames) are the
+    track's other stretches. Where the values' window meets the flow's, every other stretch that meets the values'
+    window too joins it: a door opened, held open for a second and shut is one motion, its pixels still in
+    between, and the values say it stayed open (``moving_span``: from the last frame at the start value to the
+    first at the end value)."""
     window = flow_window
     if value_window is not None:
         lo, hi = max(flow_window[0], value_window[0]), min(flow_window[1], value_window[1])
+        if lo <= hi:
+            joined = [s for s in other_stretches if s[0] <= value_window[1] and s[1] >= value_window[0]]
+            first = min([flow_window[0], *(s[0] for s in joined)])
+            last = max([flow_window[1], *(s[1] for s in joined)])
+            lo, hi = max(first, value_window[0]), min(last, value_window[1])
         window = (lo, hi) if lo <= hi else flow_window
     count = int(np.count_nonzero((span_frames >= window[0]) & (span_frames <= window[1])))
     return window if count >= least_frames else None
+
+
+def held_strokes(art: Articulation, main: tuple[int, int], others: Sequence[tuple[int, int]], share: float
+                 ) -> list[tuple[int, int]]:
+    """Of ``others`` (frames), the stretches of moving pixels that continue the main one's motion after the part
+    was held still: each changes the fitted value by at least ``share`` of its range (a stroke, not a blip of
+    flow), and over every frame between it and the main stretch the part stays at least that share of the range
+    away from both its start and its end value (held open, not returned to rest). ``share`` 0 keeps none."""
+    if share <= 0 or not others:
+        return []
+    frames = np.asarray(art.frames, dtype=np.int64)
+    values = np.asarray(art.values_deg_or_m, dtype=np.float64)
+    span = float(np.ptp(values)) if values.size else 0.0
+    if span <= 0:
+        return []
+    margin = share * span
+    start, end = float(np.median(values[:3])), float(np.median(values[-3:]))
+
+    def within(lo: int, hi: int) -> NDArray[np.float64]:
+        return values[(frames >= lo) & (frames <= hi)]
+
+    out = []
+    for other in others:
+        stroke = within(*other)
+        gap = within(main[1], other[0]) if other[0] > main[1] else within(other[1], main[0])
+        if (stroke.size >= 2 and float(np.ptp(stroke)) >= margin and gap.size
+                and float(np.min(np.abs(gap - start))) >= margin and float(np.min(np.abs(gap - end))) >= margin):
+            out.append(other)
+    return out
 
 
 def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_frames: NDArray[np.int64],
