@@ -339,7 +339,9 @@ class Articulation:
         iou: per frame, the reprojection IoU (0 for interpolated frames).
         axis_lines_px: per frame, the 2D axis re-projected from the 3D axis (x1, y1, x2, y2), or None
             where it leaves the image.
-        moving_frames: (first, last) frame, inclusive, where the part is moving; None if it never moves.
+        moving_frames: (first, last) frame, inclusive, where the part is moving (from its first motion to its
+            last, a pause while it is held open included, as in ``articulate.articulation.moving_span``); None
+            if it never moves.
         fit: statistics of the accepted hypothesis.
         confidence: in [0, 1].
         source: where the track came from: ``"detector"`` (a track of detections; every file of schema 1.0)
