@@ -48,7 +48,7 @@ from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation, ArticulationMethod, FitStats
 
 __all__ = ["build_articulation", "local_linear_smooth", "moving_span", "part_boxes_px", "project_line_px",
-           "project_lines_px"]
+           "project_lines_px", "rest_values"]
 
 #: |d . n| above this (sin 6 deg) makes a translation direction "out of plane" for the sign rule.
 _OUT_OF_PLANE = math.sin(math.radians(6.0))
@@ -91,6 +91,11 @@ def project_line_px(point_m: NDArray[np.float64], direction: NDArray[np.float64]
     return project_lines_px(np.asarray(point_m, dtype=np.float64)[None], direction, camera, half_length_m)[0]
 
 
+def rest_values(values: NDArray[np.float64]) -> tuple[float, float]:
+    """The part's start and end values: the medians of the first and of the last three."""
+    return float(np.median(values[:3])), float(np.median(values[-3:]))
+
+
 def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], tolerance: float,
                 range_fraction: float = 0.0) -> tuple[int, int] | None:
     """(first, last) frame of the motion: from the last frame still at the start value to the first at the end.
@@ -104,7 +109,7 @@ def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], toleranc
     if values.size == 0 or float(np.ptp(values)) <= tolerance:
         return None
     eps = max(tolerance, range_fraction * float(np.ptp(values)))
-    start, end = float(np.median(values[:3])), float(np.median(values[-3:]))
+    start, end = rest_values(values)
     away = np.flatnonzero(np.abs(values - start) > eps)
     before = np.flatnonzero(np.abs(values - end) > eps)
     if away.size == 0 or before.size == 0:

@@ -156,7 +156,7 @@ class FlowTrackConfig:
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
         stretch_gap_s: moving pairs closer in time than this form one stretch of motion; an articulation's
-            ``moving_frames`` is its stretch with the most flow (``flow_track.moving_stretch``) ...
+            ``moving_frames`` is its stretch with the most flow (``flow_track.main_stretch``) ...
         held_stroke_share: ... joined by its other stretches that are strokes after a hold
             (``articulate.video.held_strokes``: each changes the fitted value by this share of its range, and in
             between the part stays this share of the range away from both its start and end values): a door

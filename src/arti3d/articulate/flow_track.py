@@ -86,7 +86,7 @@ __all__ = ["AxesAt", "FlowTrackFit", "HandsAt", "continue_by_flow", "flow_agreem
 class FlowTrackFit:
     """A track's flow fit: the raw result, the :class:`Solution` it gives (None when rejected) and why, and the
     (first, last) analysed positions of the main stretch in which the part's pixels move
-    (:func:`moving_stretch`), and for a rotation the stillness of its hinge (:func:`hinge_stillness`); the flow
+    (:func:`main_stretch`), and for a rotation the stillness of its hinge (:func:`hinge_stillness`); the flow
     samples it was fitted to; the room's axes at its reference frame (None where unknown)."""
 
     result: FlowFitResult | None
@@ -96,8 +96,9 @@ class FlowTrackFit:
     hinge_stillness: float | None = None
     samples: FlowSamples | None = None
     room: RoomAxes | None = None
-    #: (first, last) analysed positions of every stretch of moving pairs, the main one among them, in time order
-    moving_runs: tuple[tuple[int, int], ...] = ()
+    #: (first, last) analysed positions of the other stretches of moving pairs (not ``moving_positions``), in time
+    #: order
+    other_stretches: tuple[tuple[int, int], ...] = ()
 
 
 def _grid_points(mask: NDArray[np.bool_], max_points: int, origin: tuple[int, int]) -> NDArray[np.float64]:
@@ -954,9 +955,10 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     if snap_slides or best.hypothesis.kind == "rotation":
         best = _snapped_upright(best, context)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
-    gap = flow_gap_positions(obs, cfg)
-    return FlowTrackFit(result, final, "", moving_stretch(samples, moving, gap), stillness, samples, room,
-                        tuple((a, b) for a, b, _ in moving_stretches(samples, moving, gap)))
+    stretches = moving_stretches(samples, moving, flow_gap_positions(obs, cfg))
+    main = main_stretch(stretches)
+    return FlowTrackFit(result, final, "", main, stillness, samples, room,
+                        tuple((a, b) for a, b, _ in stretches if (a, b) != main))
 
 
 def flow_gap_positions(obs: TrackObservations, cfg: FlowTrackConfig) -> int:
@@ -983,13 +985,12 @@ def moving_stretches(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) 
     return [(int(samples.sources[run[0]]), int(samples.targets[run[-1]]), float(sum(flow_px[run]))) for run in runs]
 
 
-def moving_stretch(samples: FlowSamples, moving: NDArray[np.bool_], gap: int) -> tuple[int, int] | None:
-    """(first, last) analysed positions of the stretch of moving pairs (:func:`moving_stretches`) whose flow is
-    largest in total: the part's motion, without isolated glitches elsewhere."""
-    runs = moving_stretches(samples, moving, gap)
-    if not runs:
+def main_stretch(stretches: Sequence[tuple[int, int, float]]) -> tuple[int, int] | None:
+    """(first, last) of the stretch (:func:`moving_stretches`) whose flow is largest in total: the part's motion,
+    without isolated glitches elsewhere; None without any."""
+    if not stretches:
         return None
-    best = max(runs, key=lambda run: run[2])
+    best = max(stretches, key=lambda run: run[2])
     return best[0], best[1]
 
 

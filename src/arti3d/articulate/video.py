@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.articulate.articulation import build_articulation
+from arti3d.articulate.articulation import build_articulation, rest_values
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
@@ -201,7 +201,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
                                   snap_slides, hands_at)
         sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
-        runs = tuple(r for r in fit.moving_runs if r != stretch)
+        runs = fit.other_stretches
         if sol is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
             return None
@@ -299,7 +299,7 @@ def held_strokes(art: Articulation, main: tuple[int, int], others: Sequence[tupl
     if span <= 0:
         return []
     margin = share * span
-    start, end = float(np.median(values[:3])), float(np.median(values[-3:]))
+    start, end = rest_values(values)
 
     def within(lo: int, hi: int) -> NDArray[np.float64]:
         return values[(frames >= lo) & (frames <= hi)]
