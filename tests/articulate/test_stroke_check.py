@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from arti3d.articulate import ArticulationConfig, articulate_video
+from arti3d.articulate.flow_fit import FlowTrackConfig
 from arti3d.articulate.stroke_check import observed_stroke, patch_difference, stroke_pixels
 from arti3d.geometry.camera import Camera
 from arti3d.results import Articulation
@@ -43,6 +44,7 @@ def test_a_turning_doors_stroke_is_seen_where_the_fit_puts_it(camera: Camera, tu
     # the direct pair over the whole stroke loses this fine texture (1.0 px); the chain of short pairs matches the
     # door's patches better and is taken: measured 13.0 px of the fit's 17.3
     assert seen.predicted_px > 10.0
+    assert seen.decisive and seen.chained_error < seen.direct_error and seen.observed_px == seen.chained_px
     assert seen.observed_px == pytest.approx(seen.predicted_px, rel=0.35)
     assert seen.observed_frac > ArticulationConfig().flow.min_stroke_frac
 
@@ -52,7 +54,45 @@ def test_a_still_door_given_a_turning_fit_is_seen_not_to_move(camera: Camera, tu
     frames, detections = _clip(camera, 0.0)
     seen = observed_stroke(art, mask, _video_flow(frames, detections), camera, np.arange(len(TIMES)))
     assert seen is not None and seen.predicted_px > 10.0
+    assert max(seen.direct_px, seen.chained_px) < 1.0  # both looks see it stay, decisive or not
     assert seen.observed_px < 1.0 and seen.observed_frac < ArticulationConfig().flow.min_stroke_frac
+
+
+class _Plain:
+    """A flow source whose grey images are one flat level (a part with no texture at all): its flow pairs are the
+    wrapped source's."""
+
+    def __init__(self, flow) -> None:
+        self._flow = flow
+
+    def partner(self, i: int) -> int | None:
+        return self._flow.partner(i)
+
+    def pair(self, i: int, j: int):
+        return self._flow.pair(i, j)
+
+    def grey(self, i: int) -> tuple[np.ndarray, float]:
+        grey, scale = self._flow.grey(i)
+        return np.full_like(grey, 128), scale
+
+
+def test_where_the_patches_cannot_tell_the_estimates_apart_the_larger_stands(camera: Camera, turning) -> None:
+    art, mask = turning
+    frames, detections = _clip(camera, OPENING_DEG)
+    flow = _video_flow(frames, detections)
+    textured = observed_stroke(art, mask, flow, camera, np.arange(len(TIMES)))
+    plain = observed_stroke(art, mask, _Plain(flow), camera, np.arange(len(TIMES)))
+    assert textured is not None and plain is not None
+    # the same two estimates: the direct pair loses the stroke, the chain follows it
+    assert plain.direct_px == pytest.approx(textured.direct_px)
+    assert plain.chained_px == pytest.approx(textured.chained_px)
+    assert plain.direct_px < 0.5 * plain.chained_px
+    assert plain.contrast == 0.0 and not plain.decisive
+    assert plain.observed_px == pytest.approx(max(plain.direct_px, plain.chained_px))
+    # with the patches made the judge whatever they show (the check before stroke_contrast_min), the tie goes to
+    # the direct pair
+    judged = observed_stroke(art, mask, _Plain(flow), camera, np.arange(len(TIMES)), contrast_min=0.0)
+    assert judged is not None and judged.decisive and judged.observed_px == pytest.approx(judged.direct_px)
 
 
 def test_stroke_pixels_move_by_the_fitted_values(camera: Camera, turning) -> None:
@@ -78,3 +118,10 @@ def test_patch_difference_is_zero_on_the_same_patch_and_grows_off_it() -> None:
     shifted = np.roll(image, 3, axis=1)  # the target moved 3 px to the right
     assert np.allclose(patch_difference(image, shifted, at, at + [3.0, 0.0]), 0.0, atol=1e-4)
     assert np.all(patch_difference(image, shifted, at, at) > 20.0)
+
+
+def test_stroke_contrast_min_must_be_a_non_negative_share() -> None:
+    assert FlowTrackConfig(stroke_contrast_min=0.0).stroke_contrast_min == 0.0
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="stroke_contrast_min"):
+            FlowTrackConfig(stroke_contrast_min=bad)

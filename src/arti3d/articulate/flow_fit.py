@@ -152,6 +152,11 @@ class FlowTrackConfig:
             one direct look between those two frames sees it (``articulate.stroke_check``: the direct flow pair or
             the chain of short pairs), as a share of the image's longer side; below it the pair-by-pair motion is a
             sum of biases (parallax under a hand-held camera) and no articulation is reported. 0 turns the check off.
+        stroke_contrast_min: the direct pair overrules the chain only where the part's patches can tell them
+            apart: where the later frame's patches at the two estimates differ by at least this share of the better
+            estimate's patch difference (``StrokeCheck.decisive``). On a plain panel (a white lid re-shaded as it
+            turns) every position looks alike, the direct pair's long jump is the one DIS misses, and the larger
+            of the two is taken. 0: the patches always decide.
         evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
@@ -243,6 +248,7 @@ class FlowTrackConfig:
     min_moving_pairs: int = 3
     min_moving_s: float = 0.25
     min_stroke_frac: float = 0.01
+    stroke_contrast_min: float = 0.5
     evidence_pairs: float = 10.0
     mask_weight: float = 1.0
     still_edge_weight: float = 1.0
@@ -294,6 +300,8 @@ class FlowTrackConfig:
             raise ValueError(f"FlowTrackConfig.held_stroke_share must be in [0, 0.5]. Got {self.held_stroke_share}")
         if not 0.0 <= self.min_stroke_frac < 1.0:
             raise ValueError(f"FlowTrackConfig.min_stroke_frac must be in [0, 1). Got {self.min_stroke_frac}")
+        if not (math.isfinite(self.stroke_contrast_min) and self.stroke_contrast_min >= 0.0):
+            raise ValueError(f"FlowTrackConfig.stroke_contrast_min must be >= 0. Got {self.stroke_contrast_min}")
         if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):
             raise ValueError("FlowTrackConfig.vertical_slide_deg must be in [0, 90) degrees. "
                              f"Got {self.vertical_slide_deg}")

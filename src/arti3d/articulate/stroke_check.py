@@ -9,11 +9,13 @@ generated clip), a region of moving pixels that drifts along an arm. One more fl
 analysed frame where the fitted value is lowest to the one where it is highest, shows where the part's pixels
 really went: the part's pixels at the reference frame are lifted onto its plane, moved to the lowest state by the
 fitted model and projected, and followed to the highest state both by that pair and by the chain of short pairs,
-whichever matches the part's patches better (:func:`observed_stroke`). A part that opened or slid moves a good share
-of the image between those two frames (on the real dev set at least 1.4 % of the image's longer side; a drawer
-front pulled 5 cm, 1.7 %); a surface that only shook with the camera comes back within a few pixels (under 0.4 % on
-the demo's generated clip). ``articulate.video`` drops an articulation whose pixels moved less than
-``FlowTrackConfig.min_stroke_frac`` of the longer side (benchmarks/RESULTS.md, session 13).
+whichever matches the part's patches better (:func:`observed_stroke`), where the later frame looks different enough
+at the two places for its patches to tell (a plain white lid re-shaded as it turns looks alike wherever either puts
+it, and a single long DIS pair misses most of its motion: then the larger displacement stands; session 18). A part
+that opened or slid moves a good share of the image between those two frames (on the real dev set at least 1.4 % of
+the image's longer side; a drawer front pulled 5 cm, 1.7 %); a surface that only shook with the camera comes back
+within a few pixels (under 0.4 % on the demo's generated clip). ``articulate.video`` drops an articulation whose
+pixels moved less than ``FlowTrackConfig.min_stroke_frac`` of the longer side (benchmarks/RESULTS.md, session 13).
 """
 
 from __future__ import annotations
@@ -41,8 +43,18 @@ class StrokeCheck:
         first_frame, last_frame: the video frames of its lowest and highest fitted value (in time order).
         predicted_px: median displacement of the part's pixels between them by the fitted model, working pixels.
         observed_px: median camera-compensated displacement of those pixels between them, by the direct flow pair or
-            the chain of short pairs (whichever matches their patches better), working pixels.
+            the chain of short pairs: the one whose patches match better where the patches can tell them apart
+            (:attr:`decisive`), else the larger of the two; working pixels.
         side_px: the working image's longer side, pixels.
+        direct_px, chained_px: that displacement by the direct pair and by the chain, working pixels.
+        direct_error, chained_error: median patch difference (grey levels) between the part's pixels at the first
+            frame and where each estimate puts them at the last.
+        contrast: median patch difference (grey levels) of the last frame between the two estimates' positions, over
+            the pixels they put 1 px or more apart (0 where fewer than 10 are): how much the part's look there can
+            tell them apart. By the triangle inequality a pixel's two errors differ by at most this.
+        decisive: whether ``contrast`` exceeded the share the check was made with
+            (``FlowTrackConfig.stroke_contrast_min``) of the better estimate's median patch difference over those
+            pixels; True where the two estimates agree (fewer than 10 pixels apart).
     """
 
     first_frame: int
@@ -50,6 +62,12 @@ class StrokeCheck:
     predicted_px: float
     observed_px: float
     side_px: int
+    direct_px: float
+    chained_px: float
+    direct_error: float
+    chained_error: float
+    contrast: float
+    decisive: bool
 
     @property
     def observed_frac(self) -> float:
@@ -138,7 +156,8 @@ def patch_difference(source: NDArray[np.uint8], target: NDArray[np.uint8], at_so
 
 
 def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: PairSource, camera: Camera,
-                    span_frames: NDArray[np.int64], max_points: int = 400) -> StrokeCheck | None:
+                    span_frames: NDArray[np.int64], max_points: int = 400,
+                    contrast_min: float = 0.5) -> StrokeCheck | None:
     """The direct check of ``art``'s stroke (see the module docstring).
 
     Args:
@@ -148,6 +167,10 @@ def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: 
         camera: the working camera.
         span_frames: the video frame index of every analysed position.
         max_points: the part's pixels are sampled on a grid of about this many.
+        contrast_min: the patches decide between the direct pair and the chain only where the last frame's
+            patches at their two estimates differ by at least this share of the better estimate's patch
+            difference; elsewhere the larger displacement is taken (a plain part looks alike wherever either puts
+            it, and a single long flow pair misses its motion). 0: the patches always decide.
 
     Returns:
         The check, or None where it cannot be made: no moving window, fewer than two analysed frames in it, the
@@ -178,12 +201,28 @@ def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: 
     direct, direct_residual = pair.displacement_px(at_first), pair.residual_px(at_first)
     chained, chained_residual = _chained(flow, a, b, at_first)
     (source, scale), (target, _) = flow.grey(a), flow.grey(b)
-    direct_error = patch_difference(source, target, at_first * scale, (at_first + direct) * scale)
-    chained_error = patch_difference(source, target, at_first * scale, (at_first + chained) * scale)
-    # the estimate under which the part's patches match better (the direct one on ties): one for the whole part,
-    # as a single pixel's patch difference is noisy where the part's texture turns out of view
-    residual = chained_residual if np.median(chained_error) < np.median(direct_error) else direct_residual
+    direct_errors = patch_difference(source, target, at_first * scale, (at_first + direct) * scale)
+    chained_errors = patch_difference(source, target, at_first * scale, (at_first + chained) * scale)
+    direct_error, chained_error = float(np.median(direct_errors)), float(np.median(chained_errors))
+    direct_px = float(np.median(np.linalg.norm(direct_residual, axis=1)))
+    chained_px = float(np.median(np.linalg.norm(chained_residual, axis=1)))
+    # whether the patches can tell the two estimates apart, judged where they put a pixel 1 px or more apart
+    apart = np.linalg.norm(chained - direct, axis=1) >= 1.0
+    contrast, decisive = 0.0, True  # the two estimates agree: either holds
+    if np.count_nonzero(apart) >= 10:
+        contrast = float(np.median(patch_difference(target, target, (at_first + direct)[apart] * scale,
+                                                    (at_first + chained)[apart] * scale)))
+        noise = min(float(np.median(direct_errors[apart])), float(np.median(chained_errors[apart])))
+        decisive = contrast_min == 0.0 or contrast > contrast_min * noise
+    # where the patches tell the two apart, the estimate under which they match better (the direct one on ties):
+    # one for the whole part, as a single pixel's patch difference is noisy where the part's texture turns out of
+    # view; where they cannot, the larger: no look saw the part stay
+    if decisive:
+        observed = chained_px if chained_error < direct_error else direct_px
+    else:
+        observed = max(direct_px, chained_px)
     return StrokeCheck(first_frame=int(window_frames[first]), last_frame=int(window_frames[last]),
                        predicted_px=float(np.median(np.linalg.norm(at_last - at_first, axis=1))),
-                       observed_px=float(np.median(np.linalg.norm(residual, axis=1))),
-                       side_px=max(camera.width, camera.height))
+                       observed_px=observed, side_px=max(camera.width, camera.height), direct_px=direct_px,
+                       chained_px=chained_px, direct_error=direct_error, chained_error=chained_error,
+                       contrast=contrast, decisive=decisive)

@@ -245,7 +245,13 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         art = dataclasses.replace(art, moving_frames=window)
         if cfg.flow.min_stroke_frac > 0 and flow is not None:
             mask = _reference_mask(art, track, detections, frame_positions)
-            seen = None if mask is None else observed_stroke(art, mask, flow, camera, span_frames)
+            seen = None if mask is None else observed_stroke(art, mask, flow, camera, span_frames,
+                                                             contrast_min=cfg.flow.stroke_contrast_min)
+            if seen is not None:
+                _LOG.debug("track %d: stroke check from frame %d to %d: direct pair %.1f px (patches %.1f), chain "
+                           "%.1f px (patches %.1f), patches between them %.1f (%s)", track.track_id,
+                           seen.first_frame, seen.last_frame, seen.direct_px, seen.direct_error, seen.chained_px,
+                           seen.chained_error, seen.contrast, "decisive" if seen.decisive else "not decisive")
             if seen is not None and seen.observed_frac < cfg.flow.min_stroke_frac:
                 _LOG.debug("track %d: from frame %d to %d its pixels moved %.1f px (the fit says %.1f): under %.1f %% "
                            "of the image; no articulation", track.track_id, seen.first_frame, seen.last_frame,
