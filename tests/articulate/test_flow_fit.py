@@ -131,21 +131,21 @@ def test_door_flow_is_a_rotation_about_its_hinge(yaw_deg: float, reference: int,
     assert result.values.shape == (FRAMES,) and result.values[0] == 0.0
     # the angle turned about the true hinge direction (the fitted direction's sign is free)
     total_deg = math.degrees(float(result.values[-1]) * float(np.sign(result.direction @ HINGE_DIRECTION)))
-    # measured: +6 % (turned) to +8 % (frontal): each 4-degree pair is linearised at its first frame, and the
-    # three interleaved chains of pairs (sources 0, 1, 2 mod 3) start from the frame-0 plane (see the xfail below)
+    # measured: +2.7 % (turned) to +5.7 % (turned, reference mid-way): each 4-degree pair is linearised at its
+    # first frame (before the states of the interleaved chains were interpolated: +6 % to +8 %)
     assert total_deg == pytest.approx(OPENING_DEG, rel=0.10)
 
 
-@pytest.mark.xfail(strict=True, reason="a door passing through the frontal view: the pairs whose first frame no "
-                   "earlier pair ends at (1, 2, ...) are lifted onto the plane of the nearest earlier known state "
-                   "(frame 0), and that chain's lag grows where the flow is mostly depth: 30.5 of 40 degrees "
-                   "(-24 %), noise-free too; with gap 1 (no interleaved chains) 39.4")
 def test_door_passing_the_frontal_view_turns_by_its_opening(camera: Camera, rng: np.random.Generator) -> None:
+    # The pairs (3 frames apart) start at every frame: the chains from frames 1 and 2 start from the part's state
+    # interpolated between frames 0 and 3. Lifting them onto the frame-0 plane instead (the nearest earlier known
+    # state) gave 30.6 of 40 degrees here (-24 %, noise-free too): where the flow is mostly depth, a lagging
+    # plane makes each increment too small and the lag grows. Measured now: 39.4 (-1.6 %).
     points_at, _ = _door(-30.0)  # turned away by 30 degrees, opening through the frontal view to 10 degrees
     result = _fit(_observe(points_at, camera, rng), camera)
     assert result.kind == "rotation" and _sign_free_deg(result.direction, HINGE_DIRECTION) < 3.0
     total_deg = math.degrees(float(result.values[-1]) * float(np.sign(result.direction @ HINGE_DIRECTION)))
-    assert total_deg == pytest.approx(OPENING_DEG, rel=0.10)
+    assert total_deg == pytest.approx(OPENING_DEG, rel=0.05)
 
 
 def _check_drawer(direction: tuple[float, ...], camera: Camera, rng: np.random.Generator,

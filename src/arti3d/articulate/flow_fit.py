@@ -604,8 +604,21 @@ def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.f
     state: dict[int, NDArray[np.float64]] = {reference_position: np.zeros(count)}
 
     def nearest(position: int, forward: bool) -> NDArray[np.float64]:
-        """The state at the closest known position at or before (forward) or after (backward) ``position``."""
-        known = [k for k in state if (k <= position if forward else k >= position)]
+        """The state at ``position``: known there, or interpolated between the closest known positions on either
+        side, or else the closest known one at or before (forward) or after (backward) it. Pairs spanning several
+        analysed frames start at every frame: a pair from frame 1 comes after the pair 0 -> 3 has put the part at
+        frame 3, and the part at frame 1 is a third of the way there, not still at frame 0 (each of the
+        interleaved chains of pairs then starts from where the part was, instead of lagging the first by one or
+        two frames of motion and lifting its points onto a plane turned that much less)."""
+        if position in state:
+            return state[position]
+        before = [k for k in state if k < position]
+        after = [k for k in state if k > position]
+        if before and after:
+            lo, hi = max(before), min(after)
+            share = (position - lo) / (hi - lo)
+            return state[lo] + share * (state[hi] - state[lo])
+        known = before if forward else after
         if not known:  # none on that side: the closest known one
             return state[min(state, key=lambda k: abs(k - position))]
         return state[max(known) if forward else min(known)]
