@@ -148,6 +148,39 @@ def test_door_passing_the_frontal_view_turns_by_its_opening(camera: Camera, rng:
     assert total_deg == pytest.approx(OPENING_DEG, rel=0.05)
 
 
+def _swinging(yaw_deg: float, swing_deg: float) -> Callable[[int], NDArray[np.float64]]:
+    """Points at frame t of the door turned ``yaw_deg`` at frame 0, still to frame 10, swung by ``swing_deg`` over
+    frames 10-20 (3 frames per pair: 18-27 degrees a pair), then still."""
+    right = _yaw(yaw_deg) @ np.array([1.0, 0.0, 0.0])
+    u, v = np.meshgrid(np.linspace(0.02, 0.58, 15), np.linspace(-0.38, 0.38, 20))
+    grid = HINGE_POINT + u.ravel()[:, None] * right + v.ravel()[:, None] * HINGE_DIRECTION
+    angles = np.radians(np.interp(np.arange(FRAMES), [0, 10, 20, FRAMES - 1], [0.0, 0.0, swing_deg, swing_deg]))
+    return lambda t: rotate_points(grid, HINGE_POINT, HINGE_DIRECTION, [angles[t]])[0]
+
+
+@pytest.mark.parametrize(("yaw_deg", "swing_deg"), [(-60.0, 80.0), (30.0, 80.0), (-30.0, 60.0)])
+def test_a_fast_swing_turns_by_its_swing(yaw_deg: float, swing_deg: float, camera: Camera,
+                                         rng: np.random.Generator) -> None:
+    # With FlowFitConfig.exact_steps each pair's value is corrected for its points' exact motion: solved on the
+    # first-order flow at its first frame only (the default), a 27-degree step moves the free edge's pixels less
+    # than that flow says, and these swings come out at 41 (-60 -> +20), 67 (30 -> 110) and 76 degrees (-30 -> 30,
+    # a poor hinge); corrected 80.0, 80.9 and 61.8, and given the true hinge 81.5, 79.8 and 59.9.
+    exact = FlowFitConfig(exact_steps=True)
+    part = _observe(_swinging(yaw_deg, swing_deg), camera, rng)
+    first_order = _fit(part, camera)
+    first_deg = math.degrees(float(first_order.values[-1]) * float(np.sign(first_order.direction @ HINGE_DIRECTION)))
+    result = _fit(part, camera, exact)
+    assert result.kind == "rotation" and _sign_free_deg(result.direction, HINGE_DIRECTION) < 3.0
+    total_deg = math.degrees(float(result.values[-1]) * float(np.sign(result.direction @ HINGE_DIRECTION)))
+    assert total_deg == pytest.approx(swing_deg, rel=0.05)
+    assert abs(total_deg - swing_deg) < abs(first_deg - swing_deg)
+    true = model_for_axis("rotation", HINGE_POINT, HINGE_DIRECTION, part.samples, part.plane, 0, camera, 0, FRAMES,
+                          exact)
+    assert true is not None and true.explained > 0.99
+    true_deg = math.degrees(float(true.values[-1]) * float(np.sign(true.direction @ HINGE_DIRECTION)))
+    assert true_deg == pytest.approx(swing_deg, rel=0.03)
+
+
 def _check_drawer(direction: tuple[float, ...], camera: Camera, rng: np.random.Generator,
                   config: FlowFitConfig | None = None) -> None:
     truth = np.asarray(direction) / np.linalg.norm(direction)

@@ -105,6 +105,12 @@ class FlowFitConfig:
         huber_scale: the models are compared by the Huber loss of the points' residuals with the threshold
             this many times the median residual flow magnitude on the part (at least ``min_flow_px``):
             ``explained = 1 - loss(model) / loss(no motion)``.
+        exact_steps: correct each pair's value, solved on the first-order flow at its first frame, for the
+            points' exact motion over the pair (the local search and the final fits; :func:`_exact_values`). A turn
+            of 20-27 deg per pair comes out 10-50 % short to first order, and then right within 2 %. Off by
+            default: on DIS flow it helped where a part turns fast (synthetic 12 of seed 90210, clip 7: angle
+            RMSE 9.7 -> 2.4 deg) and cost elsewhere (clip 0 3.2 -> 4.8; rbo_laptop01 in fp32 lost its type: its
+            changed candidate scores no longer reach the upright snap), see ``benchmarks/RESULTS.md``, session 19.
     """
 
     max_points: int = 400
@@ -120,6 +126,7 @@ class FlowFitConfig:
     search_points: int = 120
     passes: int = 2
     huber_scale: float = 2.0
+    exact_steps: bool = False
 
     def __post_init__(self) -> None:
         for name in ("max_points", "angle_steps", "offset_steps", "direction_steps"):
@@ -579,6 +586,161 @@ def _pair_terms(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArra
     return gr, gg, gu, gv
 
 
+#: A pair's step (radians or metres) from which the local search corrects it (:func:`_exact_values`).
+_EXACT_FROM = 0.03
+#: The share of a pair's flow energy the exact motion must explain for its least-squares value (:func:`_exact_values`).
+_EXACT_SHARE = 0.8
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Lifted:
+    """The points on one pair's rays (K, 3, z = 1), lifted onto each candidate's plane state, ready to be moved by
+    any values: ``flow`` gives their exact flow (C, K, 2) and whether each point is in front of the camera before
+    and after (C, K). A rotation by ``a`` about the hinge (``d`` through ``p``) takes a point to
+    ``fixed + across cos a + turn sin a``, with ``fixed = p + d (d . (x - p))``, ``across = x - fixed`` and
+    ``turn = d x (x - p)``; a slide by ``s`` to ``x + s d``."""
+
+    kind: MotionType
+    fixed: NDArray[np.float64]  # (C, K, 3): the points (slides), their feet on the hinge (rotations)
+    across: NDArray[np.float64] | None  # (C, K, 3), rotations
+    turn: NDArray[np.float64]  # (C, K, 3): d x (x - p) (rotations), d broadcast (slides)
+    visible: NDArray[np.bool_]  # (C, K): lifted in front of the camera
+    rays: NDArray[np.float64]
+    fx: float
+    fy: float
+
+    @classmethod
+    def of(cls, cands: _Candidates, rays: NDArray[np.float64], normals: NDArray[np.float64],
+           offsets: NDArray[np.float64], camera: Camera) -> _Lifted:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = offsets[:, None] / (normals @ rays.T)  # (C, K)
+        visible = (depth > 1e-3) & np.isfinite(depth)
+        points = np.where(visible, depth, 1.0)[..., None] * rays[None]
+        d = cands.directions[:, None, :]
+        if cands.kind == "rotation":
+            arm = points - cands.points[:, None, :]
+            fixed = cands.points[:, None, :] + d * np.sum(arm * d, axis=2, keepdims=True)
+            return cls("rotation", fixed, points - fixed, _cross(np.broadcast_to(d, arm.shape), arm), visible, rays,
+                       camera.fx, camera.fy)
+        return cls("translation", points, None, np.broadcast_to(d, points.shape), visible, rays, camera.fx,
+                   camera.fy)
+
+    def flow(self, values: NDArray[np.float64], index: NDArray[np.int64] | None = None
+             ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """The exact flow of the candidates ``index`` (default: all) moved by ``values`` (radians or metres)."""
+        pick = slice(None) if index is None else index
+        v = values[:, None, None]
+        if self.across is not None:
+            moved = self.fixed[pick] + self.across[pick] * np.cos(v) + self.turn[pick] * np.sin(v)
+        else:
+            moved = self.fixed[pick] + self.turn[pick] * v
+        ok = self.visible[pick] & (moved[..., 2] > 1e-3)
+        z = np.where(ok, moved[..., 2], 1.0)
+        flow = np.stack([self.fx * (moved[..., 0] / z - self.rays[None, :, 0]),
+                         self.fy * (moved[..., 1] / z - self.rays[None, :, 1])], axis=2)
+        return np.where(ok[..., None], flow, 0.0), ok
+
+
+def _refined(lifted: _Lifted, residuals: NDArray[np.float64], weights: NDArray[np.float64],
+             delta: NDArray[np.float64], iterations: int = 2) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The pair's values (C,) refined from the linearised ``delta`` by Gauss-Newton on the exact flow of the
+    moved points (:class:`_Lifted`), and that flow (C, K, 2) (see :func:`_exact_values`)."""
+    step_size = 1e-4
+
+    def cost(flow: NDArray[np.float64]) -> NDArray[np.float64]:
+        # a point the move takes out of view has zero flow: it counts as unexplained, it is not dropped
+        return np.einsum("k,ck->c", weights, np.sum((residuals[None] - flow) ** 2, axis=2))
+
+    flow, ok = lifted.flow(delta)
+    best, best_flow, best_cost = delta.copy(), flow.copy(), cost(flow)
+    for _ in range(iterations):
+        ahead, _ = lifted.flow(delta + step_size)
+        jac = (ahead - flow) / step_size  # (C, K, 2)
+        w = weights[None] * ok
+        num = np.einsum("ck,ckj,kj->c", w, jac, residuals) - np.einsum("ck,ckj,ckj->c", w, jac, flow)
+        den = np.einsum("ck,ckj,ckj->c", w, jac, jac)
+        step = np.where(den > 1e-18, num / np.where(den > 1e-18, den, 1.0), 0.0)
+        if not np.all(np.isfinite(step)):
+            break
+        delta = delta + step
+        flow, ok = lifted.flow(delta)
+        now = cost(flow)
+        better = now < best_cost  # a step is kept only where it explains the pair's flow better
+        best = np.where(better, delta, best)
+        best_flow = np.where(better[:, None, None], flow, best_flow)
+        best_cost = np.where(better, now, best_cost)
+        if float(np.max(np.abs(step))) < 1e-6:
+            break
+    return best, best_flow
+
+
+def _debiased(lifted: _Lifted, index: NDArray[np.int64], rays: NDArray[np.float64], weights: NDArray[np.float64],
+              normals: NDArray[np.float64], offsets: NDArray[np.float64], delta: NDArray[np.float64],
+              gu: NDArray[np.float64], gv: NDArray[np.float64], gg: NDArray[np.float64], iterations: int = 3
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The values (C',) of the candidates ``index`` (C',) (their ``normals``, ``offsets``, ``delta``, ``gu``, ``gv``,
+    ``gg``) whose exact motion (:class:`_Lifted`) the first-order solve would read as its
+    solution ``delta``, and that motion's flow (C, K, 2): the first-order solve is the linear functional
+    ``L(r) = sum w g.r / sum w g.g`` of the observed flow ``r``, and ``phi(v) = L(flow of the exact motion by v)``
+    is inverted (Newton from ``delta``; ``phi'(0) = 1``). The data enter only through ``delta``."""
+    step_size = 1e-4
+    denom = normals @ rays.T
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv = denom * (1.0 / offsets)[:, None]
+    w = weights[None] * ((denom * offsets[:, None] > 1e-9) & (inv < 1e3))  # the points the linear solve used
+    scale = np.where(gg > 1e-18, 1.0 / np.where(gg > 1e-18, gg, 1.0), 0.0)
+
+    def phi(flow: NDArray[np.float64]) -> NDArray[np.float64]:
+        return scale * np.einsum("ck,ck->c", w, gu * flow[..., 0] + gv * flow[..., 1])
+
+    value = delta.copy()
+    flow, _ = lifted.flow(value, index)
+    for _ in range(iterations):
+        ahead, _ = lifted.flow(value + step_size, index)
+        at, slope = phi(flow), (phi(ahead) - phi(flow)) / step_size
+        # phi saturates (slope -> 0) only past the part's edge-on view: there the value is left where it is
+        usable = np.isfinite(slope) & np.isfinite(at) & (slope > 0.2)
+        step = np.where(usable, (delta - at) / np.where(usable, slope, 1.0), 0.0)
+        value = value + step
+        flow, _ = lifted.flow(value, index)
+        if float(np.max(np.abs(step))) < 1e-6:
+            break
+    return value, flow
+
+
+def _exact_values(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArray[np.float64],
+                  weights: NDArray[np.float64], normals: NDArray[np.float64], offsets: NDArray[np.float64],
+                  delta: NDArray[np.float64], gu: NDArray[np.float64], gv: NDArray[np.float64],
+                  gg: NDArray[np.float64], camera: Camera
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """One pair's values (C,) corrected from the first-order ``delta`` for the points' exact motion, their explained
+    flow energy (C,) and that motion's flow (C, K, 2).
+
+    Each pair's value solves the first-order flow at its first frame. A turn of 20 deg between the two frames of one
+    pair (a door swung fast: synthetic clip 7 of seed 90210 turns 20 deg in 0.1 s) moves the points less than that
+    flow says, so the value comes out short, and the chain of values with it. Where the exact motion explains at
+    least ``_EXACT_SHARE`` of the pair's flow energy, the value is its least-squares solution (:func:`_refined`).
+    Where it explains less, the large unexplained flow (a hand, a wrong hinge) correlates with the motion's
+    second-order term and moves that minimum far from ``delta`` (rbo_laptop01's lid about a wrong hinge explains ~1 %
+    of some pairs, and the exact solve took their values 1.4-2.7 times further, changing the real fits); there the
+    value is only corrected for the motion's own curvature (:func:`_debiased`), which the unexplained flow does not
+    enter."""
+    total = float(np.sum(weights * np.sum(residuals * residuals, axis=1)))
+
+    def energy(flow: NDArray[np.float64]) -> NDArray[np.float64]:
+        return total - np.einsum("k,ck->c", weights, np.sum((residuals[None] - flow) ** 2, axis=2))
+
+    lifted = _Lifted.of(cands, rays, normals, offsets, camera)
+    values, flow = _refined(lifted, residuals, weights, delta)
+    explained = energy(flow)
+    weak = explained < _EXACT_SHARE * total
+    if np.any(weak):
+        k = np.flatnonzero(weak)
+        other, other_flow = _debiased(lifted, k, rays, weights, normals[k], offsets[k], delta[k], gu[k], gv[k], gg[k])
+        values[k], flow[k], explained[k] = other, other_flow, energy(other_flow)
+    return values, explained, flow
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class _Sweep:
     """Per candidate: LS explained flow energy (C,) and per-pair increments (C, P); per-point residual norms of
@@ -591,11 +753,15 @@ class _Sweep:
 
 def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.float64]],
            weights: Sequence[NDArray[np.float64]], active: NDArray[np.bool_], reference: Plane,
-           reference_position: int, camera: Camera, scored: NDArray[np.bool_], with_residuals: bool = False) -> _Sweep:
+           reference_position: int, camera: Camera, scored: NDArray[np.bool_], with_residuals: bool = False,
+           exact: bool = False) -> _Sweep:
     """Follow every candidate from the reference frame outward, pair by pair, moving the part's plane by the
     values found so far, so the points of each pair are lifted onto the plane where that candidate has put the
     part (forward pairs in time order, then backward pairs in reverse order, each backward pair solved twice:
-    once on the plane at its later frame, once on the plane its first solution gives)."""
+    once on the plane at its later frame, once on the plane its first solution gives). Each pair's value solves
+    the first-order flow at its first frame; with ``exact`` it is then corrected for the points' exact motion
+    (:func:`_exact_values`), which also gives the explained energy (without ``with_residuals`` only in the pairs
+    where some candidate steps at least ``_EXACT_FROM``)."""
     count = len(cands.points)
     pairs = samples.sources.size
     increments = np.zeros((count, pairs))
@@ -634,24 +800,33 @@ def _sweep(cands: _Candidates, samples: FlowSamples, rays: Sequence[NDArray[np.f
     fixed = _Fixed.of(cands, reference)
     terms: dict[int, NDArray[np.float64]] = {}
 
-    def solve(i: int, values: NDArray[np.float64]
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    def solve(i: int, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                           NDArray[np.float64] | None]:
+        """The pair's values (C,), their explained energy (C,) and, with residuals, the first candidate's
+        predicted flow (K, 2)."""
         normals, offsets = _plane_states(cands, reference, values, fixed)
         if i not in terms:
             terms[i] = _ray_terms(pair_rays[i])
         gr, gg, gu, gv = _pair_terms(cands, pair_rays[i], pair_res[i], pair_w[i], normals, offsets, camera, terms[i],
                                      fixed.moment)
         delta = np.where(gg > 1e-18, gr / np.where(gg > 1e-18, gg, 1.0), 0.0)
-        return delta, gr, (gu, gv)
+        if not exact or (not with_residuals and float(np.max(np.abs(delta))) < _EXACT_FROM):
+            # the coarse search over the whole grid ranks on the first-order flow, and so does the local one
+            # where every candidate's step is small (to first order right within ~1-2 %)
+            first = np.stack([delta[0] * gu[0], delta[0] * gv[0]], axis=1) if with_residuals else None
+            return delta, delta * gr, first
+        # the local search and the final fits follow the exact motion of the points over the pair (exact_steps)
+        delta, energy, flow = _exact_values(cands, pair_rays[i], pair_res[i], pair_w[i], normals, offsets, delta,
+                                            gu, gv, gg, camera)
+        return delta, energy, flow[0]
 
-    def record(i: int, delta: NDArray[np.float64], gr: NDArray[np.float64],
-               g: tuple[NDArray[np.float64], NDArray[np.float64]]) -> None:
+    def record(i: int, delta: NDArray[np.float64], energy: NDArray[np.float64],
+               flow: NDArray[np.float64] | None) -> None:
         increments[:, i] = delta
         if scored[i]:
-            explained[:] += delta * gr
-        if with_residuals:
-            r = samples.residuals_px[i]
-            residuals[i] = np.hypot(r[:, 0] - delta[0] * g[0][0], r[:, 1] - delta[0] * g[1][0])
+            explained[:] += energy
+        if flow is not None:
+            residuals[i] = np.linalg.norm(samples.residuals_px[i] - flow, axis=1)
 
     src, tgt = samples.sources, samples.targets
     for i in sorted((int(k) for k in np.flatnonzero(src >= reference_position)), key=lambda k: src[k]):
@@ -725,15 +900,16 @@ def _fit_kind(kind: MotionType, samples: FlowSamples, rays: Sequence[NDArray[np.
     else:
         dirs = _local_directions(best.directions[0], 1.5 * math.sqrt(4.0 * math.pi / cfg.direction_steps), 48)
         local = _Candidates("translation", np.broadcast_to(centroid, dirs.shape).copy(), dirs)
-    fine = _sweep(local, samples, rays, weights, active, reference, reference_position, camera, moving)
+    fine = _sweep(local, samples, rays, weights, active, reference, reference_position, camera, moving,
+                  exact=cfg.exact_steps)
     best = local.take(int(np.argmax(fine.explained)))
     sweep = _sweep(best, samples, rays, weights, active, reference, reference_position, camera, moving,
-                   with_residuals=True)
+                   with_residuals=True, exact=cfg.exact_steps)
     for _ in range(cfg.passes):
         assert sweep.residuals is not None
         weights = list(_huber_weights(sweep.residuals, valid, scale))
         sweep = _sweep(best, samples, rays, weights, active, reference, reference_position, camera, moving,
-                       with_residuals=True)
+                       with_residuals=True, exact=cfg.exact_steps)
     assert sweep.residuals is not None
     still = [np.linalg.norm(r, axis=1) for r in samples.residuals_px]
     scoring = [v & m for v, m in zip(valid, moving, strict=True)]
@@ -957,12 +1133,12 @@ def model_for_axis(kind: MotionType, point_m: NDArray[np.float64], direction: ND
                         np.asarray(direction, dtype=np.float64)[None])
     weights = [v.astype(np.float64) for v in valid]
     sweep = _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving,
-                   with_residuals=True)
+                   with_residuals=True, exact=cfg.exact_steps)
     for _ in range(cfg.passes):
         assert sweep.residuals is not None
         weights = list(_huber_weights(sweep.residuals, valid, scale))
         sweep = _sweep(cands, samples, rays, weights, active, reference, reference_position, camera, moving,
-                       with_residuals=True)
+                       with_residuals=True, exact=cfg.exact_steps)
     assert sweep.residuals is not None
     still = [np.linalg.norm(r, axis=1) for r in samples.residuals_px]
     scoring = [v & m for v, m in zip(valid, moving, strict=True)]
