@@ -444,6 +444,42 @@ def test_predicted_unit_flows_match_moving_the_plane_points(camera: Camera, rng:
     np.testing.assert_array_equal(behind[1], 0.0)
 
 
+def test_exact_motion_of_the_lifted_points(camera: Camera, rng: np.random.Generator) -> None:
+    """``_Lifted.flow`` is the image motion of the plane's points moved by a finite value (rotating or sliding the
+    3D points and projecting them), and ``_debiased`` finds the value whose exact motion the first-order solve
+    reads as its own solution: given the first-order reading of a 25-degree turn, it returns the turn."""
+    from arti3d.articulate.flow_fit import _Candidates, _debiased, _Lifted, _pair_terms
+
+    plane = Plane.from_normal_offset(np.array([0.3, -0.1, -1.0]) / np.linalg.norm([0.3, -0.1, -1.0]), -1.8)
+    uv = rng.uniform([20.0, 20.0], [620.0, 460.0], (50, 2))
+    rays = camera.rays(uv)
+    points = rays * (plane.offset_m / (rays @ plane.n))[:, None]
+    directions = rng.normal(size=(4, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    hinge_points = rng.normal(size=(4, 3)) * 0.1 + points.mean(axis=0)
+    normals, offsets = np.tile(plane.n, (4, 1)), np.full(4, plane.offset_m)
+    weights = np.ones(50)
+    for kind, value in (("rotation", math.radians(25.0)), ("translation", 0.08)):
+        cands = _Candidates(kind, hinge_points, directions)
+        lifted = _Lifted.of(cands, rays, normals, offsets, camera)
+        values = np.full(4, value)
+        flow, ok = lifted.flow(values)
+        for c in range(4):
+            moved = (rotate_points(points, hinge_points[c], directions[c], [value])[0] if kind == "rotation"
+                     else points + value * directions[c])
+            expected = camera.project(moved) - camera.project(points)
+            np.testing.assert_allclose(flow[c][ok[c]], expected[ok[c]], atol=1e-6)  # px
+        assert ok.mean() > 0.9
+        # the first-order solve of that exact flow reads a different value; _debiased inverts that reading
+        _, gg, gu, gv = _pair_terms(cands, rays, np.zeros((50, 2)), weights, normals, offsets, camera)
+        reading = np.einsum("ck,ck->c", gu * ok, flow[..., 0]) + np.einsum("ck,ck->c", gv * ok, flow[..., 1])
+        reading = reading / gg
+        assert np.max(np.abs(reading - value)) > 0.01 * value  # to first order the step is misread
+        index = np.arange(4)
+        found, _ = _debiased(lifted, index, rays, weights, normals, offsets, reading, gu, gv, gg)
+        np.testing.assert_allclose(found, value, rtol=1e-3)
+
+
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"angle_steps": 2}, "angle_steps must be >= 3"), ({"max_points": 0}, "max_points must be >= 3"),
     ({"passes": -1}, "passes >= 0"), ({"search_points": 2}, "search_points >= 3"),
