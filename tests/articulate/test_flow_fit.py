@@ -476,7 +476,7 @@ def test_exact_motion_of_the_lifted_points(camera: Camera, rng: np.random.Genera
         reading = reading / gg
         assert np.max(np.abs(reading - value)) > 0.01 * value  # to first order the step is misread
         index = np.arange(4)
-        found, _ = _debiased(lifted, index, rays, weights, normals, offsets, reading, gu, gv, gg)
+        found, _ = _debiased(lifted, index, weights, normals, offsets, reading, gu, gv, gg)
         np.testing.assert_allclose(found, value, rtol=1e-3)
 
 

@@ -553,6 +553,16 @@ def _ray_terms(rays: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+def _inverse_depths(rays: NDArray[np.float64], normals: NDArray[np.float64], offsets: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """(C, K) inverse depths of the points on ``rays`` (K, 3, z = 1) on each candidate's plane state, and which the
+    first-order solve uses: in front of the camera, farther than 1 mm."""
+    denom = normals @ rays.T  # (C, K)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv = denom * (1.0 / offsets)[:, None]  # 1 / z: a product, as a (C, K) division is 20x slower
+    return inv, (denom * offsets[:, None] > 1e-9) & (inv < 1e3)
+
+
 def _pair_terms(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArray[np.float64],
                 weights: NDArray[np.float64], normals: NDArray[np.float64], offsets: NDArray[np.float64],
                 camera: Camera, terms: NDArray[np.float64] | None = None, moment: NDArray[np.float64] | None = None
@@ -567,10 +577,7 @@ def _pair_terms(cands: _Candidates, rays: NDArray[np.float64], residuals: NDArra
     (C, K, 3) points and velocities (and of broadcast outer differences, 20x slower here); for a slide ``v = d``
     and ``g_u = fx (d . b_u) / z``."""
     t = _ray_terms(rays) if terms is None else terms
-    denom = normals @ rays.T  # (C, K)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        inv = denom * (1.0 / offsets)[:, None]  # 1 / z: a product, as a (C, K) division is 20x slower
-    ok = (denom * offsets[:, None] > 1e-9) & (inv < 1e3)  # in front of the camera, farther than 1 mm
+    inv, ok = _inverse_depths(rays, normals, offsets)
     inv = np.where(ok, inv, 1.0)
     d = cands.directions
     if cands.kind == "rotation":
@@ -600,7 +607,6 @@ class _Lifted:
     ``fixed + across cos a + turn sin a``, with ``fixed = p + d (d . (x - p))``, ``across = x - fixed`` and
     ``turn = d x (x - p)``; a slide by ``s`` to ``x + s d``."""
 
-    kind: MotionType
     fixed: NDArray[np.float64]  # (C, K, 3): the points (slides), their feet on the hinge (rotations)
     across: NDArray[np.float64] | None  # (C, K, 3), rotations
     turn: NDArray[np.float64]  # (C, K, 3): d x (x - p) (rotations), d broadcast (slides)
@@ -620,10 +626,9 @@ class _Lifted:
         if cands.kind == "rotation":
             arm = points - cands.points[:, None, :]
             fixed = cands.points[:, None, :] + d * np.sum(arm * d, axis=2, keepdims=True)
-            return cls("rotation", fixed, points - fixed, _cross(np.broadcast_to(d, arm.shape), arm), visible, rays,
+            return cls(fixed, points - fixed, _cross(np.broadcast_to(d, arm.shape), arm), visible, rays,
                        camera.fx, camera.fy)
-        return cls("translation", points, None, np.broadcast_to(d, points.shape), visible, rays, camera.fx,
-                   camera.fy)
+        return cls(points, None, np.broadcast_to(d, points.shape), visible, rays, camera.fx, camera.fy)
 
     def flow(self, values: NDArray[np.float64], index: NDArray[np.int64] | None = None
              ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
@@ -642,14 +647,15 @@ class _Lifted:
 
 
 def _refined(lifted: _Lifted, residuals: NDArray[np.float64], weights: NDArray[np.float64],
-             delta: NDArray[np.float64], iterations: int = 2) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+             delta: NDArray[np.float64], iterations: int = 2
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The pair's values (C,) refined from the linearised ``delta`` by Gauss-Newton on the exact flow of the
-    moved points (:class:`_Lifted`), and that flow (C, K, 2) (see :func:`_exact_values`)."""
+    moved points (:class:`_Lifted`), that flow (C, K, 2) and its cost (C,): the weighted squared residuals
+    (see :func:`_exact_values`)."""
     step_size = 1e-4
 
     def cost(flow: NDArray[np.float64]) -> NDArray[np.float64]:
-        # a point the move takes out of view has zero flow: it counts as unexplained, it is not dropped
-        return np.einsum("k,ck->c", weights, np.sum((residuals[None] - flow) ** 2, axis=2))
+        return _residual_cost(residuals, weights, flow)
 
     flow, ok = lifted.flow(delta)
     best, best_flow, best_cost = delta.copy(), flow.copy(), cost(flow)
@@ -671,23 +677,27 @@ def _refined(lifted: _Lifted, residuals: NDArray[np.float64], weights: NDArray[n
         best_cost = np.where(better, now, best_cost)
         if float(np.max(np.abs(step))) < 1e-6:
             break
-    return best, best_flow
+    return best, best_flow, best_cost
 
 
-def _debiased(lifted: _Lifted, index: NDArray[np.int64], rays: NDArray[np.float64], weights: NDArray[np.float64],
-              normals: NDArray[np.float64], offsets: NDArray[np.float64], delta: NDArray[np.float64],
-              gu: NDArray[np.float64], gv: NDArray[np.float64], gg: NDArray[np.float64], iterations: int = 3
+def _residual_cost(residuals: NDArray[np.float64], weights: NDArray[np.float64], flow: NDArray[np.float64]
+                   ) -> NDArray[np.float64]:
+    """(C,) weighted squared residuals of a pair's flow ``residuals`` (K, 2) against predicted flows (C, K, 2); a
+    point a move takes out of view has zero flow: it counts as unexplained, it is not dropped."""
+    return np.einsum("k,ck->c", weights, np.sum((residuals[None] - flow) ** 2, axis=2))
+
+
+def _debiased(lifted: _Lifted, index: NDArray[np.int64], weights: NDArray[np.float64], normals: NDArray[np.float64],
+              offsets: NDArray[np.float64], delta: NDArray[np.float64], gu: NDArray[np.float64],
+              gv: NDArray[np.float64], gg: NDArray[np.float64], iterations: int = 3
               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The values (C',) of the candidates ``index`` (C',) (their ``normals``, ``offsets``, ``delta``, ``gu``, ``gv``,
     ``gg``) whose exact motion (:class:`_Lifted`) the first-order solve would read as its
-    solution ``delta``, and that motion's flow (C, K, 2): the first-order solve is the linear functional
+    solution ``delta``, and that motion's flow (C', K, 2): the first-order solve is the linear functional
     ``L(r) = sum w g.r / sum w g.g`` of the observed flow ``r``, and ``phi(v) = L(flow of the exact motion by v)``
     is inverted (Newton from ``delta``; ``phi'(0) = 1``). The data enter only through ``delta``."""
     step_size = 1e-4
-    denom = normals @ rays.T
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        inv = denom * (1.0 / offsets)[:, None]
-    w = weights[None] * ((denom * offsets[:, None] > 1e-9) & (inv < 1e3))  # the points the linear solve used
+    w = weights[None] * _inverse_depths(lifted.rays, normals, offsets)[1]  # the points the linear solve used
     scale = np.where(gg > 1e-18, 1.0 / np.where(gg > 1e-18, gg, 1.0), 0.0)
 
     def phi(flow: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -726,18 +736,15 @@ def _exact_values(cands: _Candidates, rays: NDArray[np.float64], residuals: NDAr
     value is only corrected for the motion's own curvature (:func:`_debiased`), which the unexplained flow does not
     enter."""
     total = float(np.sum(weights * np.sum(residuals * residuals, axis=1)))
-
-    def energy(flow: NDArray[np.float64]) -> NDArray[np.float64]:
-        return total - np.einsum("k,ck->c", weights, np.sum((residuals[None] - flow) ** 2, axis=2))
-
     lifted = _Lifted.of(cands, rays, normals, offsets, camera)
-    values, flow = _refined(lifted, residuals, weights, delta)
-    explained = energy(flow)
+    values, flow, cost = _refined(lifted, residuals, weights, delta)
+    explained = total - cost
     weak = explained < _EXACT_SHARE * total
     if np.any(weak):
         k = np.flatnonzero(weak)
-        other, other_flow = _debiased(lifted, k, rays, weights, normals[k], offsets[k], delta[k], gu[k], gv[k], gg[k])
-        values[k], flow[k], explained[k] = other, other_flow, energy(other_flow)
+        other, other_flow = _debiased(lifted, k, weights, normals[k], offsets[k], delta[k], gu[k], gv[k], gg[k])
+        values[k], flow[k] = other, other_flow
+        explained[k] = total - _residual_cost(residuals, weights, other_flow)
     return values, explained, flow
 
 
