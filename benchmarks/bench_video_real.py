@@ -3,7 +3,7 @@ scored against ``../shared/data/realvideo_dev.json``; ``--synthetic``: the synth
 
     .venv/bin/python benchmarks/bench_video_real.py [--model NAME|PATH] [--stride 1] [--videos NAME ...]
         [--threads 1] [--method M] [--cache DIR [--refresh]] [--out DIR [--debug-logs]]
-        [--synthetic [--synthetic-dir DIR]]
+        [--mirror DIR] [--synthetic [--synthetic-dir DIR]]
 
 Real dev set, per video (scoring: :mod:`arti3d.eval.realvideo_video`, whose docstring states every rule):
 
@@ -38,7 +38,9 @@ result.json under ``DIR/results/``; each articulation listed there carries its s
 well it explains its own masks over its moving window) and its hinge stillness. ``--debug-logs`` (with ``--out``)
 also writes each run's ``arti3d`` debug log to ``DIR/logs/VIDEO.log`` (synthetic: ``DIR/logs/FIT/CLIP.log``):
 every flow candidate with its scores, every stroke check, contradiction and merge, so that why a video came out as
-it did can be read without rerunning it. Exits 0 without doing anything when ../shared/data is absent.
+it did can be read without rerunning it. ``--mirror DIR`` scores the left-right mirrored copy of the set instead
+(``benchmarks/mirrored_set.py``: built once in DIR, lossless): as physical as the originals, and not the footage
+the defaults were measured on. Exits 0 without doing anything when ../shared/data is absent.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ from arti3d.eval.realvideo_video import VideoScore, score_video, summarize_video
 from arti3d.pipeline import PRECISIONS, RunConfig, StageTimes, analyze, load_detector  # noqa: E402
 from arti3d.results import VideoResult  # noqa: E402
 from detection_cache import DetectionCache, Recorder, Replay  # noqa: E402
+from mirrored_set import mirrored_set  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 REALVIDEO_JSON = SHARED / "realvideo_dev.json"
@@ -452,6 +455,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug-logs", action="store_true",
                         help="with --out: each run's arti3d debug log in OUT/logs/ (every candidate and decision)")
     parser.add_argument("--annotations", type=Path, default=REALVIDEO_JSON, help="realvideo annotation JSON")
+    parser.add_argument("--mirror", type=Path, default=None,
+                        help="score the left-right mirrored copy of the set (videos and annotations; built once here)")
     parser.add_argument("--synthetic", action="store_true", help="run the synthetic held-out check instead")
     parser.add_argument("--synthetic-dir", type=Path, default=None,
                         help="where the synthetic clips are (generated there once; default CACHE/synth-90210-6)")
@@ -468,6 +473,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.synthetic and not args.annotations.is_file():
         print(f"{args.annotations} is absent; nothing to benchmark")
         return 0
+    if args.mirror is not None and args.synthetic:
+        parser.error("--mirror mirrors the real dev set; not with --synthetic")
+    if args.mirror is not None:
+        args.annotations = mirrored_set(args.annotations, args.mirror)
     runner = Runner(args.model, DetectionCache(args.cache) if args.cache is not None else None, args.refresh)
     out: Path | None = args.out
     report: dict[str, Any] = {"command": " ".join([Path(sys.argv[0]).name, *(argv or sys.argv[1:])]),

@@ -11,8 +11,9 @@ stem>-<video sha256[:12]>-s<stride>[-k<intrinsics hash>][-bf16]/`` (:meth:`Detec
 * ``occluders.npz``: one ``np.packbits`` bool person mask per frame that has one (key ``f<index>``), absent
   when no segmenter ran (``meta["person_masks"]`` false).
 
-``meta`` also holds ``score_floor`` (the run threshold handed to ``Detector.keeping_scores_from`` while
-recording: the entry replays runs whose threshold is at least this), ``run_score_threshold`` (the model's
+``meta`` also holds ``score_floor`` (the lowest score kept while recording: the floor handed to
+``Detector.keeping_scores_from``, or the model's own ``score_threshold`` where that is lower; the entry replays
+runs whose floor is at least this), ``run_score_threshold`` (the model's
 calibrated threshold, which ``analyze`` reads from the detector) and the seconds the real detector and
 segmenter took (``detect_s``, ``person_s``; None in entries converted from elsewhere), so a benchmark can still
 report end-to-end times. Keys hash file contents, so a changed video or model file never replays stale
@@ -112,7 +113,9 @@ class _RecordingDetector:
 
     @contextlib.contextmanager
     def keeping_scores_from(self, score_threshold: float) -> Iterator[None]:
-        self._rec.score_floor = float(score_threshold)
+        # the scores kept: from the run's floor, or from the model's own threshold where that is lower
+        own = getattr(getattr(self._det, "config", None), "score_threshold", None)
+        self._rec.score_floor = float(score_threshold) if own is None else min(float(score_threshold), float(own))
         keep = getattr(self._det, "keeping_scores_from", None)
         with keep(score_threshold) if keep is not None else contextlib.nullcontext():
             yield

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 
 import numpy as np
 import pytest
@@ -126,3 +126,22 @@ def test_video_benchmark_exits_cleanly_without_the_annotations(tmp_path, capsys)
     bench = _module("bench_video_real")
     assert bench.main(["--annotations", str(tmp_path / "absent.json")]) == 0
     assert "absent" in capsys.readouterr().out
+
+
+def test_the_floor_recorded_is_the_lowest_score_kept(clip, tmp_path) -> None:
+    """A model whose own threshold is under the run's keeps those scores too: the entry replays lower floors."""
+    cache_mod = _module("detection_cache")
+    video, gt = clip
+    model_file = tmp_path / "model.pt"
+    model_file.write_bytes(b"weights")
+    oracle = Oracle(gt)
+    oracle.config = SimpleNamespace(score_threshold=0.05)  # type: ignore[attr-defined]
+    rec = cache_mod.Recorder(oracle, None)
+    cfg = RunConfig(formats=(), video_score=None, person_mask=False, end=4)
+    analyze(video, None, cfg, progress=False, detector=rec.detector)
+    cache = cache_mod.DetectionCache(tmp_path / "cache")
+    cache.store(model_file, video, 1, rec)
+    entry = cache.find(model_file, video, 1)
+    assert entry is not None and entry.meta["score_floor"] == 0.05
+    replay = cache_mod.Replay(entry)
+    assert analyze(video, None, replace(cfg, score_threshold=0.2), progress=False, detector=replay.detector)
