@@ -507,21 +507,22 @@ def _box_at(art: Articulation, frame: int) -> tuple[float, float, float, float] 
 def one_per_part(articulations: Sequence[Articulation],
                  boxes: dict[int, tuple[float, float, float, float] | None], iou_min: float,
                  fragments: FragmentRule | None = None, inside_min: float | None = None) -> list[Articulation]:
-    """The articulations with the duplicates of a moving part removed: two are duplicates when their moving
-    windows overlap and their parts' boxes (``boxes[track_id]``: the median box of the track's records in the
-    moving window) overlap with an IoU above ``iou_min``, or, both being detector tracks, the smaller lies at least
-    ``inside_min`` inside the larger (None: not tested; a motion region's box is the moving share of its part,
-    smaller than the part's by nature, and the IoU decides for it). Taken from the most confident down, each
-    articulation joins the first group whose most confident member it duplicates, or starts a group; a group's type
-    is its most confident member's. Of a rotation group's rotations the one whose hinge is the stillest
-    (``fit.hinge_stillness``, when known) is reported, with the group's best confidence: the tracker's fragments
-    of one door share its evidence, and the fragment that saw the hinge best describes it. Other groups report
-    their most confident member. With ``fragments``, a group whose most confident member is a successive fragment
-    of another group's (:meth:`FragmentRule.follows`) joins that one's chain, and of a chain only the group whose
-    most confident member moves longest is reported (as above), with the chain's best confidence in its type: the
-    tracker followed one part with two tracks in turn, and the longer one saw more of its motion (a part has one
-    joint, so a fragment of the other type is dropped too: the last press closing a laptop lid looks like a
-    slide). The order of ``articulations`` is kept."""
+    """The articulations with the duplicates of a moving part removed: two are duplicates when their moving windows
+    overlap and their parts' boxes (``boxes[track_id]``: the median box of the track's records in the moving window)
+    overlap with an IoU above ``iou_min``, or, both being detector tracks, the smaller lies at least ``inside_min``
+    inside the larger (None: not tested; a motion region's box is the moving share of its part, smaller than the part's
+    by nature, and the IoU decides for it). Taken from the most confident down, each articulation joins the first group
+    whose most confident member it duplicates, or starts a group; a group's type is its most confident member's. Of a
+    rotation group's rotations the one whose confidence plus hinge stillness (``fit.hinge_stillness``, when known) is
+    highest is reported, with the group's best confidence: the tracker's fragments of one door share its evidence, and
+    the fragment that saw the hinge best describes it, unless its own flow barely explains it (rbo_microwave01 mirrored:
+    a fragment at 0.10 with stillness 0.92 took over the door's 0.23 and its window; as in ``flow_track``, where a
+    candidate's score and its stillness are added). Other groups report their most confident member. With ``fragments``,
+    a group whose most confident member is a successive fragment of another group's (:meth:`FragmentRule.follows`) joins
+    that one's chain, and of a chain only the group whose most confident member moves longest is reported (as above),
+    with the chain's best confidence in its type: the tracker followed one part with two tracks in turn, and the longer
+    one saw more of its motion (a part has one joint, so a fragment of the other type is dropped too: the last press
+    closing a laptop lid looks like a slide). The order of ``articulations`` is kept."""
     groups: list[list[Articulation]] = []
     continues: dict[int, int] = {}  # group of a successive fragment -> the group whose lead it continues
     for art in sorted(articulations, key=lambda a: -a.confidence):
@@ -561,7 +562,8 @@ def one_per_part(articulations: Sequence[Articulation],
         same = [a for a in groups[best] if a.kind == lead.kind]
         pick = lead
         if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
-            pick = max(same, key=lambda a: -1.0 if a.fit.hinge_stillness is None else a.fit.hinge_stillness)
+            pick = max(same, key=lambda a: a.confidence + (-1.0 if a.fit.hinge_stillness is None
+                                                            else a.fit.hinge_stillness))
         # the chain's best confidence in the reported type (a fragment of the other type lost on its length)
         confidence = max(groups[k][0].confidence for k in chain if groups[k][0].kind == lead.kind)
         if pick.source == "detector":  # the detector's fragments of one part: one motion, followed across them
