@@ -306,28 +306,14 @@ def test_a_vertical_slide_must_explain_clearly_more_than_every_rotation(small_ca
     assert art.kind == "translation" and art.displacement_m is not None
     assert abs(float(np.asarray(art.axis.direction)[1])) > math.cos(math.radians(5.0))
     assert float(np.ptp(art.displacement_m)) == pytest.approx(0.2, rel=0.2)
-    # "vertical" is the room's where its up direction is known: seen by a camera looking straight down, the same
-    # slide along the camera's y axis is horizontal, and no rotation is tried
-    caplog.clear()
-    down = RoomAxes(up=np.array([0.0, 0.0, -1.0]), horizontal=None)
-    with caplog.at_level(logging.DEBUG, logger="arti3d.articulate.flow_track"):
-        (art,) = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow,
-                                  axes_at=lambda i: down).articulations
-    assert "the best translation is vertical" not in caplog.text and art.kind == "translation"
-    # ... and by a camera pitched 45 deg it is a slant (45 deg out of the room's horizontal plane, more than
-    # slide_tilt_deg): ranked as a vertical one, with rotations tried beside it; it still wins
+    # "vertical" is the room's where its up direction is known: in a room seen by a camera pitched 45 deg the same
+    # slide along the camera's y axis is not vertical, and no rotation is tried
     caplog.clear()
     pitched = RoomAxes(up=np.array([0.0, -math.sqrt(0.5), -math.sqrt(0.5)]), horizontal=None)
     with caplog.at_level(logging.DEBUG, logger="arti3d.articulate.flow_track"):
         (art,) = articulate_video(detections, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow,
                                   axes_at=lambda i: pitched).articulations
-    assert "the best translation is vertical; rotations are tried too" in caplog.text and art.kind == "translation"
-    # with slide_tilt_deg 0 only the vertical itself counts, as without the room's axes
-    caplog.clear()
-    level = ArticulationConfig(flow=dataclasses.replace(ArticulationConfig().flow, slide_tilt_deg=0.0))
-    with caplog.at_level(logging.DEBUG, logger="arti3d.articulate.flow_track"):
-        articulate_video(detections, small_camera, level, timestamps_s=TIMES, flow=flow, axes_at=lambda i: pitched)
-    assert "the best translation is vertical" not in caplog.text
+    assert "the best translation is vertical" not in caplog.text and art.kind == "translation"
 
 
 def _lid_share_clip(camera: Camera, share: float) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:

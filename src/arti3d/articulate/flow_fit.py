@@ -213,13 +213,6 @@ class FlowTrackConfig:
             explain clearly more than every rotation: d3dhoi_oven's door (the detector misses it; its moving
             region is a translation by 1.2 % of score) is a rotation, a rendered panel sliding vertically (a
             rotation scores 32 % less) a translation. ``vertical_slide_deg`` 0 turns it off.
-        slide_tilt_deg: where the room's up direction is known, a translation more than this out of the room's
-            horizontal plane counts as vertical too (ranked lower, rotations tried beside it): no household part
-            slides on a slant either, and the fast-moving share of a flap or an oven door turning about a
-            horizontal hinge moves down and towards the camera, which a free 3D direction takes for a slant
-            (d3dhoi_oven's region: 22-33 deg from the vertical on the mirrored copy, benchmarks/RESULTS.md session
-            20). Only with the room's axes: the camera's y axis is no vertical for a camera pitched down at a
-            drawer. 0 turns it off.
         view_turns_deg: the reported hinge is also tried turned by these angles, degrees, within its view plane
             (the plane through the camera centre and the hinge; :func:`hinges_in_view_plane`), its part's plane
             turned with it: each turn projects onto the same 2D line, and only the hinge's run in depth changes,
@@ -278,7 +271,6 @@ class FlowTrackConfig:
     slide_share: float = 0.97
     vertical_slide_deg: float = 20.0
     vertical_slide_penalty: float = 0.1
-    slide_tilt_deg: float = 20.0
     view_turns_deg: tuple[float, ...] = (-12.0, -6.0, 6.0, 12.0)
     upright_snap_deg: float = 40.0
     upright_tolerance: float = 0.1
@@ -320,8 +312,6 @@ class FlowTrackConfig:
         if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):
             raise ValueError("FlowTrackConfig.vertical_slide_deg must be in [0, 90) degrees. "
                              f"Got {self.vertical_slide_deg}")
-        if not (math.isfinite(self.slide_tilt_deg) and 0.0 <= self.slide_tilt_deg < 90.0):
-            raise ValueError(f"FlowTrackConfig.slide_tilt_deg must be in [0, 90) degrees. Got {self.slide_tilt_deg}")
         if not 0.0 <= self.vertical_slide_penalty < 1.0:
             raise ValueError("FlowTrackConfig.vertical_slide_penalty must be in [0, 1). "
                              f"Got {self.vertical_slide_penalty}")

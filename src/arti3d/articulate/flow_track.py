@@ -692,16 +692,14 @@ def _held_rotations(c: _FitContext, rotations: list[tuple[float, float, float, S
 
 def _vertical(sol: Solution, c: _FitContext) -> bool:
     """Whether a candidate is a translation along the vertical (within ``FlowTrackConfig.vertical_slide_deg`` of
-    the room's up direction where known, else of the camera's y axis), or, where the room's up is known, more than
-    ``FlowTrackConfig.slide_tilt_deg`` out of its horizontal plane."""
+    the room's up direction where known, else of the camera's y axis)."""
     hyp, cfg = sol.hypothesis, c.cfg
     if hyp.kind != "translation" or cfg.vertical_slide_deg <= 0:
         return False
     d = np.asarray(hyp.axis.d, dtype=np.float64)
     up = np.array([0.0, 1.0, 0.0]) if c.room is None else c.room.up
     off_vertical = math.acos(min(1.0, abs(float(d @ up)) / max(float(np.linalg.norm(d)), 1e-12)))
-    tilt_deg = 0.0 if c.room is None or cfg.slide_tilt_deg <= 0 else 90.0 - cfg.slide_tilt_deg
-    return off_vertical < math.radians(max(cfg.vertical_slide_deg, tilt_deg))
+    return off_vertical < math.radians(cfg.vertical_slide_deg)
 
 
 def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kinds: tuple[MotionType, ...],
