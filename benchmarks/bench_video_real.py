@@ -3,7 +3,7 @@ scored against ``../shared/data/realvideo_dev.json``; ``--synthetic``: the synth
 
     .venv/bin/python benchmarks/bench_video_real.py [--model NAME|PATH] [--stride 1] [--videos NAME ...]
         [--threads 1] [--method M] [--cache DIR [--refresh]] [--out DIR [--debug-logs]]
-        [--mirror DIR] [--synthetic [--synthetic-dir DIR]]
+        [--mirror DIR [--mirrored-detections]] [--synthetic [--synthetic-dir DIR]]
 
 Real dev set, per video (scoring: :mod:`arti3d.eval.realvideo_video`, whose docstring states every rule):
 
@@ -40,7 +40,9 @@ also writes each run's ``arti3d`` debug log to ``DIR/logs/VIDEO.log`` (synthetic
 every flow candidate with its scores, every stroke check, contradiction and merge, so that why a video came out as
 it did can be read without rerunning it. ``--mirror DIR`` scores the left-right mirrored copy of the set instead
 (``benchmarks/mirrored_set.py``: built once in DIR, lossless): as physical as the originals, and not the footage
-the defaults were measured on. Exits 0 without doing anything when ../shared/data is absent.
+the defaults were measured on; with ``--mirrored-detections`` the originals' cached detections and person masks
+are replayed mirrored (``detection_cache.mirrored_entry``), so that only the stages after the detector can differ
+from the originals' answers mirrored. Exits 0 without doing anything when ../shared/data is absent.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ from arti3d.eval.realvideo import RealVideoClip, read_realvideo_clips  # noqa: E
 from arti3d.eval.realvideo_video import VideoScore, score_video, summarize_video_scores  # noqa: E402
 from arti3d.pipeline import PRECISIONS, RunConfig, StageTimes, analyze, load_detector  # noqa: E402
 from arti3d.results import VideoResult  # noqa: E402
-from detection_cache import DetectionCache, Recorder, Replay  # noqa: E402
+from detection_cache import DetectionCache, Recorder, Replay, mirrored_entry  # noqa: E402
 from mirrored_set import mirrored_set  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -122,11 +124,14 @@ class Run:
 class Runner:
     """Runs ``analyze`` with the real detector (loaded once) or replays the cache."""
 
-    def __init__(self, model: str, cache: DetectionCache | None, refresh: bool) -> None:
+    def __init__(self, model: str, cache: DetectionCache | None, refresh: bool,
+                 mirrored_from: dict[str, Path] | None = None) -> None:
         self.model = model
         self.model_file = resolve_weights(model)
         self.cache = cache
         self.refresh = refresh
+        #: video stem -> the video whose cached detections are replayed mirrored instead (``--mirrored-detections``)
+        self.mirrored_from = mirrored_from
         self._detectors: dict[tuple[str, str], Any] = {}
 
     def _loaded(self, cfg: RunConfig) -> Any:
@@ -148,8 +153,17 @@ class Runner:
     def run(self, video: Path, cfg: RunConfig) -> Run:
         times = StageTimes()
         bf16 = self._loaded(cfg).uses_bf16  # the detections depend on the precision: part of the cache key
-        entry = None if self.cache is None or self.refresh else self.cache.find(
-            self.model_file, video, cfg.stride, cfg.intrinsics, bf16)
+        if self.mirrored_from is not None:  # the original's detections, mirrored
+            source = self.mirrored_from[video.stem]
+            found = None if self.cache is None else self.cache.find(self.model_file, source, cfg.stride,
+                                                                     cfg.intrinsics, bf16)
+            if found is None:
+                raise SystemExit(f"--mirrored-detections: no cached detections of {source}; run the originals "
+                                 "with this --cache first")
+            entry = mirrored_entry(found)
+        else:
+            entry = None if self.cache is None or self.refresh else self.cache.find(
+                self.model_file, video, cfg.stride, cfg.intrinsics, bf16)
         if entry is not None:
             replay = Replay(entry)
             run_cfg = cfg if entry.occluders is not None else dataclasses.replace(cfg, person_mask=False)
@@ -457,6 +471,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--annotations", type=Path, default=REALVIDEO_JSON, help="realvideo annotation JSON")
     parser.add_argument("--mirror", type=Path, default=None,
                         help="score the left-right mirrored copy of the set (videos and annotations; built once here)")
+    parser.add_argument("--mirrored-detections", action="store_true",
+                        help="with --mirror and --cache: replay the originals' cached detections and person masks "
+                             "mirrored (are the later stages mirror-equivariant?)")
     parser.add_argument("--synthetic", action="store_true", help="run the synthetic held-out check instead")
     parser.add_argument("--synthetic-dir", type=Path, default=None,
                         help="where the synthetic clips are (generated there once; default CACHE/synth-90210-6)")
@@ -475,9 +492,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.mirror is not None and args.synthetic:
         parser.error("--mirror mirrors the real dev set; not with --synthetic")
+    if args.mirrored_detections and (args.mirror is None or args.cache is None):
+        parser.error("--mirrored-detections needs --mirror DIR and --cache DIR")
+    mirrored_from = None
     if args.mirror is not None:
+        if args.mirrored_detections:
+            mirrored_from = {c.name: c.video_path for c in read_realvideo_clips(args.annotations)}
         args.annotations = mirrored_set(args.annotations, args.mirror)
-    runner = Runner(args.model, DetectionCache(args.cache) if args.cache is not None else None, args.refresh)
+    runner = Runner(args.model, DetectionCache(args.cache) if args.cache is not None else None, args.refresh,
+                    mirrored_from)
     out: Path | None = args.out
     report: dict[str, Any] = {"command": " ".join([Path(sys.argv[0]).name, *(argv or sys.argv[1:])]),
                               "model": args.model, "model_file": str(runner.model_file), "stride": args.stride,

@@ -4,6 +4,7 @@ what the real detector and segmenter gave it, and the video benchmark exits clea
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
@@ -145,3 +146,39 @@ def test_the_floor_recorded_is_the_lowest_score_kept(clip, tmp_path) -> None:
     assert entry is not None and entry.meta["score_floor"] == 0.05
     replay = cache_mod.Replay(entry)
     assert analyze(video, None, replace(cfg, score_threshold=0.2), progress=False, detector=replay.detector)
+
+
+def test_a_mirrored_entry_is_the_detections_of_the_flipped_frame() -> None:
+    cache_mod = _module("detection_cache")
+    from arti3d.geometry.masks import mask_to_rle
+
+    width, height = 40, 30
+    mask = np.zeros((height, width), dtype=bool)
+    mask[5:20, 3:12] = True  # columns 3-11: box (2.5, 4.5, 11.5, 19.5) in continuous pixels
+    t = math.radians(30.0)
+    det = FrameDetection(frame_index=0, box_xyxy_px=(2.5, 4.5, 11.5, 19.5), score=0.5, kind="rotation",
+                         mask=mask_to_rle(mask), plane_normal=(0.3, -0.2, 0.93), plane_offset_m=1.5,
+                         rotation_axis=(math.sin(t), math.cos(t), 4.0), translation_axis=(math.sin(t), math.cos(t)))
+    person = np.zeros((height, width), dtype=bool)
+    person[:, :5] = True
+    entry = cache_mod.CachedDetections(meta={"shape": [height, width], "intrinsics": None},
+                                       detections={0: [det]}, occluders={0: person})
+    (m,) = cache_mod.mirrored_entry(entry).detections[0]
+    assert m.box_xyxy_px == (27.5, 4.5, 36.5, 19.5)  # u -> 39 - u
+    assert np.array_equal(m.mask.decode(), mask[:, ::-1])
+    assert m.plane_normal == (-0.3, -0.2, 0.93) and m.plane_offset_m == 1.5 and m.score == 0.5
+    assert np.array_equal(cache_mod.mirrored_entry(entry).occluders[0], person[:, ::-1])
+
+    def foot_and_direction(d: FrameDetection) -> tuple[np.ndarray, np.ndarray]:
+        # the axis line x . (cos t, sin t) = p relative to the box centre: foot point and direction
+        s, c, p = d.rotation_axis
+        centre = np.array([(d.box_xyxy_px[0] + d.box_xyxy_px[2]) / 2, (d.box_xyxy_px[1] + d.box_xyxy_px[3]) / 2])
+        return centre + p * np.array([c, s]), np.array([-s, c])
+
+    (f0, d0), (f1, d1) = foot_and_direction(det), foot_and_direction(m)
+    assert np.allclose(f1, [width - 1 - f0[0], f0[1]])  # the mirrored line is the line mirrored
+    assert abs(abs(float(np.dot(d1, [-d0[0], d0[1]]))) - 1.0) < 1e-12
+    assert cache_mod.mirrored_entry(cache_mod.mirrored_entry(entry)).detections[0] == [det]  # an involution
+    with pytest.raises(cache_mod.CacheMismatch, match="intrinsics"):
+        cache_mod.mirrored_entry(cache_mod.CachedDetections(meta={"shape": [height, width], "intrinsics": [1, 1, 0, 0]},
+                                                            detections={}, occluders=None))
