@@ -618,10 +618,8 @@ class _Lifted:
     @classmethod
     def of(cls, cands: _Candidates, rays: NDArray[np.float64], normals: NDArray[np.float64],
            offsets: NDArray[np.float64], camera: Camera) -> _Lifted:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            depth = offsets[:, None] / (normals @ rays.T)  # (C, K)
-        visible = (depth > 1e-3) & np.isfinite(depth)
-        points = np.where(visible, depth, 1.0)[..., None] * rays[None]
+        inv, visible = _inverse_depths(rays, normals, offsets)  # the first-order solve's points, in front
+        points = (1.0 / np.where(visible, inv, 1.0))[..., None] * rays[None]
         d = cands.directions[:, None, :]
         if cands.kind == "rotation":
             arm = points - cands.points[:, None, :]
