@@ -449,7 +449,9 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
             hands = None if finder is None else HandsOnFrames(frames, finder, cfg.hand_every)
         try:
             output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow,
-                                      axes_at=axes_at, hands_at=hands)
+                                      axes_at=axes_at, hands_at=hands,
+                                      below_threshold=[[d for d in frame if d.score < threshold]
+                                                       for frame in detections])
         finally:
             if built is not None:
                 built.close()
@@ -464,7 +466,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
             store.provider(info.width, info.height), stamps, cfg.flow,
             exclude=_moving_things(kept, occluders, info.width, info.height))
         before = scoring.stats.seconds
-        scores = video_scores(kept, output.tracks, output.articulations, scoring, cfg.video_score, occluders)
+        scores = video_scores(output.tracked or kept, output.tracks, output.articulations, scoring, cfg.video_score,
+                              occluders)
         output = dataclasses.replace(output, detections=with_video_scores(output.detections, scores))
         st.flow_s += scoring.stats.seconds - before
         st.articulate_s -= scoring.stats.seconds - before

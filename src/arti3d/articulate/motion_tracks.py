@@ -12,6 +12,17 @@ best-overlapping detection in that frame when there is one, else a plane facing 
 
 A region of moving pixels is the moving share of the part (pixels near a hinge move little), which is what the
 flow fit needs; its box is smaller than the part's.
+
+The same regions confirm detections under the run's score threshold (:func:`motion_confirmed`): a detection
+scored at least ``rescue_min_score`` whose box holds most of a moving region's box in that frame, where no kept
+detection overlaps it, is tracked with the kept ones. On real footage the moving part's score sits around the
+threshold (0.1-0.45 on the dev set, and a mirrored copy of the same frames moves it across 0.3:
+benchmarks/RESULTS.md, session 20); a moving region alone is only the fast share of the part, without its hinge
+or its plane, where the weak detection has both. A static weak detection is never taken: nothing moves in it.
+Off by default (``rescue_min_score`` 1): on the real dev set at 0.1 it fixed rbo_cabinet01 and the mirrored
+rbo_ikeasmall01 but made more wrong answers than it mended (the originals' type 7/8 -> 6/8, translation
+directions 26/27 -> 18/27; the mirrored copy's windows 2/8 -> 1/8): a track of weak detections is fitted as
+unreliably as the detections are scored (benchmarks/RESULTS.md, session 21).
 """
 
 from __future__ import annotations
@@ -29,7 +40,7 @@ from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.masks import mask_to_rle, resize_mask
 from arti3d.results import FrameDetection
 
-__all__ = ["MotionTrackConfig", "motion_detections"]
+__all__ = ["MotionTrackConfig", "motion_confirmed", "motion_detections"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -57,6 +68,13 @@ class MotionTrackConfig:
         confidence_factor: its articulation's confidence is multiplied by this, so that where the detector found
             the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident,
             and the most confident articulation is the video's answer).
+        rescue_min_score: detections under the run's threshold and scored at least this are confirmed by motion
+            (:func:`motion_confirmed`); 1 (the default) turns it off, 0.1 is the value measured.
+        rescue_inside_min: ... when at least this share of a moving region's box lies inside the detection's box,
+        rescue_cover_min: ... and that region's box is at least this share of the detection box's area (a small
+            moving patch, a hand's edge, does not confirm a large box),
+        rescue_overlap_max: ... and no kept detection of that frame overlaps the detection's box at an IoU above
+            this (where the detector kept the part, its weaker duplicates are not wanted).
         hand_frames, hand_reach_frac: where hands are looked for (``articulate_video(hands_at)``), a motion
             track's articulation is dropped when hands are found at one or more of the first ``hand_frames``
             frames of its moving window that are looked at and none comes within ``hand_reach_frac`` of the image
@@ -91,6 +109,10 @@ class MotionTrackConfig:
     contradiction_iou_min: float = 0.5
     hand_frames: int = 10
     hand_reach_frac: float = 0.1
+    rescue_min_score: float = 1.0
+    rescue_inside_min: float = 0.6
+    rescue_cover_min: float = 0.1
+    rescue_overlap_max: float = 0.3
 
     def __post_init__(self) -> None:
         if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
@@ -102,6 +124,12 @@ class MotionTrackConfig:
                              "0 < score <= 1, 0 < confidence_factor <= 1, 0 <= contradiction_overlap <= 1 and "
                              "0 <= contradiction_iou_min <= 1 "
                              "are needed")
+        if not (0 <= self.rescue_min_score <= 1 and 0 <= self.rescue_inside_min <= 1
+                and 0 <= self.rescue_cover_min <= 1 and 0 <= self.rescue_overlap_max <= 1):
+            raise ValueError("MotionTrackConfig: rescue_min_score, rescue_inside_min, rescue_cover_min and "
+                             "rescue_overlap_max must lie in [0, 1]. Got "
+                             f"{self.rescue_min_score}, {self.rescue_inside_min}, {self.rescue_cover_min}, "
+                             f"{self.rescue_overlap_max}")
         if self.hand_frames < 0 or not self.hand_reach_frac >= 0:
             raise ValueError("MotionTrackConfig: hand_frames >= 0 and hand_reach_frac >= 0 are needed. "
                              f"Got {self.hand_frames}, {self.hand_reach_frac}")
@@ -185,6 +213,50 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
                                          kind="rotation", mask=mask_to_rle(mask), plane_normal=normal,
                                          plane_offset_m=offset))
     return out
+
+
+def motion_confirmed(weak: Sequence[Sequence[FrameDetection]], kept: Sequence[Sequence[FrameDetection]],
+                     records: Sequence[Sequence[FrameDetection]], config: MotionTrackConfig | None = None,
+                     ) -> list[list[FrameDetection]]:
+    """The detections under the run's threshold that motion confirms (see the module docstring), per analysed
+    frame, unchanged (their own score, box, mask, plane and axis).
+
+    Args:
+        weak: per analysed frame, the detections the run's threshold dropped.
+        kept: per analysed frame, the detections it kept.
+        records: per analysed frame, the moving regions (:func:`motion_detections`).
+        config: settings (``rescue_*``).
+    """
+    cfg = config or MotionTrackConfig()
+    if not (len(weak) == len(kept) == len(records)):
+        raise ValueError(f"motion_confirmed: expected as many frames of weak detections, kept ones and moving "
+                         f"regions. Got {len(weak)}, {len(kept)}, {len(records)}")
+    out: list[list[FrameDetection]] = [[] for _ in weak]
+    for p, (frame_weak, frame_kept, regions) in enumerate(zip(weak, kept, records, strict=True)):
+        if not regions:
+            continue
+        held = np.asarray([d.box_xyxy_px for d in frame_kept], dtype=np.float64).reshape(-1, 4)
+        for det in frame_weak:
+            if det.score < cfg.rescue_min_score:
+                continue
+            box = np.asarray([det.box_xyxy_px], dtype=np.float64)
+            if held.shape[0] and float(box_iou(box, held).max()) > cfg.rescue_overlap_max:
+                continue
+            if any(_confirms(r.box_xyxy_px, det.box_xyxy_px, cfg) for r in regions):
+                out[p].append(det)
+    return out
+
+
+def _confirms(region: tuple[float, float, float, float], box: tuple[float, float, float, float],
+              cfg: MotionTrackConfig) -> bool:
+    """Whether a moving region's box lies inside a detection's box and is not a speck of it."""
+    region_area = max(0.0, region[2] - region[0]) * max(0.0, region[3] - region[1])
+    box_area = max(0.0, box[2] - box[0]) * max(0.0, box[3] - box[1])
+    if region_area <= 0 or box_area <= 0:
+        return False
+    w = max(0.0, min(region[2], box[2]) - max(region[0], box[0]))
+    h = max(0.0, min(region[3], box[3]) - max(region[1], box[1]))
+    return w * h >= cfg.rescue_inside_min * region_area and region_area >= cfg.rescue_cover_min * box_area
 
 
 def _borrowed_plane(box: tuple[float, float, float, float], detections: Sequence[FrameDetection],

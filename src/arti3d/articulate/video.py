@@ -32,7 +32,7 @@ from arti3d.articulate.articulation import build_articulation, rest_values
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
-from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_detections
+from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_confirmed, motion_detections
 from arti3d.articulate.observations import observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
 from arti3d.articulate.stroke_check import observed_stroke
@@ -58,11 +58,15 @@ class ArticulationOutput:
         tracks: every track built from the detections.
         articulations: the accepted explanations (one per explained track, by track id).
         detections: the input detections re-scored (and, for explained tracks, with re-projected axes).
+        tracked: the detections the tracks index, with the detector's scores: the input detections, and after
+            each frame's own those under the threshold that motion confirmed (``articulate_video(below_threshold)``);
+            empty where no tracking ran (the baselines).
     """
 
     tracks: tuple[Track, ...]
     articulations: tuple[Articulation, ...]
     detections: tuple[tuple[FrameDetection, ...], ...]
+    tracked: tuple[tuple[FrameDetection, ...], ...] = ()
 
 
 def _check_inputs(detections: Sequence[Sequence[FrameDetection]], camera: Camera,
@@ -320,19 +324,17 @@ def held_strokes(art: Articulation, main: tuple[int, int], others: Sequence[tupl
     return out
 
 
-def _motion_articulations(detections: Sequence[Sequence[FrameDetection]], span_frames: NDArray[np.int64],
+def _motion_articulations(records: Sequence[Sequence[FrameDetection]], span_frames: NDArray[np.int64],
                           camera: Camera, cfg: ArticulationConfig,
                           occluders: Sequence[NDArray[np.bool_] | None] | None,
                           timestamps_s: Sequence[float] | None, flow: PairSource,
                           first_id: int, axes_at: AxesAt | None = None, hands_at: HandsAt | None = None
                           ) -> list[tuple[Articulation, tuple[float, float, float, float]]]:
-    """Articulations of the tracks of moving regions (``arti3d.articulate.motion_tracks``), ``source="motion"``,
-    each with its part's box.
+    """Articulations of the tracks of the moving regions ``records`` (``arti3d.articulate.motion_tracks``),
+    ``source="motion"``, each with its part's box.
 
     Their tracks are not in :attr:`ArticulationOutput.tracks` (their records are not detections); their ids
     continue after the detector tracks' ids."""
-    records = motion_detections(flow, len(detections), camera.width, camera.height, detections, occluders,
-                                [int(f) for f in span_frames], cfg.motion_tracks)
     positions = {int(f): p for p, f in enumerate(span_frames)}
     out = []
     motion_tracks = [dataclasses.replace(t, track_id=first_id + k)
@@ -659,7 +661,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
                      occluders: Sequence[NDArray[np.bool_] | None] | None = None,
                      timestamps_s: Sequence[float] | None = None,
                      flow: PairSource | None = None, axes_at: AxesAt | None = None,
-                     hands_at: HandsAt | None = None) -> ArticulationOutput:
+                     hands_at: HandsAt | None = None,
+                     below_threshold: Sequence[Sequence[FrameDetection]] | None = None) -> ArticulationOutput:
     """Track the detections and explain each track by one 3D plane, axis and per-frame value.
 
     Args:
@@ -677,10 +680,13 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         hands_at: the (N, 2) hand centres in the camera's pixels at an analysed frame, or None where no one
             looked (``arti3d.occluders.HandsOnFrames``); the flow fit reports hinges far from the hands that move
             a part (``FlowTrackConfig.hand_lever_min``).
+        below_threshold: per analysed frame, the detections the run's score threshold dropped. With the flow
+            method, those that the frame's moving regions confirm (``motion_tracks.motion_confirmed``) are tracked
+            with ``detections`` and returned among them, after each frame's own.
 
     Returns:
         Tracks of detections, accepted articulations (detector tracks in track order, then motion tracks; their
-        tracks are not in ``tracks``) and the re-scored detections.
+        tracks are not in ``tracks``) and the re-scored detections (with the confirmed ones).
 
     Raises:
         InputError: occluders/timestamps of the wrong length or shape, masks of the wrong size,
@@ -688,11 +694,25 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     """
     cfg = config or ArticulationConfig()
     _check_inputs(detections, camera, occluders, timestamps_s)
-    known = detection_frame_indices(detections)
+    if below_threshold is not None and len(below_threshold) != len(detections):
+        raise InputError(f"below_threshold has {len(below_threshold)} frames for {len(detections)} analysed frames")
+    # the weak detections name their frames too (a frame whose detections all fell under the threshold)
+    known = detection_frame_indices(detections if below_threshold is None else
+                                    [list(a) + list(b) for a, b in zip(detections, below_threshold, strict=True)])
     span_frames = position_frame_indices(known)
     frame_positions = {int(f): p for p, f in enumerate(known) if f is not None}
-    tracks = build_tracks(detections, cfg.tracker)
     use_flow = cfg.method == "flow" and flow is not None
+    records: list[list[FrameDetection]] = [[] for _ in detections]
+    if use_flow and flow is not None and cfg.motion_tracks.enabled:
+        records = motion_detections(flow, len(detections), camera.width, camera.height, detections, occluders,
+                                    [int(f) for f in span_frames], cfg.motion_tracks)
+        if below_threshold is not None and cfg.motion_tracks.rescue_min_score < 1:
+            confirmed = motion_confirmed(below_threshold, detections, records, cfg.motion_tracks)
+            if any(confirmed):
+                _LOG.debug("motion confirms %d detections under the threshold on %d frames",
+                           sum(map(len, confirmed)), sum(1 for c in confirmed if c))
+            detections = [list(frame) + extra for frame, extra in zip(detections, confirmed, strict=True)]
+    tracks = build_tracks(detections, cfg.tracker)
     method: ArticulationMethod = "flow" if use_flow else "masks"
     articulations: list[Articulation] = []
     for track in tracks:
@@ -709,7 +729,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
             a.track_id: _part_box(a, by_id[a.track_id], detections, frame_positions) for a in articulations}
         first_id = max((t.track_id for t in tracks), default=-1) + 1
         found = list(articulations)
-        for art, box in _motion_articulations(detections, span_frames, camera, cfg, occluders, timestamps_s, flow,
+        for art, box in _motion_articulations(records, span_frames, camera, cfg, occluders, timestamps_s, flow,
                                               first_id, axes_at, hands_at):
             against = _contradicted(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap,
                                     cfg.motion_tracks.contradiction_iou_min)
@@ -724,7 +744,8 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         rule = FragmentRule(cfg.fragment_gap_s, cfg.fragment_axis_deg, cfg.fragment_inside_min, times)
         articulations = one_per_part(articulations, boxes, cfg.duplicate_iou_min, rule, cfg.duplicate_inside_min)
     rescored = _rescore(detections, tracks, articulations, frame_positions, cfg)
-    return ArticulationOutput(tracks=tuple(tracks), articulations=tuple(articulations), detections=rescored)
+    return ArticulationOutput(tracks=tuple(tracks), articulations=tuple(articulations), detections=rescored,
+                              tracked=tuple(tuple(frame) for frame in detections))
 
 
 def optimize(detections: Sequence[Sequence[FrameDetection]], camera: Camera,
