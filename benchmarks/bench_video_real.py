@@ -111,7 +111,9 @@ class Run:
             return None
         recorded = self.recorded_detect_s + (self.recorded_person_s or 0.0)
         replayed = self.times.detect_s + self.times.person_s
-        return self.wall_s - replayed + recorded / self.recorded_frames * self.frames
+        # the frames detected again mirrored (flip rescue) cost what a recorded frame's detection did
+        flipped = self.recorded_detect_s / self.recorded_frames * self.times.flip_frames
+        return self.wall_s - replayed + recorded / self.recorded_frames * self.frames + flipped
 
     def to_dict(self) -> dict[str, Any]:
         e2e = self.end_to_end_s
@@ -125,8 +127,11 @@ class Runner:
     """Runs ``analyze`` with the real detector (loaded once) or replays the cache."""
 
     def __init__(self, model: str, cache: DetectionCache | None, refresh: bool,
-                 mirrored_from: dict[str, Path] | None = None) -> None:
+                 mirrored_from: dict[str, Path] | None = None, flip_cache: DetectionCache | None = None,
+                 flip_videos: Path | None = None) -> None:
         self.model = model
+        #: the cache of the other orientation's videos (``flip_videos``/<same name>), replayed for the flip rescue
+        self.flip_cache, self.flip_videos = flip_cache, flip_videos
         self.model_file = resolve_weights(model)
         self.cache = cache
         self.refresh = refresh
@@ -150,8 +155,23 @@ class Runner:
             print(f"person masks skipped: {exc}", file=sys.stderr)
             return None
 
+    def _flip_detector(self, video: Path, cfg: RunConfig, bf16: bool, found_original: Any) -> Any:
+        """What the flip rescue runs on the mirrored frames of a replayed run: the cached detections of the mirrored
+        video (``--flip-cache``/``--flip-videos``; with ``--mirrored-detections`` the original's own entry), else the
+        real detector live (a replay of ``video``'s own entry would answer for the unmirrored frames)."""
+        if self.mirrored_from is not None and found_original is not None:
+            return Replay(found_original).detector
+        if self.flip_cache is not None and self.flip_videos is not None:
+            other = next(iter(sorted(self.flip_videos.glob(video.stem + ".*"))), None)
+            entry = None if other is None else self.flip_cache.find(self.model_file, other, cfg.stride,
+                                                                     cfg.intrinsics, bf16)
+            if entry is not None:
+                return Replay(entry).detector
+        return self._loaded(cfg)
+
     def run(self, video: Path, cfg: RunConfig) -> Run:
         times = StageTimes()
+        found = None
         bf16 = self._loaded(cfg).uses_bf16  # the detections depend on the precision: part of the cache key
         if self.mirrored_from is not None:  # the original's detections, mirrored
             source = self.mirrored_from[video.stem]
@@ -169,7 +189,8 @@ class Runner:
             run_cfg = cfg if entry.occluders is not None else dataclasses.replace(cfg, person_mask=False)
             t = time.perf_counter()
             result = analyze(video, None, run_cfg, progress=False, detector=replay.detector,  # type: ignore[arg-type]
-                             segmenter=replay.segmenter, times=times)
+                             segmenter=replay.segmenter, times=times,
+                             flip_detector=self._flip_detector(video, cfg, bf16, found_original=found))
             wall = time.perf_counter() - t
             meta = entry.meta
             return Run(result=result, times=times, wall_s=wall, cached=True, recorded_detect_s=meta.get("detect_s"),
@@ -182,7 +203,8 @@ class Runner:
             result = analyze(video, None, cfg if segmenter is not None else dataclasses.replace(cfg, person_mask=False),
                              progress=False, times=times,
                              detector=recorder.detector if recorder else detector,  # type: ignore[arg-type]
-                             segmenter=recorder.segmenter if recorder else segmenter)
+                             segmenter=recorder.segmenter if recorder else segmenter,
+                             flip_detector=detector)  # never the recorder: a flipped frame is not the frame
         finally:
             if segmenter is not None:
                 segmenter.close()
@@ -474,6 +496,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--mirrored-detections", action="store_true",
                         help="with --mirror and --cache: replay the originals' cached detections and person masks "
                              "mirrored (are the later stages mirror-equivariant?)")
+    parser.add_argument("--flip-cache", type=Path, default=None,
+                        help="with --cache: the detection cache of the mirrored videos, replayed where the flip rescue "
+                             "(RunConfig.flip_rescue) detects frames again mirrored (else the real detector runs live)")
+    parser.add_argument("--flip-videos", type=Path, default=None,
+                        help="the folder of those mirrored videos (same file stems: MDIR/video for the originals, "
+                             "the shared videos for a --mirror run)")
     parser.add_argument("--synthetic", action="store_true", help="run the synthetic held-out check instead")
     parser.add_argument("--synthetic-dir", type=Path, default=None,
                         help="where the synthetic clips are (generated there once; default CACHE/synth-90210-6)")
@@ -499,8 +527,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.mirrored_detections:
             mirrored_from = {c.name: c.video_path for c in read_realvideo_clips(args.annotations)}
         args.annotations = mirrored_set(args.annotations, args.mirror)
+    if (args.flip_cache is None) != (args.flip_videos is None):
+        parser.error("--flip-cache and --flip-videos go together")
     runner = Runner(args.model, DetectionCache(args.cache) if args.cache is not None else None, args.refresh,
-                    mirrored_from)
+                    mirrored_from, DetectionCache(args.flip_cache) if args.flip_cache is not None else None,
+                    args.flip_videos)
     out: Path | None = args.out
     report: dict[str, Any] = {"command": " ".join([Path(sys.argv[0]).name, *(argv or sys.argv[1:])]),
                               "model": args.model, "model_file": str(runner.model_file), "stride": args.stride,

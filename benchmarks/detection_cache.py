@@ -47,14 +47,14 @@ import shutil
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.geometry.masks import mask_to_rle
+from arti3d.detect.mirror import mirrored_detection
 from arti3d.results import FrameDetection
 
 __all__ = ["CacheMismatch", "CachedDetections", "DetectionCache", "Recorder", "Replay", "file_sha256",
@@ -303,20 +303,6 @@ def read_entry(folder: str | os.PathLike[str]) -> CachedDetections:
     return CachedDetections(meta=meta, detections=detections, occluders=occluders)
 
 
-def _mirrored_detection(det: FrameDetection, width: int) -> FrameDetection:
-    """``det`` as it reads on the frame flipped left-right: u -> W - 1 - u (pixel centres), the mask's columns
-    reversed, the camera frame's x negated (a centred principal point assumed: the default camera's), and each 2D
-    axis line's normal (cos t, sin t) mirrored to (-cos t, sin t) about its mirrored box centre."""
-    x1, y1, x2, y2 = det.box_xyxy_px
-    last = width - 1
-    n, r, t = det.plane_normal, det.rotation_axis, det.translation_axis
-    return replace(det, box_xyxy_px=(last - x2, y1, last - x1, y2),
-                   mask=None if det.mask is None else mask_to_rle(det.mask.decode()[:, ::-1]),
-                   plane_normal=None if n is None else (-n[0], n[1], n[2]),
-                   rotation_axis=None if r is None else (r[0], -r[1], r[2]),
-                   translation_axis=None if t is None else (t[0], -t[1]))
-
-
 def mirrored_entry(entry: CachedDetections) -> CachedDetections:
     """The entry as a mirror-equivariant detector and segmenter would have given it on the video flipped
     left-right (``bench_video_real.py --mirror DIR --mirrored-detections``): what the stages after them make of
@@ -325,7 +311,7 @@ def mirrored_entry(entry: CachedDetections) -> CachedDetections:
         raise CacheMismatch("an entry recorded with given intrinsics is not mirrored (its principal point may be "
                             "off centre)")
     width = int(entry.meta["shape"][1])
-    detections = {i: [_mirrored_detection(d, width) for d in dets] for i, dets in entry.detections.items()}
+    detections = {i: [mirrored_detection(d, width) for d in dets] for i, dets in entry.detections.items()}
     occluders = None if entry.occluders is None else {
         i: None if m is None else np.ascontiguousarray(m[:, ::-1]) for i, m in entry.occluders.items()}
     return CachedDetections(meta={**entry.meta, "mirrored": True}, detections=detections, occluders=occluders)

@@ -36,6 +36,8 @@ from tqdm.auto import tqdm
 
 from arti3d.articulate import ArticulationConfig, ArticulationOutput, articulate_video
 from arti3d.articulate.flow_normal import FlowNormalConfig, flow_normal_detections
+from arti3d.articulate.motion_tracks import MotionTrackConfig, covered
+from arti3d.detect.mirror import detect_mirrored
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS, skip_reasons
 from arti3d.export.overlay_video import overlay_size
@@ -129,6 +131,12 @@ class RunConfig:
             here) on every ``hand_every``-th analysed frame where a part it finds rotating moves, and reports a hinge
             far from the hands that move it (``FlowTrackConfig.hand_lever_min``); 0: no hands. Needs mediapipe (the
             ``person`` extra), like ``person_mask``; without it the run warns and goes on without hands.
+        flip_rescue: ``method="flow"`` detects again, on the frame mirrored left-right (``arti3d.detect.mirror``),
+            every analysed frame where a moving region (``arti3d.articulate.motion_tracks``) lies outside every kept
+            detection, and tracks the mirrored view's detections above the threshold that hold such a region with
+            the kept ones (``motion_tracks.motion_confirmed``): the detector's score of a moving part sits near the
+            threshold on real footage and the mirrored view moves it (benchmarks/RESULTS.md, sessions 20-21). The
+            frames are those kept for the exports (JPEG quality 92); the time counts as detection.
         formats: which files to write (keys of ``arti3d.export.WRITERS``).
         max_side_px: working resolution cap in pixels (longer side).
         batch_size: frames per detector call.
@@ -170,6 +178,7 @@ class RunConfig:
     score_threshold: float | None = None
     person_mask: bool = True
     hand_every: int = 3
+    flip_rescue: bool = True
     formats: tuple[str, ...] = ALL_FORMATS
     max_side_px: int = 1280
     batch_size: int = 4
@@ -228,7 +237,8 @@ class RunConfig:
 
 @dataclass(slots=True)
 class StageTimes:
-    """Wall-clock seconds spent in each stage of one run."""
+    """Wall-clock seconds spent in each stage of one run, and ``flip_frames``: the analysed frames detected a second
+    time mirrored (``RunConfig.flip_rescue``; their seconds are in ``detect_s``)."""
 
     decode_s: float = 0.0
     detect_s: float = 0.0
@@ -236,6 +246,7 @@ class StageTimes:
     flow_s: float = 0.0
     articulate_s: float = 0.0
     export_s: float = 0.0
+    flip_frames: int = 0
 
     def as_dict(self) -> dict[str, float]:
         """{stage: seconds}; ``articulate_s`` excludes the optical flow it asked for (``flow_s``)."""
@@ -378,7 +389,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
             overwrite: bool = False, progress: bool = True, detector: Detector | None = None,
             times: StageTimes | None = None, source_name: str | None = None,
             segmenter: Callable[[NDArray[np.uint8]], NDArray[np.bool_] | None] | None = None,
-            hand_finder: Callable[[NDArray[np.uint8]], NDArray[np.float64]] | None = None) -> VideoResult:
+            hand_finder: Callable[[NDArray[np.uint8]], NDArray[np.float64]] | None = None,
+            flip_detector: Detector | None = None) -> VideoResult:
     """Find and describe the articulations in a video, a folder of images or one image.
 
     Args:
@@ -397,6 +409,8 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         hand_finder: an already built hand finder (RGB uint8 at the working size -> (N, 2) hand centres, working
             pixels; else one is built when ``config.hand_every`` is not 0), called by the flow method on every
             ``config.hand_every``-th analysed frame where a rotating part moves (``arti3d.occluders.HandsOnFrames``).
+        flip_detector: what ``config.flip_rescue`` runs on the mirrored frames (default: ``detector``, or the
+            loaded one), e.g. to replay cached detections of the mirrored video.
 
     Returns:
         The :class:`VideoResult`, in the video's own pixels.
@@ -447,17 +461,23 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         if cfg.hand_every > 0 and flow is not None:
             finder = hand_finder if hand_finder is not None else (built := _optional(HandFinder, "hands"))
             hands = None if finder is None else HandsOnFrames(frames, finder, cfg.hand_every)
+        rescue = None
+        if cfg.flip_rescue and flow is not None:
+            rescue = _FlipRescue(frames, kept, indices, flip_detector if flip_detector is not None else det,
+                                 work_cam, threshold, cfg, art_cfg.motion_tracks)
         try:
             output = articulate_video(kept, work_cam, art_cfg, occluders=occluders, timestamps_s=stamps, flow=flow,
-                                      axes_at=axes_at, hands_at=hands,
-                                      below_threshold=[[d for d in frame if d.score < threshold]
-                                                       for frame in detections])
+                                      axes_at=axes_at, hands_at=hands, candidates_for=rescue)
         finally:
             if built is not None:
                 built.close()
         if hands is not None:  # hands are looked for while tracks are fitted: their time is the people's
             st.person_s += hands.seconds
             st.articulate_s -= hands.seconds
+        if rescue is not None:  # the second look is detection
+            st.detect_s += rescue.seconds
+            st.articulate_s -= rescue.seconds
+            st.flip_frames += rescue.frames
     if flow is not None:
         st.flow_s += flow.stats.seconds
         st.articulate_s -= flow.stats.seconds
@@ -478,6 +498,40 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
         _write_outputs(result, out, store, cfg.formats, progress)
         st.export_s += time.perf_counter() - t0
     return result
+
+
+class _FlipRescue:
+    """``articulate_video(candidates_for)`` of ``RunConfig.flip_rescue``: the detector's answers, above the run's
+    threshold, on the mirrored analysed frames where a moving region lies outside every kept detection."""
+
+    def __init__(self, frames: Callable[[int], NDArray[np.uint8]], kept: Sequence[Sequence[FrameDetection]],
+                 indices: Sequence[int], detector: Any, camera: Camera, threshold: float, cfg: RunConfig,
+                 motion: MotionTrackConfig) -> None:
+        self._frames, self._kept, self._indices, self._det = frames, kept, indices, detector
+        self._camera, self._threshold, self._cfg, self._motion = camera, threshold, cfg, motion
+        #: seconds spent decoding and detecting the mirrored frames; frames looked at again.
+        self.seconds = 0.0
+        self.frames = 0
+
+    def __call__(self, records: Sequence[Sequence[FrameDetection]]) -> list[list[FrameDetection]]:
+        t0 = time.perf_counter()
+        out: list[list[FrameDetection]] = [[] for _ in records]
+        need = [p for p, regions in enumerate(records)
+                if any(not covered(r.box_xyxy_px, [d.box_xyxy_px for d in self._kept[p]], self._motion)
+                       for r in regions)]
+        keep = getattr(self._det, "keeping_scores_from", None)
+        with _torch_threads(self._cfg.threads), keep(self._threshold) if keep else contextlib.nullcontext():
+            for k in range(0, len(need), self._cfg.batch_size):
+                chunk = need[k:k + self._cfg.batch_size]
+                found = detect_mirrored(self._det, [self._frames(p) for p in chunk],
+                                        [int(self._indices[p]) for p in chunk], self._camera)
+                for p, frame in zip(chunk, found, strict=True):
+                    out[p] = [d for d in frame if d.score >= self._threshold]
+        self.frames = len(need)
+        self.seconds += time.perf_counter() - t0
+        logger.debug("flip rescue: %d of %d analysed frames looked at mirrored, %d detections above %.2f",
+                     len(need), len(records), sum(map(len, out)), self._threshold)
+        return out
 
 
 def _baseline_output(cfg: RunConfig, kept: list[list[FrameDetection]], flow: VideoFlow | None,

@@ -157,30 +157,33 @@ def test_a_door_the_detector_loses_while_it_turns_is_followed_by_its_flow(small_
     assert held.frames == tuple(range(N - 8))
 
 
-def test_a_door_detected_only_under_the_threshold_is_confirmed_by_its_motion(small_camera: Camera) -> None:
+def test_candidates_for_the_moving_regions_make_a_detector_track_of_a_door(small_camera: Camera) -> None:
     frames, detections = _clip(small_camera, OPENING_DEG)
-    weak = [[dataclasses.replace(d, score=0.2) for d in frame] for frame in detections]
     flow = _video_flow(frames, detections)
     none: list[list[FrameDetection]] = [[] for _ in range(N)]
-    default = ArticulationConfig()
-    rescue = dataclasses.replace(default, motion_tracks=dataclasses.replace(default.motion_tracks,
-                                                                            rescue_min_score=0.1))
-    out = articulate_video(none, small_camera, rescue, timestamps_s=TIMES, flow=flow, below_threshold=weak)
+    asked: list[int] = []
+
+    def second_look(records: object) -> list[list[FrameDetection]]:  # e.g. the detector on the mirrored frames
+        regions = list(records)  # type: ignore[call-overload]
+        asked.extend(p for p, frame in enumerate(regions) if frame)
+        return [list(detections[p]) if frame else [] for p, frame in enumerate(regions)]
+
+    out = articulate_video(none, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow,
+                           candidates_for=second_look)
+    assert len(asked) >= N - 4  # called once, with a region on every frame whose pair moves
     art = max(out.articulations, key=lambda a: a.confidence)
-    # the weak detections where the door moves make a detector track: its hinge and plane, not a motion region's
+    # the confirmed detections make a detector track: its hinge and plane, not a moving region's
     assert art.kind == "rotation" and art.source == "detector" and len(out.tracks) == 1
     direction = np.asarray(art.axis.direction)
     assert math.degrees(math.acos(min(1.0, abs(float(direction @ HINGE_DIRECTION))))) < 5.0
-    confirmed = [len(frame) for frame in out.tracked]
-    assert sum(confirmed) >= N - 4 and max(confirmed) == 1  # every frame with a flow partner that moves
-    assert [len(f) for f in out.detections] == confirmed and all(d.score == 0.2 for f in out.tracked for d in f)
-    # without them, or by default (the rescue is off), only the moving region: a motion articulation at most
-    for alone in (articulate_video(none, small_camera, rescue, timestamps_s=TIMES, flow=flow),
-                  articulate_video(none, small_camera, default, timestamps_s=TIMES, flow=flow, below_threshold=weak)):
-        assert not alone.tracks and all(a.source == "motion" for a in alone.articulations)
-    with pytest.raises(Exception, match="below_threshold has 3 frames"):
+    assert [len(frame) for frame in out.tracked] == [int(p in asked) for p in range(N)]
+    assert [len(f) for f in out.detections] == [len(f) for f in out.tracked]
+    # without them only the moving region: a motion articulation at most
+    alone = articulate_video(none, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow)
+    assert not alone.tracks and all(a.source == "motion" for a in alone.articulations)
+    with pytest.raises(Exception, match="candidates_for gave 3 frames"):
         articulate_video(none, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow,
-                         below_threshold=weak[:3])
+                         candidates_for=lambda records: none[:3])
 
 
 def test_a_door_lost_after_it_stopped_is_not_continued(small_camera: Camera) -> None:

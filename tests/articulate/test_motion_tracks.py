@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_confirmed, motion_detections
+from arti3d.articulate.motion_tracks import MotionTrackConfig, covered, motion_confirmed, motion_detections
 from arti3d.flow import VideoFlow
 from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.masks import rle_to_mask
@@ -114,37 +114,41 @@ def test_the_plane_of_an_overlapping_detection_is_borrowed(flow: VideoFlow) -> N
     assert moving and all(r.plane_normal == (0.6, 0.0, 0.8) and r.plane_offset_m == 1.5 for r in moving)
 
 
-def _weak(box: tuple[float, float, float, float], score: float) -> list[list[FrameDetection]]:
+def _offered(box: tuple[float, float, float, float], score: float) -> list[list[FrameDetection]]:
     return [[FrameDetection(frame_index=100 + p, box_xyxy_px=box, score=score, kind="translation")]
             for p in range(FRAMES)]
 
 
 PART_BOX = (float(X0 - 5), float(Y0 - 5), float(X1 + 40), float(Y1 + 5))  # the rectangle's whole path
-RESCUE = MotionTrackConfig(rescue_min_score=0.1)  # off by default (benchmarks/RESULTS.md, session 21)
 
 
-def test_a_weak_detection_holding_a_moving_region_is_confirmed_only_where_it_moves(flow: VideoFlow) -> None:
+def test_a_candidate_holding_a_moving_region_is_confirmed_only_where_it_moves(flow: VideoFlow) -> None:
     records = _records(flow, config=ANYWHERE)
-    weak = _weak(PART_BOX, 0.15)
-    out = motion_confirmed(weak, [[] for _ in range(FRAMES)], records, RESCUE)
+    offered = _offered(PART_BOX, 0.6)
+    out = motion_confirmed(offered, [[] for _ in range(FRAMES)], records, ANYWHERE)
     assert [len(frame) for frame in out] == [int(_moves(p, flow)) for p in range(FRAMES)]
-    assert all(frame[0] is weak[p][0] for p, frame in enumerate(out) if frame)  # unchanged, its own score
+    assert all(frame[0] is offered[p][0] for p, frame in enumerate(out) if frame)  # unchanged, its own score
 
 
-def test_weak_detections_elsewhere_too_weak_too_large_or_beside_a_kept_one_are_not_confirmed(flow: VideoFlow
-                                                                                             ) -> None:
+def test_candidates_elsewhere_too_large_or_beside_a_kept_detection_are_not_confirmed(flow: VideoFlow) -> None:
     records = _records(flow, config=ANYWHERE)
-    none = [[] for _ in range(FRAMES)]
-    assert not any(motion_confirmed(_weak((0.0, 0.0, 40.0, 40.0), 0.2), none, records, RESCUE))  # elsewhere
-    assert not any(motion_confirmed(_weak(PART_BOX, 0.05), none, records, RESCUE))  # under rescue_min_score
+    none: list[list[FrameDetection]] = [[] for _ in range(FRAMES)]
+    assert not any(motion_confirmed(_offered((0.0, 0.0, 40.0, 40.0), 0.6), none, records, ANYWHERE))  # elsewhere
     whole = (0.0, 0.0, float(W), float(H))  # holds the region, but the region is a speck of it
-    small = dataclasses.replace(RESCUE, rescue_cover_min=0.5)
-    assert not any(motion_confirmed(_weak(whole, 0.2), none, records, small))
-    kept = _weak(PART_BOX, 0.9)  # the detector kept the part: its weaker duplicate is not wanted
-    assert not any(motion_confirmed(_weak(PART_BOX, 0.2), kept, records, RESCUE))
-    assert not any(motion_confirmed(_weak(PART_BOX, 0.2), none, records, ANYWHERE))  # the default: off
+    assert not any(motion_confirmed(_offered(whole, 0.6), none, records, MotionTrackConfig(rescue_cover_min=0.5)))
+    kept = _offered(PART_BOX, 0.9)  # the detector kept the part: a second look's duplicate is not wanted
+    assert not any(motion_confirmed(_offered(PART_BOX, 0.6), kept, records, ANYWHERE))
     with pytest.raises(ValueError, match="as many frames"):
-        motion_confirmed(_weak(PART_BOX, 0.2)[:3], none, records, RESCUE)
+        motion_confirmed(_offered(PART_BOX, 0.6)[:3], none, records, ANYWHERE)
+
+
+def test_a_region_inside_a_kept_box_is_covered() -> None:
+    region = (10.0, 10.0, 30.0, 30.0)
+    assert covered(region, [(0.0, 0.0, 40.0, 40.0)])
+    assert covered(region, [(0.0, 0.0, 26.0, 40.0)])  # 0.8 of it inside (rescue_inside_min 0.6)
+    assert not covered(region, [(0.0, 0.0, 18.0, 40.0)])  # 0.4 inside
+    assert not covered(region, [])
+    assert not covered(region, [(0.0, 0.0, 26.0, 40.0)], MotionTrackConfig(rescue_inside_min=0.9))
 
 
 def test_disabled_candidates_are_none(flow: VideoFlow) -> None:
@@ -159,8 +163,8 @@ def test_config_rejects_bad_values(kwargs: dict[str, float]) -> None:
         MotionTrackConfig(**kwargs)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("kwargs", [{"rescue_min_score": 1.5}, {"rescue_inside_min": -0.1},
-                                    {"rescue_cover_min": 2.0}, {"rescue_overlap_max": -1.0}])
+@pytest.mark.parametrize("kwargs", [{"rescue_inside_min": -0.1}, {"rescue_cover_min": 2.0},
+                                    {"rescue_overlap_max": -1.0}])
 def test_config_rejects_bad_rescue_values(kwargs: dict[str, float]) -> None:
-    with pytest.raises(ValueError, match="rescue_min_score, rescue_inside_min"):
+    with pytest.raises(ValueError, match="rescue_inside_min, rescue_cover_min"):
         MotionTrackConfig(**kwargs)  # type: ignore[arg-type]

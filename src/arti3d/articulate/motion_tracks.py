@@ -13,16 +13,15 @@ best-overlapping detection in that frame when there is one, else a plane facing 
 A region of moving pixels is the moving share of the part (pixels near a hinge move little), which is what the
 flow fit needs; its box is smaller than the part's.
 
-The same regions confirm detections under the run's score threshold (:func:`motion_confirmed`): a detection
-scored at least ``rescue_min_score`` whose box holds most of a moving region's box in that frame, where no kept
-detection overlaps it, is tracked with the kept ones. On real footage the moving part's score sits around the
-threshold (0.1-0.45 on the dev set, and a mirrored copy of the same frames moves it across 0.3:
-benchmarks/RESULTS.md, session 20); a moving region alone is only the fast share of the part, without its hinge
-or its plane, where the weak detection has both. A static weak detection is never taken: nothing moves in it.
-Off by default (``rescue_min_score`` 1): on the real dev set at 0.1 it fixed rbo_cabinet01 and the mirrored
-rbo_ikeasmall01 but made more wrong answers than it mended (the originals' type 7/8 -> 6/8, translation
-directions 26/27 -> 18/27; the mirrored copy's windows 2/8 -> 1/8): a track of weak detections is fitted as
-unreliably as the detections are scored (benchmarks/RESULTS.md, session 21).
+The same regions confirm candidate detections from elsewhere (:func:`motion_confirmed`): a candidate whose box
+holds most of a moving region's box in its frame, where no kept detection overlaps it, is tracked with the kept
+ones. The pipeline's candidates are the detector's answers on the frame mirrored left-right
+(``arti3d.detect.mirror``, ``RunConfig.flip_rescue``), looked for only where a region lies outside every kept
+detection. On real footage the moving part's score sits around the threshold (0.1-0.45 on the dev set), and the
+mirrored view moves it across (benchmarks/RESULTS.md, session 20); a moving region alone is only the fast share of
+the part, without its hinge or its plane, where a detection has both. A static candidate is never taken: nothing
+moves in it. The same frame's detections under the threshold, as candidates, made more wrong answers than they
+mended (session 21: a track of weak detections is fitted as unreliably as they are scored).
 """
 
 from __future__ import annotations
@@ -40,7 +39,7 @@ from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.masks import mask_to_rle, resize_mask
 from arti3d.results import FrameDetection
 
-__all__ = ["MotionTrackConfig", "motion_confirmed", "motion_detections"]
+__all__ = ["MotionTrackConfig", "covered", "motion_confirmed", "motion_detections"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -68,13 +67,13 @@ class MotionTrackConfig:
         confidence_factor: its articulation's confidence is multiplied by this, so that where the detector found
             the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident,
             and the most confident articulation is the video's answer).
-        rescue_min_score: detections under the run's threshold and scored at least this are confirmed by motion
-            (:func:`motion_confirmed`); 1 (the default) turns it off, 0.1 is the value measured.
-        rescue_inside_min: ... when at least this share of a moving region's box lies inside the detection's box,
-        rescue_cover_min: ... and that region's box is at least this share of the detection box's area (a small
+        rescue_inside_min: a candidate detection is confirmed by motion (:func:`motion_confirmed`) when at least
+            this share of a moving region's box lies inside the candidate's box (and a region this far inside a kept
+            detection's box is :func:`covered`: no candidate is looked for in its frame for it),
+        rescue_cover_min: ... and that region's box is at least this share of the candidate box's area (a small
             moving patch, a hand's edge, does not confirm a large box),
-        rescue_overlap_max: ... and no kept detection of that frame overlaps the detection's box at an IoU above
-            this (where the detector kept the part, its weaker duplicates are not wanted).
+        rescue_overlap_max: ... and no kept detection of that frame overlaps the candidate's box at an IoU above
+            this (where the detector kept the part, a second look's duplicate is not wanted).
         hand_frames, hand_reach_frac: where hands are looked for (``articulate_video(hands_at)``), a motion
             track's articulation is dropped when hands are found at one or more of the first ``hand_frames``
             frames of its moving window that are looked at and none comes within ``hand_reach_frac`` of the image
@@ -109,7 +108,6 @@ class MotionTrackConfig:
     contradiction_iou_min: float = 0.5
     hand_frames: int = 10
     hand_reach_frac: float = 0.1
-    rescue_min_score: float = 1.0
     rescue_inside_min: float = 0.6
     rescue_cover_min: float = 0.1
     rescue_overlap_max: float = 0.3
@@ -124,11 +122,10 @@ class MotionTrackConfig:
                              "0 < score <= 1, 0 < confidence_factor <= 1, 0 <= contradiction_overlap <= 1 and "
                              "0 <= contradiction_iou_min <= 1 "
                              "are needed")
-        if not (0 <= self.rescue_min_score <= 1 and 0 <= self.rescue_inside_min <= 1
-                and 0 <= self.rescue_cover_min <= 1 and 0 <= self.rescue_overlap_max <= 1):
-            raise ValueError("MotionTrackConfig: rescue_min_score, rescue_inside_min, rescue_cover_min and "
-                             "rescue_overlap_max must lie in [0, 1]. Got "
-                             f"{self.rescue_min_score}, {self.rescue_inside_min}, {self.rescue_cover_min}, "
+        if not (0 <= self.rescue_inside_min <= 1 and 0 <= self.rescue_cover_min <= 1
+                and 0 <= self.rescue_overlap_max <= 1):
+            raise ValueError("MotionTrackConfig: rescue_inside_min, rescue_cover_min and rescue_overlap_max must lie "
+                             f"in [0, 1]. Got {self.rescue_inside_min}, {self.rescue_cover_min}, "
                              f"{self.rescue_overlap_max}")
         if self.hand_frames < 0 or not self.hand_reach_frac >= 0:
             raise ValueError("MotionTrackConfig: hand_frames >= 0 and hand_reach_frac >= 0 are needed. "
@@ -215,30 +212,28 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
     return out
 
 
-def motion_confirmed(weak: Sequence[Sequence[FrameDetection]], kept: Sequence[Sequence[FrameDetection]],
+def motion_confirmed(candidates: Sequence[Sequence[FrameDetection]], kept: Sequence[Sequence[FrameDetection]],
                      records: Sequence[Sequence[FrameDetection]], config: MotionTrackConfig | None = None,
                      ) -> list[list[FrameDetection]]:
-    """The detections under the run's threshold that motion confirms (see the module docstring), per analysed
-    frame, unchanged (their own score, box, mask, plane and axis).
+    """The candidate detections that motion confirms (see the module docstring), per analysed frame, unchanged
+    (their own score, box, mask, plane and axis).
 
     Args:
-        weak: per analysed frame, the detections the run's threshold dropped.
-        kept: per analysed frame, the detections it kept.
+        candidates: per analysed frame, detections from elsewhere (another view of the frame).
+        kept: per analysed frame, the detections the run kept.
         records: per analysed frame, the moving regions (:func:`motion_detections`).
         config: settings (``rescue_*``).
     """
     cfg = config or MotionTrackConfig()
-    if not (len(weak) == len(kept) == len(records)):
-        raise ValueError(f"motion_confirmed: expected as many frames of weak detections, kept ones and moving "
-                         f"regions. Got {len(weak)}, {len(kept)}, {len(records)}")
-    out: list[list[FrameDetection]] = [[] for _ in weak]
-    for p, (frame_weak, frame_kept, regions) in enumerate(zip(weak, kept, records, strict=True)):
+    if not (len(candidates) == len(kept) == len(records)):
+        raise ValueError(f"motion_confirmed: expected as many frames of candidates, kept detections and moving "
+                         f"regions. Got {len(candidates)}, {len(kept)}, {len(records)}")
+    out: list[list[FrameDetection]] = [[] for _ in candidates]
+    for p, (offered, frame_kept, regions) in enumerate(zip(candidates, kept, records, strict=True)):
         if not regions:
             continue
         held = np.asarray([d.box_xyxy_px for d in frame_kept], dtype=np.float64).reshape(-1, 4)
-        for det in frame_weak:
-            if det.score < cfg.rescue_min_score:
-                continue
+        for det in offered:
             box = np.asarray([det.box_xyxy_px], dtype=np.float64)
             if held.shape[0] and float(box_iou(box, held).max()) > cfg.rescue_overlap_max:
                 continue
@@ -249,7 +244,8 @@ def motion_confirmed(weak: Sequence[Sequence[FrameDetection]], kept: Sequence[Se
 
 def _confirms(region: tuple[float, float, float, float], box: tuple[float, float, float, float],
               cfg: MotionTrackConfig) -> bool:
-    """Whether a moving region's box lies inside a detection's box and is not a speck of it."""
+    """Whether a moving region's box lies inside a detection's box and is not a speck of it (the box's share: the
+    share of the region's own pixels inside confirmed more false parts on the real dev set, session 21)."""
     region_area = max(0.0, region[2] - region[0]) * max(0.0, region[3] - region[1])
     box_area = max(0.0, box[2] - box[0]) * max(0.0, box[3] - box[1])
     if region_area <= 0 or box_area <= 0:
@@ -257,6 +253,22 @@ def _confirms(region: tuple[float, float, float, float], box: tuple[float, float
     w = max(0.0, min(region[2], box[2]) - max(region[0], box[0]))
     h = max(0.0, min(region[3], box[3]) - max(region[1], box[1]))
     return w * h >= cfg.rescue_inside_min * region_area and region_area >= cfg.rescue_cover_min * box_area
+
+
+def covered(region: tuple[float, float, float, float], boxes: Sequence[tuple[float, float, float, float]],
+            config: MotionTrackConfig | None = None) -> bool:
+    """Whether at least ``rescue_inside_min`` of a moving region's box lies inside one of ``boxes`` (a kept
+    detection holds it: no candidate is looked for there)."""
+    cfg = config or MotionTrackConfig()
+    area = max(0.0, region[2] - region[0]) * max(0.0, region[3] - region[1])
+    if area <= 0:
+        return True
+    for box in boxes:
+        w = max(0.0, min(region[2], box[2]) - max(region[0], box[0]))
+        h = max(0.0, min(region[3], box[3]) - max(region[1], box[1]))
+        if w * h >= cfg.rescue_inside_min * area:
+            return True
+    return False
 
 
 def _borrowed_plane(box: tuple[float, float, float, float], detections: Sequence[FrameDetection],

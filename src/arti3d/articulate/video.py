@@ -22,7 +22,7 @@ import dataclasses
 import logging
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +45,10 @@ from arti3d.occluders import FrameMasks
 from arti3d.results import Articulation, ArticulationMethod, FrameDetection, Track
 from arti3d.track import build_tracks, detection_frame_indices
 
-__all__ = ["ArticulationOutput", "articulate_video", "optimize"]
+__all__ = ["ArticulationOutput", "CandidatesFor", "articulate_video", "optimize"]
+
+#: The moving regions per analysed frame -> more detections per analysed frame (``articulate_video``).
+CandidatesFor = Callable[[Sequence[Sequence[FrameDetection]]], Sequence[Sequence[FrameDetection]]]
 
 _LOG = logging.getLogger(__name__)
 
@@ -59,8 +62,8 @@ class ArticulationOutput:
         articulations: the accepted explanations (one per explained track, by track id).
         detections: the input detections re-scored (and, for explained tracks, with re-projected axes).
         tracked: the detections the tracks index, with the detector's scores: the input detections, and after
-            each frame's own those under the threshold that motion confirmed (``articulate_video(below_threshold)``);
-            empty where no tracking ran (the baselines).
+            each frame's own the candidates that motion confirmed (``articulate_video(candidates_for)``); empty where
+            no tracking ran (the baselines).
     """
 
     tracks: tuple[Track, ...]
@@ -662,7 +665,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
                      timestamps_s: Sequence[float] | None = None,
                      flow: PairSource | None = None, axes_at: AxesAt | None = None,
                      hands_at: HandsAt | None = None,
-                     below_threshold: Sequence[Sequence[FrameDetection]] | None = None) -> ArticulationOutput:
+                     candidates_for: CandidatesFor | None = None) -> ArticulationOutput:
     """Track the detections and explain each track by one 3D plane, axis and per-frame value.
 
     Args:
@@ -680,10 +683,11 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         hands_at: the (N, 2) hand centres in the camera's pixels at an analysed frame, or None where no one
             looked (``arti3d.occluders.HandsOnFrames``); the flow fit reports hinges far from the hands that move
             a part (``FlowTrackConfig.hand_lever_min``).
-        below_threshold: per analysed frame, the detections the run's score threshold dropped. With the flow
-            method, those that the frame's moving regions confirm (``motion_tracks.motion_confirmed``) are tracked
+        candidates_for: with the flow method, called once with the moving regions of every analysed frame
+            (``motion_tracks.motion_detections``) for more detections per analysed frame (the pipeline's: the
+            detector's on the frames mirrored, where a region lies outside every detection,
+            ``RunConfig.flip_rescue``); those that hold a region (``motion_tracks.motion_confirmed``) are tracked
             with ``detections`` and returned among them, after each frame's own.
-
     Returns:
         Tracks of detections, accepted articulations (detector tracks in track order, then motion tracks; their
         tracks are not in ``tracks``) and the re-scored detections (with the confirmed ones).
@@ -694,11 +698,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     """
     cfg = config or ArticulationConfig()
     _check_inputs(detections, camera, occluders, timestamps_s)
-    if below_threshold is not None and len(below_threshold) != len(detections):
-        raise InputError(f"below_threshold has {len(below_threshold)} frames for {len(detections)} analysed frames")
-    # the weak detections name their frames too (a frame whose detections all fell under the threshold)
-    known = detection_frame_indices(detections if below_threshold is None else
-                                    [list(a) + list(b) for a, b in zip(detections, below_threshold, strict=True)])
+    known = detection_frame_indices(detections)
     span_frames = position_frame_indices(known)
     frame_positions = {int(f): p for p, f in enumerate(known) if f is not None}
     use_flow = cfg.method == "flow" and flow is not None
@@ -706,12 +706,23 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
     if use_flow and flow is not None and cfg.motion_tracks.enabled:
         records = motion_detections(flow, len(detections), camera.width, camera.height, detections, occluders,
                                     [int(f) for f in span_frames], cfg.motion_tracks)
-        if below_threshold is not None and cfg.motion_tracks.rescue_min_score < 1:
-            confirmed = motion_confirmed(below_threshold, detections, records, cfg.motion_tracks)
+        if candidates_for is not None:
+            offered = candidates_for(records)
+            if len(offered) != len(detections):
+                raise InputError(f"candidates_for gave {len(offered)} frames for {len(detections)} analysed frames")
+            confirmed = motion_confirmed(offered, detections, records, cfg.motion_tracks)
             if any(confirmed):
-                _LOG.debug("motion confirms %d detections under the threshold on %d frames",
-                           sum(map(len, confirmed)), sum(1 for c in confirmed if c))
-            detections = [list(frame) + extra for frame, extra in zip(detections, confirmed, strict=True)]
+                _LOG.debug("motion confirms %d of %d candidate detections on %d frames", sum(map(len, confirmed)),
+                           sum(map(len, offered)), sum(1 for c in confirmed if c))
+                detections = [list(frame) + extra for frame, extra in zip(detections, confirmed, strict=True)]
+                # a frame without a detection of its own has its index now, where it was interpolated before
+                known = detection_frame_indices(detections)
+                now = position_frame_indices(known)
+                frame_positions = {int(f): p for p, f in enumerate(known) if f is not None}
+                if not np.array_equal(now, span_frames):
+                    span_frames = now
+                    records = [[dataclasses.replace(r, frame_index=int(span_frames[p])) for r in frame]
+                               for p, frame in enumerate(records)]
     tracks = build_tracks(detections, cfg.tracker)
     method: ArticulationMethod = "flow" if use_flow else "masks"
     articulations: list[Articulation] = []

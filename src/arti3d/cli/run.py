@@ -62,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand-every", type=flags.bounded_int(0), default=defaults.hand_every, metavar="K",
                         help="look for hands (mediapipe) on every K-th analysed frame: the flow method reports a "
                              "hinge far from the hands that move its part; 0: no hands")
+    parser.add_argument("--no-flip-rescue", action="store_true",
+                        help="do not detect again, mirrored left-right, the frames where something moves outside "
+                             "every detection (the flow method's second look; about 0.2 s a frame looked at)")
     parser.add_argument("--method", choices=METHODS, default=defaults.method,
                         help="how articulations are found: flow (tracks of detections explained by the optical "
                              "flow of their pixels), masks (the paper's optimisation against the detected masks); "
@@ -112,15 +115,15 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         return RunConfig(model=args.model, device=args.device, stride=args.stride, start=args.start, end=args.end,
                          hfov_deg=args.fov, intrinsics=args.intrinsics, image_fps=args.fps,
                          score_threshold=args.score_threshold, person_mask=not args.no_person_mask,
-                         hand_every=args.hand_every, formats=formats, threads=args.threads, method=args.method,
-                         precision=args.precision)
+                         hand_every=args.hand_every, flip_rescue=not args.no_flip_rescue, formats=formats,
+                         threads=args.threads, method=args.method, precision=args.precision)
     except ValueError as exc:
         raise flags.flag_error(exc, _FLAGS) from None
 
 
 #: RunConfig fields whose flag is not ``--field-name``.
 _FLAGS = {"RunConfig.start/end": "--start/--end", "hfov_deg": "--fov", "person_mask": "--no-person-mask",
-          "image_fps": "--fps"}
+          "image_fps": "--fps", "flip_rescue": "--no-flip-rescue"}
 
 
 def _signed(x: float) -> str:
