@@ -145,10 +145,10 @@ def test_candidates_elsewhere_too_large_or_beside_a_kept_detection_are_not_confi
 def test_a_region_inside_a_kept_box_is_covered() -> None:
     region = (10.0, 10.0, 30.0, 30.0)
     assert covered(region, [(0.0, 0.0, 40.0, 40.0)])
-    assert covered(region, [(0.0, 0.0, 26.0, 40.0)])  # 0.8 of it inside (rescue_inside_min 0.6)
-    assert not covered(region, [(0.0, 0.0, 18.0, 40.0)])  # 0.4 inside
-    assert not covered(region, [])
-    assert not covered(region, [(0.0, 0.0, 26.0, 40.0)], MotionTrackConfig(rescue_inside_min=0.9))
+    assert covered(region, [(0.0, 0.0, 18.0, 40.0)])  # 0.4 of it inside (covered_min 0.3)
+    assert not covered(region, [(0.0, 0.0, 14.0, 40.0)])  # 0.2 inside
+    assert not covered(region, [(40.0, 40.0, 60.0, 60.0)]) and not covered(region, [])
+    assert not covered(region, [(0.0, 0.0, 18.0, 40.0)], MotionTrackConfig(covered_min=0.5))
 
 
 def test_disabled_candidates_are_none(flow: VideoFlow) -> None:
@@ -164,7 +164,7 @@ def test_config_rejects_bad_values(kwargs: dict[str, float]) -> None:
 
 
 @pytest.mark.parametrize("kwargs", [{"rescue_inside_min": -0.1}, {"rescue_cover_min": 2.0},
-                                    {"rescue_overlap_max": -1.0}])
+                                    {"rescue_overlap_max": -1.0}, {"covered_min": 1.5}])
 def test_config_rejects_bad_rescue_values(kwargs: dict[str, float]) -> None:
     with pytest.raises(ValueError, match="rescue_inside_min, rescue_cover_min"):
         MotionTrackConfig(**kwargs)  # type: ignore[arg-type]

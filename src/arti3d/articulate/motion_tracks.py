@@ -68,12 +68,14 @@ class MotionTrackConfig:
             the part its articulation is preferred (``articulate.video.one_per_part`` keeps the more confident,
             and the most confident articulation is the video's answer).
         rescue_inside_min: a candidate detection is confirmed by motion (:func:`motion_confirmed`) when at least
-            this share of a moving region's box lies inside the candidate's box (and a region this far inside a kept
-            detection's box is :func:`covered`: no candidate is looked for in its frame for it),
+            this share of a moving region's box lies inside the candidate's box,
         rescue_cover_min: ... and that region's box is at least this share of the candidate box's area (a small
             moving patch, a hand's edge, does not confirm a large box),
         rescue_overlap_max: ... and no kept detection of that frame overlaps the candidate's box at an IoU above
             this (where the detector kept the part, a second look's duplicate is not wanted).
+        covered_min: a region with at least this share of its box inside a kept detection's box is
+            :func:`covered`, and no candidate is looked for for it. 0.3 looked at 403 frames of the real dev set's
+            1703 again where ``rescue_inside_min`` (0.6) looked at 514, with the same answers (session 21).
         hand_frames, hand_reach_frac: where hands are looked for (``articulate_video(hands_at)``), a motion
             track's articulation is dropped when hands are found at one or more of the first ``hand_frames``
             frames of its moving window that are looked at and none comes within ``hand_reach_frac`` of the image
@@ -111,6 +113,7 @@ class MotionTrackConfig:
     rescue_inside_min: float = 0.6
     rescue_cover_min: float = 0.1
     rescue_overlap_max: float = 0.3
+    covered_min: float = 0.3
 
     def __post_init__(self) -> None:
         if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
@@ -123,10 +126,10 @@ class MotionTrackConfig:
                              "0 <= contradiction_iou_min <= 1 "
                              "are needed")
         if not (0 <= self.rescue_inside_min <= 1 and 0 <= self.rescue_cover_min <= 1
-                and 0 <= self.rescue_overlap_max <= 1):
-            raise ValueError("MotionTrackConfig: rescue_inside_min, rescue_cover_min and rescue_overlap_max must lie "
-                             f"in [0, 1]. Got {self.rescue_inside_min}, {self.rescue_cover_min}, "
-                             f"{self.rescue_overlap_max}")
+                and 0 <= self.rescue_overlap_max <= 1 and 0 <= self.covered_min <= 1):
+            raise ValueError("MotionTrackConfig: rescue_inside_min, rescue_cover_min, rescue_overlap_max and "
+                             f"covered_min must lie in [0, 1]. Got {self.rescue_inside_min}, {self.rescue_cover_min}, "
+                             f"{self.rescue_overlap_max}, {self.covered_min}")
         if self.hand_frames < 0 or not self.hand_reach_frac >= 0:
             raise ValueError("MotionTrackConfig: hand_frames >= 0 and hand_reach_frac >= 0 are needed. "
                              f"Got {self.hand_frames}, {self.hand_reach_frac}")
@@ -257,8 +260,8 @@ def _confirms(region: tuple[float, float, float, float], box: tuple[float, float
 
 def covered(region: tuple[float, float, float, float], boxes: Sequence[tuple[float, float, float, float]],
             config: MotionTrackConfig | None = None) -> bool:
-    """Whether at least ``rescue_inside_min`` of a moving region's box lies inside one of ``boxes`` (a kept
-    detection holds it: no candidate is looked for there)."""
+    """Whether at least ``covered_min`` of a moving region's box lies inside one of ``boxes`` (a kept detection
+    holds it, or reaches into it: no candidate is looked for there)."""
     cfg = config or MotionTrackConfig()
     area = max(0.0, region[2] - region[0]) * max(0.0, region[3] - region[1])
     if area <= 0:
@@ -266,7 +269,7 @@ def covered(region: tuple[float, float, float, float], boxes: Sequence[tuple[flo
     for box in boxes:
         w = max(0.0, min(region[2], box[2]) - max(region[0], box[0]))
         h = max(0.0, min(region[3], box[3]) - max(region[1], box[1]))
-        if w * h >= cfg.rescue_inside_min * area:
+        if w * h >= cfg.covered_min * area:
             return True
     return False
 
