@@ -37,7 +37,6 @@ from tqdm.auto import tqdm
 from arti3d.articulate import ArticulationConfig, ArticulationOutput, articulate_video
 from arti3d.articulate.flow_normal import FlowNormalConfig, flow_normal_detections
 from arti3d.articulate.motion_tracks import MotionTrackConfig, covered
-from arti3d.detect.mirror import detect_mirrored
 from arti3d.errors import Arti3dError, InputError
 from arti3d.export import WRITERS, skip_reasons
 from arti3d.export.overlay_video import overlay_size
@@ -514,6 +513,8 @@ class _FlipRescue:
         self.frames = 0
 
     def __call__(self, records: Sequence[Sequence[FrameDetection]]) -> list[list[FrameDetection]]:
+        from arti3d.detect.mirror import detect_mirrored  # arti3d.detect imports torch: not at the CLI's start
+
         t0 = time.perf_counter()
         out: list[list[FrameDetection]] = [[] for _ in records]
         need = [p for p, regions in enumerate(records)
