@@ -469,6 +469,21 @@ def test_of_two_articulations_of_one_part_the_more_confident_is_kept() -> None:
     assert one_per_part([detector, motion], {0: PART, 1: SAME_PART}, iou_min=0.6) == [detector, motion]
 
 
+def test_a_detector_articulation_is_continued_over_its_moving_region_of_the_same_type() -> None:
+    detector = _articulation(0, 0.7, (0, 12))
+    region = dataclasses.replace(_articulation(1, 0.4, (5, 19)), source="motion")
+    (kept,) = one_per_part([detector, region], {0: PART, 1: SAME_PART}, iou_min=0.3)
+    # the region saw the part move on where the track did not: one articulation over both windows
+    assert kept.track_id == 0 and kept.source == "detector" and kept.confidence == 0.7
+    assert kept.moving_frames == (0, 19) and kept.axis == detector.axis
+    # not a region of the other type, nor one inside the track's own window
+    slide = dataclasses.replace(region, kind="translation", angle_deg=None,
+                                displacement_m=tuple(0.01 * i for i in range(20)))
+    assert one_per_part([detector, slide], {0: PART, 1: SAME_PART}, iou_min=0.3) == [detector]
+    inside = dataclasses.replace(region, moving_frames=(3, 10))
+    assert one_per_part([detector, inside], {0: PART, 1: SAME_PART}, iou_min=0.3) == [detector]
+
+
 #: A lower share of PART boxed on its own, reaching below it (IoU 0.23 with PART, 0.8 of it inside PART).
 LOWER_HALF = (110.0, 140.0, 170.0, 215.0)
 

@@ -527,7 +527,10 @@ def one_per_part(articulations: Sequence[Articulation],
     that one's chain, and of a chain only the group whose most confident member moves longest is reported (as above),
     with the chain's best confidence in its type: the tracker followed one part with two tracks in turn, and the longer
     one saw more of its motion (a part has one joint, so a fragment of the other type is dropped too: the last press
-    closing a laptop lid looks like a slide). The order of ``articulations`` is kept."""
+    closing a laptop lid looks like a slide). A reported detector articulation whose group holds a moving region of
+its type whose window reaches beyond its own is continued over it (:func:`stitched`): the region saw the part move
+where the track did not (the mirrored rbo_cabinet01: the drawer's track moves over 106-142, its region over
+110-190, the annotation 110-196). The order of ``articulations`` is kept."""
     groups: list[list[Articulation]] = []
     continues: dict[int, int] = {}  # group of a successive fragment -> the group whose lead it continues
     for art in sorted(articulations, key=lambda a: -a.confidence):
@@ -575,6 +578,15 @@ def one_per_part(articulations: Sequence[Articulation],
             for k in chain:
                 if k != best and groups[k][0].source == "detector" and groups[k][0].kind == pick.kind:
                     pick = stitched(pick, groups[k][0])
+            # the part's moving region, of the same type, moving on where the detector's track stops seeing it
+            for other in groups[best][1:]:
+                if (other.source == "motion" and other.kind == pick.kind and other.moving_frames is not None
+                        and pick.moving_frames is not None
+                        and (other.moving_frames[1] > pick.moving_frames[1]
+                             or other.moving_frames[0] < pick.moving_frames[0])):
+                    _LOG.debug("track %d: its window %s joined by its motion region's (track %d) %s",
+                               pick.track_id, pick.moving_frames, other.track_id, other.moving_frames)
+                    pick = stitched(pick, other)
         kept.append(pick if pick is lead and confidence == lead.confidence
                     else dataclasses.replace(pick, confidence=confidence))
     order = {a.track_id: i for i, a in enumerate(articulations)}
