@@ -528,9 +528,9 @@ def one_per_part(articulations: Sequence[Articulation],
     with the chain's best confidence in its type: the tracker followed one part with two tracks in turn, and the longer
     one saw more of its motion (a part has one joint, so a fragment of the other type is dropped too: the last press
     closing a laptop lid looks like a slide). A reported detector articulation whose group holds a moving region of
-its type whose window reaches beyond its own is continued over it (:func:`stitched`): the region saw the part move
-where the track did not (the mirrored rbo_cabinet01: the drawer's track moves over 106-142, its region over
-110-190, the annotation 110-196). The order of ``articulations`` is kept."""
+    its type whose window reaches beyond its own is continued over it (:func:`stitched`): the region saw the part
+    move where the track did not (the mirrored rbo_cabinet01: the drawer's track moves over 106-142, its region over
+    110-190, the annotation 110-196). The order of ``articulations`` is kept."""
     groups: list[list[Articulation]] = []
     continues: dict[int, int] = {}  # group of a successive fragment -> the group whose lead it continues
     for art in sorted(articulations, key=lambda a: -a.confidence):
@@ -700,6 +700,7 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
             detector's on the frames mirrored, where a region lies outside every detection,
             ``RunConfig.flip_rescue``); those that hold a region (``motion_tracks.motion_confirmed``) are tracked
             with ``detections`` and returned among them, after each frame's own.
+
     Returns:
         Tracks of detections, accepted articulations (detector tracks in track order, then motion tracks; their
         tracks are not in ``tracks``) and the re-scored detections (with the confirmed ones).
