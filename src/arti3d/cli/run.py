@@ -64,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "hinge far from the hands that move its part; 0: no hands")
     parser.add_argument("--no-flip-rescue", action="store_true",
                         help="do not detect again, mirrored left-right, the frames where something moves outside "
-                             "every detection (the flow method's second look; about 0.2 s a frame looked at)")
+                             "every detection (the flow method's second look; 0.2-0.3 s a frame looked at on 2 cores)")
     parser.add_argument("--method", choices=METHODS, default=defaults.method,
                         help="how articulations are found: flow (tracks of detections explained by the optical "
                              "flow of their pixels), masks (the paper's optimisation against the detected masks); "
