@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis.extra.numpy import arrays
 
-from arti3d.geometry.boxes import box_area, box_center, box_iou, fill_boxes, mask_to_box
+from arti3d.geometry.boxes import box_area, box_center, box_iou, fill_boxes, inside_share, mask_to_box
 from arti3d.geometry.masks import (
     Rle,
     mask_iou,
@@ -125,3 +125,11 @@ def test_fill_boxes_sets_every_pixel_a_box_touches_clipped_to_the_image() -> Non
     expected[4:6, 0:1] = True  # cut by the left and bottom edges
     assert np.array_equal(mask, expected)
     assert mask_to_box(fill_boxes(np.zeros((6, 8), dtype=bool), [(2.0, 1.0, 5.0, 4.0)])) == (2.0, 1.0, 5.0, 4.0)
+
+
+def test_inside_share_is_the_share_of_the_first_box_inside_the_second() -> None:
+    region = (10.0, 10.0, 30.0, 30.0)
+    assert inside_share(region, (0.0, 0.0, 40.0, 40.0)) == 1.0
+    assert inside_share(region, (0.0, 0.0, 18.0, 40.0)) == pytest.approx(0.4)
+    assert inside_share((0.0, 0.0, 18.0, 40.0), region) == pytest.approx(160.0 / 720.0)  # not symmetric
+    assert inside_share(region, (40.0, 40.0, 60.0, 60.0)) == 0.0

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from arti3d.articulate.flow_fit import PairSource
-from arti3d.geometry.boxes import box_iou
+from arti3d.geometry.boxes import box_iou, inside_share
 from arti3d.geometry.masks import mask_to_rle, resize_mask
 from arti3d.results import FrameDetection
 
@@ -253,9 +253,7 @@ def _confirms(region: tuple[float, float, float, float], box: tuple[float, float
     box_area = max(0.0, box[2] - box[0]) * max(0.0, box[3] - box[1])
     if region_area <= 0 or box_area <= 0:
         return False
-    w = max(0.0, min(region[2], box[2]) - max(region[0], box[0]))
-    h = max(0.0, min(region[3], box[3]) - max(region[1], box[1]))
-    return w * h >= cfg.rescue_inside_min * region_area and region_area >= cfg.rescue_cover_min * box_area
+    return inside_share(region, box) >= cfg.rescue_inside_min and region_area >= cfg.rescue_cover_min * box_area
 
 
 def covered(region: tuple[float, float, float, float], boxes: Sequence[tuple[float, float, float, float]],
@@ -263,15 +261,9 @@ def covered(region: tuple[float, float, float, float], boxes: Sequence[tuple[flo
     """Whether at least ``covered_min`` of a moving region's box lies inside one of ``boxes`` (a kept detection
     holds it, or reaches into it: no candidate is looked for there)."""
     cfg = config or MotionTrackConfig()
-    area = max(0.0, region[2] - region[0]) * max(0.0, region[3] - region[1])
-    if area <= 0:
+    if (region[2] - region[0]) <= 0 or (region[3] - region[1]) <= 0:
         return True
-    for box in boxes:
-        w = max(0.0, min(region[2], box[2]) - max(region[0], box[0]))
-        h = max(0.0, min(region[3], box[3]) - max(region[1], box[1]))
-        if w * h >= cfg.covered_min * area:
-            return True
-    return False
+    return any(inside_share(region, box) >= cfg.covered_min for box in boxes)
 
 
 def _borrowed_plane(box: tuple[float, float, float, float], detections: Sequence[FrameDetection],

@@ -38,7 +38,7 @@ from arti3d.articulate.solve import solve_track
 from arti3d.articulate.stroke_check import observed_stroke
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
-from arti3d.geometry.boxes import box_area, box_iou, fill_boxes
+from arti3d.geometry.boxes import box_area, box_iou, fill_boxes, inside_share
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import simplified_outline
 from arti3d.occluders import FrameMasks
@@ -433,7 +433,7 @@ def _contradicted(art: Articulation, box: tuple[float, float, float, float] | No
                        "no contradiction", art.track_id, other.track_id, other.kind, explained, iou_min)
             continue
         ob = boxes.get(other.track_id)
-        if box is not None and ob is not None and (share := _inside_share(box, ob)) < overlap_min:
+        if box is not None and ob is not None and (share := inside_share(box, ob)) < overlap_min:
             _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
                        np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
             continue
@@ -450,14 +450,6 @@ def window_iou(art: Articulation) -> float:
               if lo <= f <= hi and not filled]
     values = inside or list(art.iou)
     return float(np.mean(values)) if values else 0.0
-
-
-def _inside_share(box: tuple[float, float, float, float], outer: tuple[float, float, float, float]) -> float:
-    """The share of ``box``'s area inside ``outer``."""
-    w = max(0.0, min(box[2], outer[2]) - max(box[0], outer[0]))
-    h = max(0.0, min(box[3], outer[3]) - max(box[1], outer[1]))
-    area = max((box[2] - box[0]) * (box[3] - box[1]), 1e-9)
-    return w * h / area
 
 
 @dataclass(frozen=True, slots=True)
@@ -498,7 +490,7 @@ class FragmentRule:
 def _nested_share(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> float:
     """The share of the smaller of two boxes that lies inside the larger."""
     area_a, area_b = box_area([a, b])
-    return _inside_share(a, b) if area_a <= area_b else _inside_share(b, a)
+    return inside_share(a, b) if area_a <= area_b else inside_share(b, a)
 
 
 def _box_at(art: Articulation, frame: int) -> tuple[float, float, float, float] | None:

@@ -12,7 +12,7 @@ from collections.abc import Iterable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["box_area", "box_center", "box_iou", "fill_boxes", "mask_to_box"]
+__all__ = ["box_area", "box_center", "box_iou", "fill_boxes", "inside_share", "mask_to_box"]
 
 
 def _boxes(b: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -47,6 +47,14 @@ def box_iou(boxes_a: ArrayLike, boxes_b: ArrayLike) -> NDArray[np.float64]:
     union = box_area(a)[:, None] + box_area(b)[None, :] - inter
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+
+
+def inside_share(box: tuple[float, float, float, float], outer: tuple[float, float, float, float]) -> float:
+    """The share of ``box``'s area inside ``outer`` (its area taken as at least 1e-9 px^2)."""
+    w = max(0.0, min(box[2], outer[2]) - max(box[0], outer[0]))
+    h = max(0.0, min(box[3], outer[3]) - max(box[1], outer[1]))
+    area = max((box[2] - box[0]) * (box[3] - box[1]), 1e-9)
+    return w * h / area
 
 
 def mask_to_box(mask: ArrayLike) -> tuple[float, float, float, float] | None:
