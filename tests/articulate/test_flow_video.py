@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -58,10 +59,12 @@ def _door_corners() -> NDArray[np.float64]:
 
 
 def _clip(camera: Camera, opening_deg: float, seed: int = 0, angles_deg: NDArray[np.float64] | None = None,
-          slide_m: NDArray[np.float64] | None = None) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
+          slide_m: NDArray[np.float64] | None = None, offsets_m: NDArray[np.float64] | None = None
+          ) -> tuple[list[NDArray[np.uint8]], list[list[FrameDetection]]]:
     """RGB frames of the door turning by ``opening_deg`` over the clip (or through ``angles_deg``, one per frame;
     or, with ``slide_m``, sliding by that 3D vector over the clip instead), and one exact detection per frame
-    (mask, box, plane) with a deliberately wrong 2D rotation axis: horizontal through the box centre."""
+    (mask, box, plane) with a deliberately wrong 2D rotation axis: horizontal through the box centre.
+    ``offsets_m``: (frames, 3) the whole door moved by these besides (a part shaken against its room)."""
     rng = np.random.default_rng(seed)
     room, panel = _texture(rng, H, W), _texture(rng, 160, 100)
     panel_corners = np.array([[0, 0], [99, 0], [99, 159], [0, 159]], dtype=np.float32)
@@ -72,6 +75,8 @@ def _clip(camera: Camera, opening_deg: float, seed: int = 0, angles_deg: NDArray
             corners = rotate_points(_door_corners(), HINGE_POINT, HINGE_DIRECTION, [angle])[0]
         else:
             corners = _door_corners() + (k / (N - 1)) * np.asarray(slide_m)
+        if offsets_m is not None:
+            corners = corners + np.asarray(offsets_m[k], dtype=np.float64)
         quad = camera.project(corners)
         to_image = cv2.getPerspectiveTransform(panel_corners, quad.astype(np.float32))
         warped = cv2.warpPerspective(panel, to_image, (W, H), flags=cv2.INTER_LINEAR)
@@ -90,7 +95,8 @@ def _clip(camera: Camera, opening_deg: float, seed: int = 0, angles_deg: NDArray
     return frames, detections
 
 
-def _video_flow(frames: list[NDArray[np.uint8]], detections: list[list[FrameDetection]]) -> VideoFlow:
+def _video_flow(frames: list[NDArray[np.uint8]], detections: list[list[FrameDetection]],
+                times: Sequence[float] = TIMES) -> VideoFlow:
     """The pipeline's flow: detected boxes (grown by 10 %) kept out of the camera homography."""
 
     def exclude(i: int) -> NDArray[np.bool_]:
@@ -101,7 +107,7 @@ def _video_flow(frames: list[NDArray[np.uint8]], detections: list[list[FrameDete
             mask[max(0, int(y1 - py)):math.ceil(y2 + py), max(0, int(x1 - px)):math.ceil(x2 + px)] = True
         return mask
 
-    return VideoFlow(lambda i: frames[i], TIMES, exclude=exclude)
+    return VideoFlow(lambda i: frames[i], times, exclude=exclude)
 
 
 @pytest.fixture
@@ -127,8 +133,10 @@ def test_turning_door_is_one_rotation_about_its_hinge(small_camera: Camera) -> N
     # at the end value (the median of the last three values), two frames before the clip's end on this ramp
     assert art.moving_frames is not None and art.moving_frames[0] <= 3 and art.moving_frames[1] >= N - 3
     # one flow per frame, shared by the fit and the motion candidates, and two more for each explained track (the
-    # detector's and a motion region's) by the stroke check: its direct pair and the last, shorter hop of its chain
-    assert flow.stats.pairs == N - 1 + 2 * 2
+    # detector's and a motion region's) by the stroke check: its direct pair and the last, shorter hop of its chain;
+    # and the direct looks at its window's ends (still_ends) that are not the flow's own pairs: from the last frame
+    # back one step (both tracks) and from the first frame two steps on (the detector's, whose first step is slow)
+    assert flow.stats.pairs == N - 1 + 2 * 2 + 3
     # the explained detections get the 2D axis re-projected from the 3D one: now near vertical, (sin t, cos t) ~ (0, 1)
     for frame in out.detections:
         assert frame[0].score == 0.9

@@ -164,6 +164,12 @@ class FlowTrackConfig:
             estimate's patch difference (``StrokeCheck.decisive``). On a plain panel (a white lid re-shaded as it
             turns) every position looks alike, the direct pair's long jump is the one DIS misses, and the larger
             of the two is taken. 0: the patches always decide.
+        still_end_frac: each end of a moving window moves in over the frames where one direct flow pair from the
+            end frame sees the part's pixels move less than this share of the image's longer side
+            (``articulate.still_ends``): under a hand-held camera a part shut or not yet opened drifts by parallax
+            pair after pair and goes nowhere ...
+        still_end_min_s: ... where it rests there for at least this many seconds: a hand's stroke leaves rest
+            within a fraction of a second, and its first and last pixels move slowly.
         evidence_pairs: the confidence is the chosen candidate's flow agreement, times ``0.5 + 0.5 lead`` (its
             score's lead over the best candidate of the other type, relative), times ``1 - exp(-moving pairs /
             evidence_pairs)``: a part seen moving over a few pairs only is not a confident answer.
@@ -256,6 +262,8 @@ class FlowTrackConfig:
     min_moving_s: float = 0.25
     min_stroke_frac: float = 0.01
     stroke_contrast_min: float = 0.5
+    still_end_frac: float = 0.005
+    still_end_min_s: float = 1.0
     evidence_pairs: float = 10.0
     mask_weight: float = 1.0
     still_edge_weight: float = 1.0
@@ -307,6 +315,10 @@ class FlowTrackConfig:
             raise ValueError(f"FlowTrackConfig.held_stroke_share must be in [0, 0.5]. Got {self.held_stroke_share}")
         if not 0.0 <= self.min_stroke_frac < 1.0:
             raise ValueError(f"FlowTrackConfig.min_stroke_frac must be in [0, 1). Got {self.min_stroke_frac}")
+        if not (0.0 <= self.still_end_frac < 1.0 and math.isfinite(self.still_end_min_s)
+                and self.still_end_min_s >= 0.0):
+            raise ValueError("FlowTrackConfig: still_end_frac in [0, 1) and still_end_min_s >= 0 seconds are needed. "
+                             f"Got {self.still_end_frac}, {self.still_end_min_s}")
         if not (math.isfinite(self.stroke_contrast_min) and self.stroke_contrast_min >= 0.0):
             raise ValueError(f"FlowTrackConfig.stroke_contrast_min must be >= 0. Got {self.stroke_contrast_min}")
         if not (math.isfinite(self.vertical_slide_deg) and 0.0 <= self.vertical_slide_deg < 90.0):

@@ -33,8 +33,9 @@ from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
 from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_confirmed, motion_detections
-from arti3d.articulate.observations import observe_track, position_frame_indices
+from arti3d.articulate.observations import TrackObservations, observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
+from arti3d.articulate.still_ends import still_ends
 from arti3d.articulate.stroke_check import observed_stroke
 from arti3d.errors import InputError
 from arti3d.geometry.axis2d import encode_translation_axis, line_params_from_points
@@ -243,6 +244,8 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
             _LOG.debug("track %d: its flow and its values move together over < %d analysed frames; "
                        "no articulation", track.track_id, least)
             return None
+        if cfg.flow.still_end_frac > 0 and flow is not None:
+            window = _moved_in(obs, window, span_frames, flow, camera, occluders, cfg)
         ends = np.searchsorted(span_frames, window)  # the window's analysed positions
         if timestamps_s is not None and (float(timestamps_s[int(ends[1])])
                                          - float(timestamps_s[int(ends[0])])) < cfg.flow.min_moving_s:
@@ -270,6 +273,23 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         art = dataclasses.replace(art, up_direction=(float(room.up[0]), float(room.up[1]), float(room.up[2])))
     _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
     return art
+
+
+def _moved_in(obs: TrackObservations, window: tuple[int, int], span_frames: NDArray[np.int64], flow: PairSource,
+              camera: Camera, occluders: Sequence[NDArray[np.bool_] | None] | None, cfg: ArticulationConfig
+              ) -> tuple[int, int]:
+    """``window`` (frames) with its ends moved in over the frames where the part was at rest (``still_ends``)."""
+    lo, hi = (int(p) for p in np.searchsorted(span_frames, window))
+    partner = flow.partner(lo)
+    step = 1 if partner is None else max(1, partner - lo)
+    spacing = float(np.median(np.diff(obs.span_times))) if obs.span_times.size > 1 else 0.0
+    min_rest = math.ceil(cfg.flow.still_end_min_s / spacing - 1e-6) if obs.time_unit == "s" and spacing > 0 else step
+    start, end = still_ends(obs, (lo, hi), flow, camera, occluders, step, min_rest,
+                            cfg.flow.still_end_frac * max(camera.width, camera.height), cfg.flow.fit.max_points)
+    moved = (int(span_frames[start]), int(span_frames[end]))
+    if moved != window:
+        _LOG.debug("track %d: at rest at the ends of its moving window %s: %s", obs.track.track_id, window, moved)
+    return moved
 
 
 def moving_window(flow_window: tuple[int, int], value_window: tuple[int, int] | None,
