@@ -5,19 +5,29 @@ Frame: camera, metres; pixels: the working frames' (``arti3d.conventions``).
 The flow fit finds where a part moves pair by pair: a pair moves where its pixels' camera-compensated flow stands
 out of the noise of their surroundings (``FlowSamples.moving``). Under a hand-held camera a part at another depth
 than its surroundings keeps moving against them by parallax after it stopped: a microwave shut and then filmed from
-a moving hand drifts 1-3 px a pair against the wall behind it, so its window runs on for seconds (real dev set,
-a3d_teaser_microwave: the door shuts at frame 33, the window ran to 66). Those pairs' flow is real; what they miss
-is that it goes nowhere: one direct flow pair from the window's last frame back to a frame inside it shows that
-the part's pixels barely moved between the two, while the door's closing moved them by tens of pixels.
+a moving hand drifts 1-3 px a pair against the wall behind it, and its window ran on for seconds (real dev set,
+a3d_teaser_microwave: its door's last degrees end by frame 45-50, the window ran to 66). Those pairs' flow is real;
+what they miss is that it goes nowhere: a direct flow pair from the window's last frame back to a frame inside it
+shows that the part's pixels barely moved between the two (under 5 px of the 1280 from frame 66 back to 47), while
+the door's closing moved them by tens of pixels.
 
 :func:`still_ends` steps from each end of a window into it, one flow gap at a time, and asks the direct pair
 between the end frame and the frame reached how far the part's pixels moved (their median camera-compensated
 displacement, relative to the ring of surroundings that ``flow_track.track_flow_samples`` compensates with). The
-end moves in while that stays under the threshold, and stops at the first frame where it does not: the part was
-at rest between the two, so the motion ended (began) there. Stepping stops at the first frame that moved, so every
-direct pair spans a displacement the flow measures well (a single long pair over a whole stroke can miss most of
-it: ``stroke_check``).
+end moves in while that stays under the threshold (``FlowTrackConfig.still_end_frac`` of the image's longer side)
+and stops at the last frame before the first that moved. Stepping stops at that first frame, so every direct pair
+spans a displacement the flow measures well (a single long pair over a whole stroke can miss most of it:
+``stroke_check``). An end moves in only over a rest of ``still_end_min_s`` or more: a hand's stroke starts and ends
+slowly, its first and last few pixels over a few tenths of a second, and a tool or an arm sliding over a still part
+drags its flow by a few pixels (rbo_microwave01: 2-5 px of the 640 in the 0.8 s before the door opens).
+
+Tried and not kept (``benchmarks/RESULTS.md``, session 22): the threshold raised by the surroundings' noise in the
+same pair (the ring's own residual grows to 5-15 px over long pairs under a hand-held camera, and the closing's
+20-60 px passed for rest); a tight ring around the end frame's box only (its residual follows the part's edges and
+the hand); looking outside the window for the rest state (long pairs miss a plain door's slow start, 4 px of
+a3d's first 14 frames, and see a tool's wobbles as motion: windows grew to 5-216).
 """
+
 
 from __future__ import annotations
 

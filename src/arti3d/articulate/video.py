@@ -6,8 +6,9 @@ their data but have their score multiplied by ``unexplained_score_factor`` (spec
 Detections of explained tracks optionally get the 2D axis re-projected from the 3D axis.
 
 With the flow method (``config.method == "flow"`` and a flow given), each track is explained by the flow of its
-pixels (``flow_track.py``) and its moving window is where that flow moves and its fitted values change, kept only
-where one direct look between its extreme fitted states sees its pixels move (``stroke_check.py``); a track
+pixels (``flow_track.py``) and its moving window is where that flow moves and its fitted values change, less the
+rests at its ends that direct looks from its end frames see (``still_ends.py``), kept only where one direct look
+between its extreme fitted states sees its pixels move (``stroke_check.py``); a track
 that moves at the same time as a more confident articulation of another part is explained again with that part's
 boxes hidden (``ArticulationConfig.hide_stronger_parts``: flow bleeds across a moving outline). Then moving regions
 the detector missed become motion tracks (``motion_tracks.py``), explained the same way (``source="motion"``,
