@@ -28,7 +28,6 @@ the hand); looking outside the window for the rest state (long pairs miss a plai
 a3d's first 14 frames, and see a tool's wobbles as motion: windows grew to 5-216).
 """
 
-
 from __future__ import annotations
 
 import logging

@@ -247,6 +247,10 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
             return None
         if cfg.flow.still_end_frac > 0 and flow is not None:
             window = _moved_in(obs, window, span_frames, flow, camera, occluders, cfg)
+            if np.count_nonzero((span_frames >= window[0]) & (span_frames <= window[1])) < least:
+                _LOG.debug("track %d: at rest over all but %s of its moving window; no articulation",
+                           track.track_id, window)
+                return None
         ends = np.searchsorted(span_frames, window)  # the window's analysed positions
         if timestamps_s is not None and (float(timestamps_s[int(ends[1])])
                                          - float(timestamps_s[int(ends[0])])) < cfg.flow.min_moving_s:
@@ -284,7 +288,9 @@ def _moved_in(obs: TrackObservations, window: tuple[int, int], span_frames: NDAr
     partner = flow.partner(lo)
     step = 1 if partner is None else max(1, partner - lo)
     spacing = float(np.median(np.diff(obs.span_times))) if obs.span_times.size > 1 else 0.0
-    min_rest = math.ceil(cfg.flow.still_end_min_s / spacing - 1e-6) if obs.time_unit == "s" and spacing > 0 else step
+    if obs.time_unit != "s" or spacing <= 0:
+        spacing = 1.0 / 30.0  # frame indices as time: 30 fps assumed, as flow_gap_positions does
+    min_rest = math.ceil(cfg.flow.still_end_min_s / spacing - 1e-6)
     start, end = still_ends(obs, (lo, hi), flow, camera, occluders, step, min_rest,
                             cfg.flow.still_end_frac * max(camera.width, camera.height), cfg.flow.fit.max_points)
     moved = (int(span_frames[start]), int(span_frames[end]))
