@@ -792,6 +792,19 @@ def test_fragment_gaps_are_measured_in_seconds_when_the_times_are_known() -> Non
     assert one_per_part([lid, later], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=slow) == [lid, later]
 
 
+def test_a_fragment_is_judged_by_what_its_group_reports() -> None:
+    # rbo_laptop01: the lid's last stroke is tracked twice; the more confident track's hinge is 90 deg off the lid's,
+    # the stiller one's, which that group reports, lies 18 deg from it: the stroke continues the lid's first track
+    lid = _with_stillness(_boxed(0, 0.5, (10, 30), LID_EDGE), 0.5)
+    off = _with_stillness(_boxed(1, 0.6, (35, 45), PART, hinge=(1.0, 0.0, 0.0)), 0.2)
+    along = _with_stillness(_boxed(2, 0.4, (35, 45), PART, hinge=(0.0, 0.95, 0.31)), 0.9)
+    boxes = {0: LID_EDGE, 1: PART, 2: PART}
+    (kept,) = one_per_part([lid, off, along], boxes, iou_min=0.3, fragments=RULE)
+    assert kept.track_id == 0 and kept.moving_frames == (10, 45) and kept.confidence == 0.6
+    # without the stiller member the group reports the hinge 90 deg off: another part
+    assert one_per_part([lid, off], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid, off]
+
+
 def test_of_successive_fragments_the_one_moving_longest_is_reported_with_the_best_confidence() -> None:
     brief = _boxed(0, 0.6, (50, 60), PART)  # the detector's confident last glimpse of a door
     long = _boxed(1, 0.3, (5, 45), PART)  # the track that followed most of its swing

@@ -542,21 +542,21 @@ def one_per_part(articulations: Sequence[Articulation],
     the fragment that saw the hinge best describes it, unless its own flow barely explains it (rbo_microwave01 mirrored:
     a fragment at 0.10 with stillness 0.92 took over the door's 0.23 and its window; as in ``flow_track``, where a
     candidate's score and its stillness are added). Other groups report their most confident member. With ``fragments``,
-    a group whose most confident member is a successive fragment of another group's (:meth:`FragmentRule.follows`) joins
-    that one's chain, and of a chain only the group whose most confident member moves longest is reported (as above),
-    with the chain's best confidence in its type: the tracker followed one part with two tracks in turn, and the longer
-    one saw more of its motion (a part has one joint, so a fragment of the other type is dropped too: the last press
-    closing a laptop lid looks like a slide). A reported detector articulation whose group holds a moving region of
-    its type whose window reaches beyond its own is continued over it (:func:`stitched`): the region saw the part
-    move where the track did not (the mirrored rbo_cabinet01: the drawer's track moves over 106-142, its region over
-    110-190, the annotation 110-196). The order of ``articulations`` is kept."""
+    once the groups are formed, a group whose report is a successive fragment of a more confident group's report
+    (:meth:`FragmentRule.follows`) joins that one's chain (the report, not the lead: rbo_laptop01's last stroke is
+    tracked twice, and only the stiller track's hinge lies along the lid's), and of a chain only the group whose report
+    moves longest is reported (as above), with the chain's best confidence in its type: the tracker followed one part
+    with two tracks in turn, and the longer one saw more of its motion (a part has one joint, so a fragment of the
+    other type is dropped too: the last press closing a laptop lid looks like a slide). A reported detector
+    articulation whose group holds a moving region of its type whose window reaches beyond its own is continued over
+    it (:func:`stitched`): the region saw the part move where the track did not (the mirrored rbo_cabinet01: the
+    drawer's track moves over 106-142, its region over 110-190, the annotation 110-196). The order of
+    ``articulations`` is kept."""
     groups: list[list[Articulation]] = []
-    continues: dict[int, int] = {}  # group of a successive fragment -> the group whose lead it continues
     for art in sorted(articulations, key=lambda a: -a.confidence):
         box = boxes[art.track_id]
         home = None
-        fragment: int | None = None
-        for g, group in enumerate(groups):
+        for group in groups:
             ob = boxes[group[0].track_id]
             if (_windows_overlap(art.moving_frames, group[0].moving_frames) and box is not None and ob is not None
                     and (float(box_iou([box], [ob])[0, 0]) > iou_min
@@ -564,39 +564,39 @@ def one_per_part(articulations: Sequence[Articulation],
                              and _nested_share(box, ob) >= inside_min))):
                 home = group
                 break
-            if fragments is not None and g not in continues and fragments.follows(art, group[0]):
-                fragment = g
-                break
         if home is None:
-            if fragment is not None:
-                continues[len(groups)] = fragment
             groups.append([art])
         else:
             home.append(art)
+    reps = [_representative(group) for group in groups]
+    # the groups' chains of successive fragments, judged on what each group reports (its lead's hinge may not be
+    # the one it reports: rbo_laptop01's last stroke is a fragment of the lid's first track through its stiller
+    # member only)
+    continues: dict[int, int] = {}  # group of a successive fragment -> the group whose report it continues
+    if fragments is not None:
+        for h in range(len(groups)):
+            for g in range(h):
+                if g not in continues and fragments.follows(reps[h], reps[g]):
+                    continues[h] = g
+                    break
     kept = []
     for g in range(len(groups)):
         if g in continues:
             continue
         # of a part's successive fragments the one moving longest describes its motion best
         chain = [g] + [f for f, to in continues.items() if to == g]
-        best = max(chain, key=lambda k: _window_length(groups[k][0].moving_frames))
+        best = max(chain, key=lambda k: _window_length(reps[k].moving_frames))
         for k in chain:
             if k != best:
                 _LOG.debug("track %d (frames %s) is a successive fragment of track %d (frames %s); dropped",
-                           groups[k][0].track_id, groups[k][0].moving_frames, groups[best][0].track_id,
-                           groups[best][0].moving_frames)
-        lead = groups[best][0]
-        same = [a for a in groups[best] if a.kind == lead.kind]
-        pick = lead
-        if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
-            pick = max(same, key=lambda a: a.confidence + (-1.0 if a.fit.hinge_stillness is None
-                                                            else a.fit.hinge_stillness))
+                           reps[k].track_id, reps[k].moving_frames, reps[best].track_id, reps[best].moving_frames)
+        lead, pick = groups[best][0], reps[best]
         # the chain's best confidence in the reported type (a fragment of the other type lost on its length)
         confidence = max(groups[k][0].confidence for k in chain if groups[k][0].kind == lead.kind)
         if pick.source == "detector":  # the detector's fragments of one part: one motion, followed across them
             for k in chain:
-                if k != best and groups[k][0].source == "detector" and groups[k][0].kind == pick.kind:
-                    pick = stitched(pick, groups[k][0])
+                if k != best and reps[k].source == "detector" and reps[k].kind == pick.kind:
+                    pick = stitched(pick, reps[k])
             # the part's moving region, of the same type, moving on where the detector's track stops seeing it
             for other in groups[best][1:]:
                 if (other.source == "motion" and other.kind == pick.kind and other.moving_frames is not None
@@ -610,6 +610,17 @@ def one_per_part(articulations: Sequence[Articulation],
                     else dataclasses.replace(pick, confidence=confidence))
     order = {a.track_id: i for i, a in enumerate(articulations)}
     return sorted(kept, key=lambda a: order[a.track_id])
+
+
+def _representative(group: Sequence[Articulation]) -> Articulation:
+    """What a group of duplicates reports on its own: its most confident member, or, for a rotation, the rotation
+    whose confidence plus hinge stillness is highest (see :func:`one_per_part`)."""
+    lead = group[0]
+    same = [a for a in group if a.kind == lead.kind]
+    if lead.kind == "rotation" and any(a.fit.hinge_stillness is not None for a in same):
+        return max(same, key=lambda a: a.confidence + (-1.0 if a.fit.hinge_stillness is None
+                                                       else a.fit.hinge_stillness))
+    return lead
 
 
 def stitched(base: Articulation, other: Articulation) -> Articulation:
