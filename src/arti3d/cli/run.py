@@ -42,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "arti3d.detect.DEFAULT_MODEL, named in the summary)")
     parser.add_argument("--device", type=flags.device, default=defaults.device, help=flags.DEVICE_HELP)
     parser.add_argument("--stride", type=flags.positive_int, default=defaults.stride, metavar="K",
-                        help="analyse every K-th frame")
+                        help="analyse every K-th frame (faster but less exact: at 2 the motion windows and types "
+                             "found on real footage get much worse)")
     parser.add_argument("--start", type=flags.bounded_int(0), default=defaults.start, metavar="S",
                         help="first frame index")
     parser.add_argument("--end", type=flags.positive_int, default=defaults.end, metavar="E",
