@@ -247,7 +247,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
             return None
         if cfg.flow.still_end_frac > 0 and flow is not None:
             window = _moved_in(obs, window, span_frames, flow, camera, occluders, cfg)
-            if np.count_nonzero((span_frames >= window[0]) & (span_frames <= window[1])) < least:
+            if _analysed_frames(window, span_frames) < least:
                 _LOG.debug("track %d: at rest over all but %s of its moving window; no articulation",
                            track.track_id, window)
                 return None
@@ -321,8 +321,12 @@ def moving_window(flow_window: tuple[int, int], value_window: tuple[int, int] | 
             last = max([flow_window[1], *(s[1] for s in joined)])
             lo, hi = max(first, value_window[0]), min(last, value_window[1])
         window = (lo, hi) if lo <= hi else flow_window
-    count = int(np.count_nonzero((span_frames >= window[0]) & (span_frames <= window[1])))
-    return window if count >= least_frames else None
+    return window if _analysed_frames(window, span_frames) >= least_frames else None
+
+
+def _analysed_frames(window: tuple[int, int], span_frames: NDArray[np.int64]) -> int:
+    """How many of the analysed ``span_frames`` lie in ``window`` (frames, inclusive)."""
+    return int(np.count_nonzero((span_frames >= window[0]) & (span_frames <= window[1])))
 
 
 def held_strokes(art: Articulation, main: tuple[int, int], others: Sequence[tuple[int, int]], share: float
