@@ -25,6 +25,10 @@ def test_residual_magnitude_equals_the_pointwise_residual(rng: np.random.Generat
     got = pair.residual_magnitude()
     assert got.shape == (h, w) and got.dtype == np.float32
     np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-5)  # float32 tolerance
+    field = pair.residual_field()  # the residual's direction too, at the same pixel centres
+    assert field.shape == (h, w, 2) and field.dtype == np.float32
+    np.testing.assert_allclose(field, pair.residual_px(pts).reshape(h, w, 2) * scale, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(np.hypot(field[..., 0], field[..., 1]), got, rtol=1e-4, atol=1e-5)
 
 
 # ------------------------------------------------------------------------------------ VideoFlow on real images

@@ -167,12 +167,13 @@ class PairFlow:
         """Flow minus the camera's motion at working-pixel points (N, 2): how they moved relative to the room."""
         return self.displacement_px(points_px) - self.camera_displacement_px(points_px)
 
-    def residual_magnitude(self) -> NDArray[np.float32]:
-        """|residual| (h, w) at the analysis size, analysis pixels (:meth:`residual_px` at every analysis pixel
-        centre, times ``scale``; the homography is applied by broadcasting over rows and columns). Computed once
-        per pair: the motion regions and the video-level scores both read it."""
-        if self._residual is not None:
-            return self._residual
+    def residual_field(self) -> NDArray[np.float32]:
+        """Residual flow (h, w, 2) at the analysis size, analysis pixels: :meth:`residual_px` at every analysis
+        pixel centre, times ``scale`` (the homography applied by broadcasting over rows and columns). Not kept:
+        a consumer that needs the direction of the motion (``articulate.motion_tracks``) asks for it once."""
+        return self._residual64().astype(np.float32)
+
+    def _residual64(self) -> NDArray[np.float64]:
         h, w = self.flow.shape[:2]
         x = (np.arange(w, dtype=np.float64) / self.scale)[None, :]
         y = (np.arange(h, dtype=np.float64) / self.scale)[:, None]
@@ -181,10 +182,16 @@ class PairFlow:
             den = m[2, 0] * x + m[2, 1] * y + m[2, 2]
             du = (m[0, 0] * x + m[0, 1] * y + m[0, 2]) / den - x
             dv = (m[1, 0] * x + m[1, 1] * y + m[1, 2]) / den - y
-        cam_u = np.where(np.isfinite(du), du, 0.0) * self.scale
-        cam_v = np.where(np.isfinite(dv), dv, 0.0) * self.scale
-        f = self.flow.astype(np.float32)
-        residual = cast("NDArray[np.float32]", np.hypot(f[..., 0] - cam_u, f[..., 1] - cam_v).astype(np.float32))
+        cam = np.stack([np.where(np.isfinite(du), du, 0.0), np.where(np.isfinite(dv), dv, 0.0)], axis=-1)
+        return cast("NDArray[np.float64]", self.flow.astype(np.float32) - cam * self.scale)
+
+    def residual_magnitude(self) -> NDArray[np.float32]:
+        """|residual| (h, w) at the analysis size, analysis pixels (the norm of :meth:`residual_field`).
+        Computed once per pair: the motion regions and the video-level scores both read it."""
+        if self._residual is not None:
+            return self._residual
+        field = self._residual64()
+        residual = cast("NDArray[np.float32]", np.hypot(field[..., 0], field[..., 1]).astype(np.float32))
         residual.setflags(write=False)  # shared by every caller
         object.__setattr__(self, "_residual", residual)
         return residual

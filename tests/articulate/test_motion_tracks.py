@@ -16,7 +16,7 @@ from arti3d.geometry.boxes import box_iou
 from arti3d.geometry.masks import rle_to_mask
 from arti3d.results import FrameDetection
 
-from .flow_scenes import X0, X1, Y0, Y1, H, W, texture
+from .flow_scenes import X0, X1, Y0, Y1, H, N, W, render_frames, slide, swing, texture
 
 FRAMES = 14
 #: The rectangle rests until frame 6, then slides right by 3 px a frame (9 px per flow pair at 30 fps).
@@ -153,6 +153,53 @@ def test_a_region_inside_a_kept_box_is_covered() -> None:
 
 def test_disabled_candidates_are_none(flow: VideoFlow) -> None:
     assert _records(flow, config=MotionTrackConfig(enabled=False)) == [[] for _ in range(FRAMES)]
+
+
+def _first_boxes(motion: object, config: MotionTrackConfig) -> list[tuple[float, float, float, float]]:
+    """Each analysed frame's moving-region box (the scene's rectangle moved by ``motion``, 30 fps, no people)."""
+    frames = render_frames(motion)  # type: ignore[arg-type]
+    flow = VideoFlow(lambda i: frames[i], [k / 30 for k in range(N)])
+    out = motion_detections(flow, N, W, H, [[] for _ in range(N)], None, list(range(N)), config)
+    return [frame[0].box_xyxy_px for frame in out if frame]
+
+
+def test_a_turning_part_region_grows_towards_its_hinge() -> None:
+    # the door closes about its left edge (x = 80): its flow falls from 9.5 px at its free edge to 0 at the hinge.
+    # Above 5 px only its fast share moves; the region grows into the slower pixels that move its way.
+    fast = _first_boxes(swing, MotionTrackConfig(min_flow_px=5.0, grow_share=0.0))
+    grown = _first_boxes(swing, MotionTrackConfig(min_flow_px=5.0))
+    assert len(fast) == len(grown) >= 4
+    for (fx0, fy0, fx1, fy1), (gx0, gy0, gx1, gy1) in zip(fast, grown, strict=True):
+        assert fx0 > X0 + 30  # the fast share: 5 px is reached 42 px from the hinge
+        assert X0 + 10 < gx0 < fx0 - 15, (fx0, gx0)  # at 35 % of the region's speed: about 21 px from the hinge
+        assert abs(gx1 - fx1) <= 3 and abs(gy0 - fy0) <= 3 and abs(gy1 - fy1) <= 3  # the rest of the box stays
+
+
+def test_a_sliding_part_region_barely_grows() -> None:
+    # a slide moves alike all over and stops at its outline: the surroundings do not move its way
+    fast = _first_boxes(slide, MotionTrackConfig(min_flow_px=5.0, grow_share=0.0))
+    grown = _first_boxes(slide, MotionTrackConfig(min_flow_px=5.0))
+    assert len(fast) == len(grown) >= 4
+    for a, b in zip(fast, grown, strict=True):
+        assert max(abs(x - y) for x, y in zip(a, b, strict=True)) <= 4, (a, b)  # the door's grew by 20 or more
+
+
+def test_growing_never_takes_a_persons_pixels() -> None:
+    person = np.zeros((H, W), dtype=bool)
+    person[:, : X0 + 25] = True  # covers the door's slow share next to its hinge
+    frames = render_frames(swing)
+    flow = VideoFlow(lambda i: frames[i], [k / 30 for k in range(N)])
+    cfg = MotionTrackConfig(min_flow_px=5.0, person_reach_frac=0.5)
+    out = motion_detections(flow, N, W, H, [[] for _ in range(N)], [person] * N, list(range(N)), cfg)
+    grow_px = round(cfg.person_grow_frac * float(np.hypot(W, H)))
+    boxes = [frame[0].box_xyxy_px for frame in out if frame]
+    assert boxes and all(box[0] >= X0 + 25 + grow_px - 1 for box in boxes), boxes
+
+
+@pytest.mark.parametrize("kwargs", [{"grow_share": 1.0}, {"grow_share": -0.1}, {"grow_cos": 1.5}])
+def test_config_rejects_bad_growth_values(kwargs: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match="grow_share must lie in"):
+        MotionTrackConfig(**kwargs)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("kwargs", [{"min_flow_px": 0.0}, {"min_area_frac": 1.0}, {"score": 0.0},

@@ -10,8 +10,12 @@ best-overlapping detection in that frame when there is one, else a plane facing 
 ``default_depth_m``. These records are tracked like detections and explained by their flow like any track
 (:func:`arti3d.articulate.flow_track.solve_track_by_flow`); their articulations say ``source="motion"``.
 
-A region of moving pixels is the moving share of the part (pixels near a hinge move little), which is what the
-flow fit needs; its box is smaller than the part's.
+A region of moving pixels is the moving share of the part (pixels near a hinge move little); its box is smaller
+than the part's. Each region grows once (``grow_share``) into the connected textured pixels outside people that
+move its way at a third of its speed or more: a hinged part's pixels slow down towards its hinge, so the grown
+region reaches nearer the hinge and its flow shows the hinge's gradient; a drawer's front moves alike all over
+and stops at its outline, so its region barely grows. The threshold above (four times the frame's median flow
+under a hand-held camera) otherwise keeps only the free edge of a door, whose flow a slide explains as well.
 
 The same regions confirm candidate detections from elsewhere (:func:`motion_confirmed`): a candidate whose box
 holds most of a moving region's box in its frame, where no kept detection overlaps it, is tracked with the kept
@@ -73,6 +77,12 @@ class MotionTrackConfig:
             moving patch, a hand's edge, does not confirm a large box),
         rescue_overlap_max: ... and no kept detection of that frame overlaps the candidate's box at an IoU above
             this (where the detector kept the part, a second look's duplicate is not wanted).
+        grow_share: a moving region grows into the connected textured pixels (outside people) that move its way
+            at at least this share of its median speed along its mean direction (and at least half the moving
+            threshold): a hinged part's pixels slow down towards its hinge, so the region above the threshold is
+            only its fast share and the slow share tells where the hinge is; a drawer's front moves alike all
+            over and stops at its edge, so its region barely grows. 0 turns it off.
+        grow_cos: ... and whose own direction is within acos of this of the region's.
         covered_min: a region with at least this share of its box inside a kept detection's box is
             :func:`covered`, and no candidate is looked for for it. 0.3 looked at 403 frames of the real dev set's
             1703 again where ``rescue_inside_min`` (0.6) looked at 514, with the same answers (session 21).
@@ -114,6 +124,8 @@ class MotionTrackConfig:
     rescue_cover_min: float = 0.1
     rescue_overlap_max: float = 0.3
     covered_min: float = 0.3
+    grow_share: float = 0.35
+    grow_cos: float = 0.7
 
     def __post_init__(self) -> None:
         if not (self.min_flow_px > 0 and self.noise_factor >= 0 and 0 < self.min_area_frac < 1
@@ -130,6 +142,9 @@ class MotionTrackConfig:
             raise ValueError("MotionTrackConfig: rescue_inside_min, rescue_cover_min, rescue_overlap_max and "
                              f"covered_min must lie in [0, 1]. Got {self.rescue_inside_min}, {self.rescue_cover_min}, "
                              f"{self.rescue_overlap_max}, {self.covered_min}")
+        if not (0 <= self.grow_share < 1 and -1 <= self.grow_cos <= 1):
+            raise ValueError("MotionTrackConfig: grow_share must lie in [0, 1) and grow_cos in [-1, 1]. "
+                             f"Got {self.grow_share}, {self.grow_cos}")
         if self.hand_frames < 0 or not self.hand_reach_frac >= 0:
             raise ValueError("MotionTrackConfig: hand_frames >= 0 and hand_reach_frac >= 0 are needed. "
                              f"Got {self.hand_frames}, {self.hand_reach_frac}")
@@ -145,8 +160,9 @@ def _dilated(mask: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:
 
 
 def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTrackConfig,
-                   diagonal: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None]:
-    """Moving pixels at the analysis size, and the (grown) person mask there."""
+                   diagonal: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None, float]:
+    """Moving pixels at the analysis size, the (grown) person mask there, and the moving threshold (analysis
+    pixels)."""
     magnitude = pair.residual_magnitude()  # type: ignore[attr-defined]
     scale = float(pair.scale)  # type: ignore[attr-defined]
     texture = np.asarray(pair.texture, dtype=np.float32)  # type: ignore[attr-defined]
@@ -160,7 +176,29 @@ def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTr
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
     closed = cv2.morphologyEx(moving.astype(np.uint8), cv2.MORPH_CLOSE, kernel)
     opened = cv2.morphologyEx(closed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    return np.asarray(opened > 0), grown
+    return np.asarray(opened > 0), grown, threshold
+
+
+def _grown_region(region: NDArray[np.bool_], field: NDArray[np.float32], allowed: NDArray[np.bool_],
+                  threshold: float, cfg: MotionTrackConfig) -> NDArray[np.bool_]:
+    """``region`` (analysis size) grown into the pixels of ``allowed`` connected to it whose residual flow
+    (``field``) runs along the region's mean direction at ``grow_share`` of its median speed or more, within
+    ``grow_cos`` of that direction (see ``MotionTrackConfig.grow_share``)."""
+    inside = field[region].astype(np.float64)
+    mean = inside.mean(axis=0)
+    norm = float(np.hypot(mean[0], mean[1]))
+    if norm <= 0:
+        return region
+    direction = mean / norm
+    speed = float(np.median(inside @ direction))
+    along = field[..., 0] * direction[0] + field[..., 1] * direction[1]
+    magnitude = np.hypot(field[..., 0], field[..., 1])
+    weak = (along >= max(cfg.grow_share * speed, 0.5 * threshold)) & (along >= cfg.grow_cos * magnitude) & allowed
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+    joined = cv2.morphologyEx((weak | region).astype(np.uint8), cv2.MORPH_CLOSE, kernel)
+    labels = cv2.connectedComponents(joined, connectivity=8)[1]
+    touched = np.unique(labels[region & (joined > 0)])
+    return np.asarray(np.isin(labels, touched[touched > 0]) | region)
 
 
 def motion_detections(flow: PairSource, count: int, width: int, height: int,
@@ -190,8 +228,9 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
             continue
         pair = flow.pair(p, q)
         person = None if occluders is None else occluders[p]
-        moving, grown = _moving_pixels(pair, person, cfg, diagonal)
+        moving, grown, threshold = _moving_pixels(pair, person, cfg, diagonal)
         h, w = moving.shape
+        field, allowed = None, None
         sx, sy = width / w, height / h
         labels, stats = cv2.connectedComponentsWithStats(moving.astype(np.uint8), connectivity=8)[1:3]
         reach = None
@@ -206,6 +245,16 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
             region = labels == label
             if reach is not None and not (region & reach).any():
                 continue
+            if cfg.grow_share > 0:
+                if field is None:
+                    field = pair.residual_field()  # type: ignore[attr-defined]
+                    allowed = np.asarray(pair.texture, dtype=np.float32) >= cfg.min_texture  # type: ignore[attr-defined]
+                    if grown is not None:
+                        allowed &= ~grown
+                assert allowed is not None
+                region = _grown_region(region, field, allowed, threshold, cfg)
+                ys, xs = np.nonzero(region)
+                x, y, bw, bh = int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)
             box = (x * sx, y * sy, min((x + bw) * sx, width), min((y + bh) * sy, height))
             mask = resize_mask(region, width, height)
             normal, offset = _borrowed_plane(box, detections[p], cfg.default_depth_m)
