@@ -169,29 +169,37 @@ class PairFlow:
 
     def residual_field(self) -> NDArray[np.float32]:
         """Residual flow (h, w, 2) at the analysis size, analysis pixels: :meth:`residual_px` at every analysis
-        pixel centre, times ``scale`` (the homography applied by broadcasting over rows and columns). Not kept:
-        a consumer that needs the direction of the motion (``articulate.motion_tracks``) asks for it once."""
-        return self._residual64().astype(np.float32)
+        pixel centre, times ``scale`` (the homography applied by broadcasting over rows and columns; float32
+        arithmetic). Not kept: a consumer that needs the direction of the motion (``articulate.motion_tracks``)
+        asks for it once."""
+        du, dv = self._residual_uv(np.float32)
+        out = np.empty((*du.shape, 2), dtype=np.float32)
+        out[..., 0], out[..., 1] = du, dv
+        return out
 
-    def _residual64(self) -> NDArray[np.float64]:
+    def _residual_uv(self, dtype: type[np.floating]) -> tuple[NDArray[np.floating], NDArray[np.floating]]:
+        """The residual's (u, v) components (h, w) computed in ``dtype``."""
         h, w = self.flow.shape[:2]
-        x = (np.arange(w, dtype=np.float64) / self.scale)[None, :]
-        y = (np.arange(h, dtype=np.float64) / self.scale)[:, None]
-        m = self.homography
+        x = (np.arange(w, dtype=dtype) / dtype(self.scale))[None, :]
+        y = (np.arange(h, dtype=dtype) / dtype(self.scale))[:, None]
+        m = self.homography.astype(dtype)
         with np.errstate(divide="ignore", invalid="ignore"):
             den = m[2, 0] * x + m[2, 1] * y + m[2, 2]
             du = (m[0, 0] * x + m[0, 1] * y + m[0, 2]) / den - x
             dv = (m[1, 0] * x + m[1, 1] * y + m[1, 2]) / den - y
-        cam = np.stack([np.where(np.isfinite(du), du, 0.0), np.where(np.isfinite(dv), dv, 0.0)], axis=-1)
-        return cast("NDArray[np.float64]", self.flow.astype(np.float32) - cam * self.scale)
+        scale = dtype(self.scale)
+        cam_u = np.where(np.isfinite(du), du, dtype(0.0)) * scale
+        cam_v = np.where(np.isfinite(dv), dv, dtype(0.0)) * scale
+        f = self.flow.astype(np.float32)
+        return f[..., 0] - cam_u, f[..., 1] - cam_v
 
     def residual_magnitude(self) -> NDArray[np.float32]:
         """|residual| (h, w) at the analysis size, analysis pixels (the norm of :meth:`residual_field`).
         Computed once per pair: the motion regions and the video-level scores both read it."""
         if self._residual is not None:
             return self._residual
-        field = self._residual64()
-        residual = cast("NDArray[np.float32]", np.hypot(field[..., 0], field[..., 1]).astype(np.float32))
+        du, dv = self._residual_uv(np.float64)
+        residual = cast("NDArray[np.float32]", np.hypot(du, dv).astype(np.float32))
         residual.setflags(write=False)  # shared by every caller
         object.__setattr__(self, "_residual", residual)
         return residual

@@ -179,11 +179,11 @@ def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTr
     return np.asarray(opened > 0), grown, threshold
 
 
-def _grown_region(region: NDArray[np.bool_], field: NDArray[np.float32], allowed: NDArray[np.bool_],
-                  threshold: float, cfg: MotionTrackConfig) -> NDArray[np.bool_]:
+def _grown_region(region: NDArray[np.bool_], field: NDArray[np.float32], magnitude: NDArray[np.float32],
+                  allowed: NDArray[np.bool_], threshold: float, cfg: MotionTrackConfig) -> NDArray[np.bool_]:
     """``region`` (analysis size) grown into the pixels of ``allowed`` connected to it whose residual flow
-    (``field``) runs along the region's mean direction at ``grow_share`` of its median speed or more, within
-    ``grow_cos`` of that direction (see ``MotionTrackConfig.grow_share``)."""
+    (``field``, its norm ``magnitude``) runs along the region's mean direction at ``grow_share`` of its median
+    speed or more, within ``grow_cos`` of that direction (see ``MotionTrackConfig.grow_share``)."""
     inside = field[region].astype(np.float64)
     mean = inside.mean(axis=0)
     norm = float(np.hypot(mean[0], mean[1]))
@@ -191,14 +191,15 @@ def _grown_region(region: NDArray[np.bool_], field: NDArray[np.float32], allowed
         return region
     direction = mean / norm
     speed = float(np.median(inside @ direction))
-    along = field[..., 0] * direction[0] + field[..., 1] * direction[1]
-    magnitude = np.hypot(field[..., 0], field[..., 1])
+    along = field[..., 0] * np.float32(direction[0]) + field[..., 1] * np.float32(direction[1])
     weak = (along >= max(cfg.grow_share * speed, 0.5 * threshold)) & (along >= cfg.grow_cos * magnitude) & allowed
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
     joined = cv2.morphologyEx((weak | region).astype(np.uint8), cv2.MORPH_CLOSE, kernel)
-    labels = cv2.connectedComponents(joined, connectivity=8)[1]
-    touched = np.unique(labels[region & (joined > 0)])
-    return np.asarray(np.isin(labels, touched[touched > 0]) | region)
+    count, labels = cv2.connectedComponents(joined, connectivity=8)
+    keep = np.zeros(count, dtype=bool)
+    keep[labels[region & (joined > 0)]] = True
+    keep[0] = False
+    return np.asarray(keep[labels] | region)
 
 
 def motion_detections(flow: PairSource, count: int, width: int, height: int,
@@ -252,7 +253,8 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
                     if grown is not None:
                         allowed &= ~grown
                 assert allowed is not None
-                region = _grown_region(region, field, allowed, threshold, cfg)
+                region = _grown_region(region, field, pair.residual_magnitude(),  # type: ignore[attr-defined]
+                                       allowed, threshold, cfg)
                 ys, xs = np.nonzero(region)
                 x, y, bw, bh = int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)
             box = (x * sx, y * sy, min((x + bw) * sx, width), min((y + bh) * sy, height))
