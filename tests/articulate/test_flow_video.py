@@ -784,6 +784,21 @@ def test_articulations_that_do_not_continue_the_lead_are_kept(later: Articulatio
                         fragments=RULE) == [lid, later]
 
 
+def test_by_default_a_part_has_one_joint_whatever_its_fragments_hinge() -> None:
+    # the demo's real laptop clip: the lid's last press, tracked on its own, is read about a vertical hinge
+    lid = _boxed(0, 0.6, (10, 30), LID_EDGE)
+    press = _boxed(1, 0.4, (35, 45), PART, hinge=(1.0, 0.0, 0.0))  # 90 deg off the lid's hinge
+    default = ArticulationConfig().fragment_axis_deg
+    assert default is None
+    rule = FragmentRule(gap_s=1.0, axis_deg=default, inside_min=0.5)
+    (kept,) = one_per_part([lid, press], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=rule)
+    assert kept.track_id == 0 and kept.moving_frames == (10, 45)  # one part, moving over both windows
+    # the box test still tells parts apart, and with an axis limit the hinge 90 deg off is another part
+    beside = _boxed(1, 0.4, (35, 45), ELSEWHERE, hinge=(1.0, 0.0, 0.0))
+    assert one_per_part([lid, beside], {0: LID_EDGE, 1: ELSEWHERE}, iou_min=0.3, fragments=rule) == [lid, beside]
+    assert one_per_part([lid, press], {0: LID_EDGE, 1: PART}, iou_min=0.3, fragments=RULE) == [lid, press]
+
+
 def test_fragment_gaps_are_measured_in_seconds_when_the_times_are_known() -> None:
     lid = _boxed(0, 0.6, (10, 30), LID_EDGE)
     later = _boxed(1, 0.4, (40, 45), PART)  # 10 frames: 0.33 s at 30 fps, 2 s at 5 fps

@@ -50,19 +50,24 @@ class ArticulationConfig:
             0.74 -> 0.43).
         fragment_gap_s, fragment_axis_deg, fragment_inside_min: an articulation is a *successive fragment* of a more
             confident one of the same part when its moving window starts (ends) at most ``fragment_gap_s`` after
-            (before) the other's ends (starts) without overlapping it, its axis direction is within
-            ``fragment_axis_deg`` of the other's (either sign; not tested between a rotation and a translation),
-            and at the junction (the earlier's last moving frame, the later's first) the smaller of their parts'
-            boxes lies at least ``fragment_inside_min`` inside the larger: the detector followed one part with two
-            tracks in turn (a laptop lid closing onto its base leaves the lid's box for the base's). Of such a
-            chain ``one_per_part`` (flow method) reports the fragment moving longest, followed across the others
-            of its type when they are all detector tracks (``articulate.video.stitched``): one part has one joint,
-            so the type of its longest motion is kept (the last press that shuts a laptop lid, a few degrees
-            about a far hinge, moves the lid's pixels alike and reads as a slide). 2 s: twice the tracker's own reach
-            (``merge_max_gap`` 30 analysed frames, 1 s at 30 fps); the parts are told apart by the box and axis
-            tests, not by the gap (at 1 s, itaco_cabinet_door2's two windows, exactly 1.0 s apart, sat at the
-            limit; 2 s changed no scored result on the dev videos and dropped three motion-region duplicates of
-            parts already reported, benchmarks/RESULTS.md).
+            (before) the other's ends (starts) without overlapping it, and at the junction (the earlier's last moving
+            frame, the later's first) the smaller of their parts' boxes lies at least ``fragment_inside_min`` inside the
+            larger: the detector followed one part with two tracks in turn (a laptop lid closing onto its base leaves
+            the lid's box for the base's). Of such a chain ``one_per_part`` (flow method) reports the fragment moving
+            longest, followed across the others of its type when they are all detector tracks
+            (``articulate.video.stitched``): one part has one joint, so the type of its longest motion is kept (the last
+            press that shuts a laptop lid, a few degrees about a far hinge, moves the lid's pixels alike and reads as a
+            slide). 2 s: twice the tracker's own reach (``merge_max_gap`` 30 analysed frames, 1 s at 30 fps); the parts
+            are told apart by the box test (and the axis test when set), not by the gap (at 1 s, itaco_cabinet_door2's
+            two windows, exactly 1.0 s apart, sat at the limit; 2 s changed no scored result on the dev videos and
+            dropped three motion-region duplicates of parts already reported, benchmarks/RESULTS.md).
+            ``fragment_axis_deg``: also require the axis direction within this of the other's (either sign; between two
+            rotations or two translations); None (the default): not tested. One part has one joint, and a successive
+            fragment of the other type is already taken for the same part; a hinge of the same type far off the lead's,
+            in a box nested in the lead's, is more likely a wrong fit of the same part than a second part (the demo's
+            real laptop clip: the lid's last press, read about a vertical hinge, was reported as a second part). With 30
+            deg the dev set's scores were the same, and one part came out as two on rbo_cabinet01 (both copies), the
+            mirrored itaco_room_storage and the demo clip (benchmarks/RESULTS.md, session 23).
         hide_stronger_parts: flow method: each detector track is explained again where more confident
             articulations move at the same time, with their parts' boxes hidden like people, and dropped when it
             no longer moves (``articulate.video._apart_from_stronger``: flow bleeds across a moving part's outline
@@ -145,7 +150,7 @@ class ArticulationConfig:
     duplicate_inside_min: float | None = 0.7
     fragment_gap_s: float = 2.0
     hide_stronger_parts: bool = True
-    fragment_axis_deg: float = 30.0
+    fragment_axis_deg: float | None = None
     fragment_inside_min: float = 0.5
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     num_hypotheses: int = 5
@@ -223,6 +228,8 @@ class ArticulationConfig:
         for name in ("min_abs_slope", "consensus_tolerance", "consensus_stop_deg", "crop_margin_frac", "max_jump_deg",
                      "max_jump_m", "fragment_gap_s", "fragment_axis_deg"):
             value = getattr(self, name)
+            if value is None and name == "fragment_axis_deg":
+                continue
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"ArticulationConfig.{name} must be >= 0. Got {value}")
         for name in ("reference_mask_window", "reference_normal_window", "consensus_iterations", "smoothing_window",

@@ -489,7 +489,7 @@ class FragmentRule:
     ``frame_times_s`` maps frame indices to seconds (None: frames counted at 30 per second)."""
 
     gap_s: float
-    axis_deg: float
+    axis_deg: float | None
     inside_min: float
     frame_times_s: dict[int, float] | None = None
 
@@ -508,7 +508,7 @@ class FragmentRule:
         end, start = earlier.moving_frames[1], later.moving_frames[0]
         if self.seconds(end, start) > self.gap_s:
             return False
-        if art.kind == lead.kind:  # a hinge and a slide direction are not comparable: one part has one joint
+        if self.axis_deg is not None and art.kind == lead.kind:  # a hinge and a slide are not comparable
             cos = abs(float(np.dot(art.axis.d, lead.axis.d)))
             if np.degrees(np.arccos(min(1.0, cos))) > self.axis_deg:
                 return False
