@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -87,3 +88,16 @@ def test_run_method_flag_fills_the_config() -> None:
     assert config_from_args(args).method == "flow-normal"
     with pytest.raises(SystemExit):
         parser.parse_args(["run", "x.mp4", "-o", "out", "--method", "raft"])
+
+
+@pytest.mark.parametrize(("image_fps", "warned"), [(5.0, True), (30.0, False)])
+def test_the_flow_method_warns_when_few_frames_a_second_are_analysed(
+        sliding_frames: Path, caplog: pytest.LogCaptureFixture, image_fps: float, warned: bool) -> None:
+    cfg = RunConfig(person_mask=False, score_threshold=0.5, formats=(), image_fps=image_fps, hand_every=0,
+                    flip_rescue=False)
+    with caplog.at_level(logging.WARNING, logger="arti3d.pipeline"):
+        analyze(sliding_frames, None, cfg, detector=FixedDetector(), progress=False)  # type: ignore[arg-type]
+    sparse = [r.getMessage() for r in caplog.records if "frames a second are analysed" in r.getMessage()]
+    assert bool(sparse) == warned, sparse
+    if warned:
+        assert f"{image_fps:.1f} frames a second" in sparse[0] and "--stride 1" in sparse[0]

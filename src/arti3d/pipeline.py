@@ -71,6 +71,11 @@ METHODS: tuple[str, ...] = ("flow", "masks", "detector", "flow-normal")
 #: Accepted ``RunConfig.precision`` values.
 PRECISIONS: tuple[str, ...] = ("auto", "fp32")
 
+#: Below this many analysed frames a second the flow method warns: its pairs then span 0.12 s or more of motion, and
+#: a 10 fps real clip (a3d_teaser_microwave) analysed at stride 2, or written at 5 fps, lost its turning door (the
+#: door's flow barely fits any candidate), where at 10 fps it is found (benchmarks/RESULTS.md, session 23).
+LOW_ANALYSED_FPS = 8.0
+
 #: Most torch threads the automatic rule picks (the lite model gains little beyond this; see benchmarks/RESULTS.md).
 MAX_AUTO_THREADS = 8
 
@@ -350,6 +355,17 @@ def _torch_threads(threads: int | None) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def _warn_if_sparse(source: object, stamps: Sequence[float], cfg: RunConfig) -> None:
+    """Log a warning when the flow method analyses fewer than ``LOW_ANALYSED_FPS`` frames a second."""
+    if cfg.method not in ("flow", "flow-normal") or len(stamps) < 2 or stamps[-1] <= stamps[0]:
+        return
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    if rate < LOW_ANALYSED_FPS:
+        logger.warning("%s: %.1f frames a second are analysed (stride %d); below %g the flow fit often loses a turning "
+                       "part (benchmarks/RESULTS.md); use --stride 1 or footage of a higher frame rate",
+                       source, rate, cfg.stride, LOW_ANALYSED_FPS)
+
+
 def load_detector(model: str | None, device: str = "cpu", precision: str = "auto") -> Detector:
     """:meth:`Detector.load` (``model`` None: the shipped default model; ``precision`` as
     :attr:`RunConfig.precision`), with any malformed weights file reported as one :class:`InputError`.
@@ -443,6 +459,7 @@ def analyze(source: str | Path, outdir: str | Path | None = None, config: RunCon
                                                                        work_cam)
     if not indices:
         raise InputError(f"{source}: no frame in the selected range (start {cfg.start}, end {cfg.end})")
+    _warn_if_sparse(source, stamps, cfg)
     t0 = time.perf_counter()
     kept = [[d for d in frame if d.score >= threshold] for frame in detections]
     flow = None
