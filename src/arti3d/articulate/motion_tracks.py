@@ -12,7 +12,7 @@ best-overlapping detection in that frame when there is one, else a plane facing 
 
 A region of moving pixels is the moving share of the part (pixels near a hinge move little); its box is smaller
 than the part's. Each region grows once (``grow_share``) into the connected textured pixels outside people that
-move its way at a third of its speed or more: a hinged part's pixels slow down towards its hinge, so the grown
+move its way at 35 % of its speed or more: a hinged part's pixels slow down towards its hinge, so the grown
 region reaches nearer the hinge and its flow shows the hinge's gradient; a drawer's front moves alike all over
 and stops at its outline, so its region barely grows. The threshold above (four times the frame's median flow
 under a hand-held camera) otherwise keeps only the free edge of a door, whose flow a slide explains as well.
