@@ -159,24 +159,27 @@ def _dilated(mask: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:
     return np.asarray(distance <= radius)
 
 
-def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTrackConfig,
-                   diagonal: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None, float]:
-    """Moving pixels at the analysis size, the (grown) person mask there, and the moving threshold (analysis
-    pixels)."""
+#: The closing that joins a moving region's pixels (and its grown share) into one region.
+_CLOSING = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+
+
+def _moving_pixels(pair: object, person: NDArray[np.bool_] | None, cfg: MotionTrackConfig, diagonal: float
+                   ) -> tuple[NDArray[np.bool_], NDArray[np.bool_] | None, NDArray[np.bool_], float]:
+    """At the analysis size: the moving pixels, the (grown) person mask, the pixels a region may hold (textured,
+    outside people: those it may also grow into), and the moving threshold (analysis pixels)."""
     magnitude = pair.residual_magnitude()  # type: ignore[attr-defined]
     scale = float(pair.scale)  # type: ignore[attr-defined]
-    texture = np.asarray(pair.texture, dtype=np.float32)  # type: ignore[attr-defined]
+    allowed = np.asarray(pair.texture, dtype=np.float32) >= cfg.min_texture  # type: ignore[attr-defined]
     h, w = magnitude.shape
     threshold = max(cfg.min_flow_px * scale, cfg.noise_factor * float(np.median(magnitude)))
-    moving = (magnitude > threshold) & (texture >= cfg.min_texture)
     grown = None
     if person is not None:
         grown = _dilated(resize_mask(person, w, h), max(1, round(cfg.person_grow_frac * diagonal * scale)))
-        moving &= ~grown
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
-    closed = cv2.morphologyEx(moving.astype(np.uint8), cv2.MORPH_CLOSE, kernel)
+        allowed &= ~grown
+    moving = (magnitude > threshold) & allowed
+    closed = cv2.morphologyEx(moving.astype(np.uint8), cv2.MORPH_CLOSE, _CLOSING)
     opened = cv2.morphologyEx(closed, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    return np.asarray(opened > 0), grown, threshold
+    return np.asarray(opened > 0), grown, allowed, threshold
 
 
 def _grown_region(region: NDArray[np.bool_], field: NDArray[np.float32], magnitude: NDArray[np.float32],
@@ -193,8 +196,7 @@ def _grown_region(region: NDArray[np.bool_], field: NDArray[np.float32], magnitu
     speed = float(np.median(inside @ direction))
     along = field[..., 0] * np.float32(direction[0]) + field[..., 1] * np.float32(direction[1])
     weak = (along >= max(cfg.grow_share * speed, 0.5 * threshold)) & (along >= cfg.grow_cos * magnitude) & allowed
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
-    joined = cv2.morphologyEx((weak | region).astype(np.uint8), cv2.MORPH_CLOSE, kernel)
+    joined = cv2.morphologyEx((weak | region).astype(np.uint8), cv2.MORPH_CLOSE, _CLOSING)
     count, labels = cv2.connectedComponents(joined, connectivity=8)
     keep = np.zeros(count, dtype=bool)
     keep[labels[region & (joined > 0)]] = True
@@ -229,9 +231,9 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
             continue
         pair = flow.pair(p, q)
         person = None if occluders is None else occluders[p]
-        moving, grown, threshold = _moving_pixels(pair, person, cfg, diagonal)
+        moving, grown, allowed, threshold = _moving_pixels(pair, person, cfg, diagonal)
         h, w = moving.shape
-        field, allowed = None, None
+        field = None
         sx, sy = width / w, height / h
         labels, stats = cv2.connectedComponentsWithStats(moving.astype(np.uint8), connectivity=8)[1:3]
         reach = None
@@ -249,10 +251,6 @@ def motion_detections(flow: PairSource, count: int, width: int, height: int,
             if cfg.grow_share > 0:
                 if field is None:
                     field = pair.residual_field()  # type: ignore[attr-defined]
-                    allowed = np.asarray(pair.texture, dtype=np.float32) >= cfg.min_texture  # type: ignore[attr-defined]
-                    if grown is not None:
-                        allowed &= ~grown
-                assert allowed is not None
                 region = _grown_region(region, field, pair.residual_magnitude(),  # type: ignore[attr-defined]
                                        allowed, threshold, cfg)
                 ys, xs = np.nonzero(region)
