@@ -405,6 +405,44 @@ def test_a_lids_fast_share_is_a_rotation_once_its_best_translation_counts_as_ver
     assert float(np.ptp(art.angle_deg)) == pytest.approx(45.0, rel=0.15)
 
 
+def test_a_door_only_a_moving_region_holds_turns_about_a_hinge_beyond_it(small_camera: Camera,
+                                                                         caplog: pytest.LogCaptureFixture) -> None:
+    # no detections: the door's moving region borrows a plane facing the camera, on which its flow runs alike
+    # across the view. A slide there explains it (flow 0.956 + IoU 0.758); a turn about an upright hinge beyond the
+    # region's centroid, on the plane turned 30 deg about it, explains it better (measured: 0.991 + 0.897): the
+    # door's hinge, 2.3 px from its true column, and 35.7 of its 40 deg (the borrowed plane's depth is 2 m, not 2.2)
+    frames, detections = _clip(small_camera, OPENING_DEG)
+    flow = _video_flow(frames, detections)
+    none: list[list[FrameDetection]] = [[] for _ in range(N)]
+    with caplog.at_level(logging.DEBUG, logger="arti3d.articulate.flow_track"):
+        (art,) = articulate_video(none, small_camera, ArticulationConfig(), timestamps_s=TIMES,
+                                  flow=flow).articulations
+    assert "its slide runs across the view on a borrowed plane" in caplog.text
+    assert art.kind == "rotation" and art.source == "motion" and art.angle_deg is not None
+    direction = np.asarray(art.axis.direction)
+    assert math.degrees(math.acos(min(1.0, abs(float(direction @ HINGE_DIRECTION))))) < 5.0
+    column = small_camera.project(np.asarray(art.axis.point_m)[None])[0, 0]
+    assert abs(column - small_camera.project(HINGE_POINT[None])[0, 0]) < 8.0  # 10 % of the door's width
+    assert float(np.ptp(art.angle_deg)) == pytest.approx(OPENING_DEG, rel=0.2)
+    # with the rule off the region is a slide, as before
+    off = dataclasses.replace(ArticulationConfig(), flow=dataclasses.replace(ArticulationConfig().flow,
+                                                                           across_slide_deg=0.0))
+    (slide,) = articulate_video(none, small_camera, off, timestamps_s=TIMES, flow=flow).articulations
+    assert slide.kind == "translation"
+
+
+def test_a_panel_sliding_across_the_view_stays_a_slide_on_a_borrowed_plane(small_camera: Camera) -> None:
+    # a panel sliding 0.2 m sideways in its plane, undetected: its slide explains its flow (0.999 + IoU 0.952) well
+    # above every rotation (at best 0.954 + 0.910), so the small penalty of a slide across the view does not flip
+    # it
+    frames, detections = _clip(small_camera, 0.0, slide_m=np.array([0.2, 0.0, 0.0]))
+    flow = _video_flow(frames, detections)
+    none: list[list[FrameDetection]] = [[] for _ in range(N)]
+    (art,) = articulate_video(none, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow).articulations
+    assert art.kind == "translation" and art.source == "motion"
+    assert abs(float(np.asarray(art.axis.direction)[0])) > math.cos(math.radians(5.0))
+
+
 def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
     flow = ArticulationConfig().flow
     with pytest.raises(ValueError, match="vertical_slide_deg"):
@@ -413,6 +451,14 @@ def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
         dataclasses.replace(flow, vertical_slide_penalty=1.0)
     with pytest.raises(ValueError, match="view_turns_deg"):
         dataclasses.replace(flow, view_turns_deg=(0.0,))
+    with pytest.raises(ValueError, match="across_slide_deg"):
+        dataclasses.replace(flow, across_slide_deg=90.0)
+    with pytest.raises(ValueError, match="across_slide_penalty"):
+        dataclasses.replace(flow, across_slide_penalty=1.0)
+    with pytest.raises(ValueError, match="beyond_tilts_deg"):
+        dataclasses.replace(flow, beyond_tilts_deg=(90.0,))
+    with pytest.raises(ValueError, match="beyond_reach"):
+        dataclasses.replace(flow, beyond_reach=0.0)
     with pytest.raises(ValueError, match="upright_snap_deg"):
         dataclasses.replace(flow, upright_snap_deg=-1.0)
     with pytest.raises(ValueError, match="upright_tolerance"):

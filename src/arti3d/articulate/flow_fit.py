@@ -219,6 +219,25 @@ class FlowTrackConfig:
             explain clearly more than every rotation: d3dhoi_oven's door (the detector misses it; its moving
             region is a translation by 1.2 % of score) is a rotation, a rendered panel sliding vertically (a
             rotation scores 32 % less) a translation. ``vertical_slide_deg`` 0 turns it off.
+        across_slide_deg, across_slide_penalty: where the best candidate of a part whose plane is borrowed (a
+            motion region's: an overlapping detection's plane, or one facing the camera at a default depth;
+            ``solve_track_by_flow(plane_seen=False)``) is a translation reported within ``across_slide_deg`` of
+            that plane (a slide across the view), every translation ranks with its score lowered by
+            ``across_slide_penalty``, and rotations are tried too, with hinges beyond the part among them
+            (``beyond_*``). A flow running alike across the view is as well the fast-moving share of a door the
+            detector lost, turning about a hinge beyond it on a plane turned away from the camera; a turn about a
+            hinge there explains about as much as the slide, and parts that slide across the view (sliding doors)
+            are rarer than doors. The penalty is small: a panel sliding in its plane (its best rotation explains
+            4.5 % less flow) stays a translation. A drawer pulled towards the camera moves out of that plane and
+            is not affected. ``across_slide_deg`` 0 turns it off.
+        beyond_reach, beyond_steps, beyond_tilts_deg: those hinges run along the room's up (the camera's y axis
+            where unknown) and across it within the borrowed plane, at ``beyond_steps`` offsets from
+            ``-beyond_reach`` to ``+beyond_reach`` times the part's radius, each on the plane turned about it by each
+            of ``beyond_tilts_deg`` (degrees, 0 the plane itself; ``turned_hinges.hinges_beyond``); per direction,
+            the one whose turn explains the most flow is refitted and ranked with the other candidates. A region
+            grown to 35 % of its speed (``MotionTrackConfig.grow_share``) holds a door from about a fifth of its
+            width out, so its hinge is about 1.5 radii from its centroid; a reach of 4 lets a far hinge on a plane
+            nearly edge-on mimic the slide, off the image (mirrored a3d_teaser_microwave).
         view_turns_deg: the reported hinge is also tried turned by these angles, degrees, within its view plane
             (the plane through the camera centre and the hinge; :func:`hinges_in_view_plane`), its part's plane
             turned with it: each turn projects onto the same 2D line, and only the hinge's run in depth changes,
@@ -279,6 +298,11 @@ class FlowTrackConfig:
     slide_share: float = 0.97
     vertical_slide_deg: float = 20.0
     vertical_slide_penalty: float = 0.1
+    across_slide_deg: float = 30.0
+    across_slide_penalty: float = 0.03
+    beyond_reach: float = 1.6
+    beyond_steps: int = 17
+    beyond_tilts_deg: tuple[float, ...] = tuple(float(t) for t in range(-70, 71, 10))
     view_turns_deg: tuple[float, ...] = (-12.0, -6.0, 6.0, 12.0)
     upright_snap_deg: float = 40.0
     upright_tolerance: float = 0.1
@@ -327,6 +351,15 @@ class FlowTrackConfig:
         if not 0.0 <= self.vertical_slide_penalty < 1.0:
             raise ValueError("FlowTrackConfig.vertical_slide_penalty must be in [0, 1). "
                              f"Got {self.vertical_slide_penalty}")
+        if not (math.isfinite(self.across_slide_deg) and 0.0 <= self.across_slide_deg < 90.0
+                and 0.0 <= self.across_slide_penalty < 1.0):
+            raise ValueError("FlowTrackConfig: across_slide_deg in [0, 90) degrees and across_slide_penalty in [0, 1) "
+                             f"are needed. Got {self.across_slide_deg}, {self.across_slide_penalty}")
+        if not (math.isfinite(self.beyond_reach) and self.beyond_reach > 0 and self.beyond_steps >= 1
+                and all(math.isfinite(t) and abs(t) < 90 for t in self.beyond_tilts_deg)):
+            raise ValueError("FlowTrackConfig: beyond_reach > 0, beyond_steps >= 1 and beyond_tilts_deg strictly "
+                             f"between -90 and 90 degrees are needed. Got {self.beyond_reach}, {self.beyond_steps}, "
+                             f"{self.beyond_tilts_deg}")
         if not 0.0 < self.slide_share <= 1.0:
             raise ValueError(f"FlowTrackConfig.slide_share must be in (0, 1]. Got {self.slide_share}")
         if self.continue_frames < 0:

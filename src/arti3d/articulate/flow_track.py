@@ -62,6 +62,7 @@ from arti3d.articulate.motion_fit import FitSummary, linear_fit
 from arti3d.articulate.observations import TrackObservations, with_span
 from arti3d.articulate.search import FrameFit, moved_outlines, project_outlines
 from arti3d.articulate.solve import Solution, fit_hypothesis, neighbourhood_normal, solve_track
+from arti3d.articulate.turned_hinges import hinges_beyond
 from arti3d.geometry.axis3d import Axis3D, lift_axis_to_plane
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import polygon_to_mask
@@ -528,6 +529,8 @@ class _FitContext:
     room: RoomAxes | None = None
     #: the hands on the part at the frames looked at (``_hands_on_part``), for the hand agreement; None: not used
     hands: list[tuple[int, NDArray[np.float64]]] | None = None
+    #: False: the part's plane is borrowed (a motion region's, facing the camera), not detected
+    plane_seen: bool = True
 
 
 def _candidates(c: _FitContext, kinds: tuple[MotionType, ...]) -> list[tuple[str, str, Solution]]:
@@ -702,6 +705,56 @@ def _vertical(sol: Solution, c: _FitContext) -> bool:
     return off_vertical < math.radians(cfg.vertical_slide_deg)
 
 
+def _slides_across(scored: Sequence[tuple[float, float, float, Solution]], c: _FitContext) -> bool:
+    """Whether the best of the ``scored`` candidates is a translation reported (``_preferred_slide``) within
+    ``FlowTrackConfig.across_slide_deg`` of the part's plane: a slide across the view."""
+    cfg = c.cfg
+    if not scored or cfg.across_slide_deg <= 0:
+        return False
+    best = max(scored, key=lambda item: item[0])[3]
+    if best.hypothesis.kind != "translation":
+        return False
+    slide = _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"], c)
+    d = np.asarray(slide.hypothesis.axis.d, dtype=np.float64)
+    out_of_plane = abs(float(d @ c.plane.n)) / max(float(np.linalg.norm(d)), 1e-12)
+    return out_of_plane < math.sin(math.radians(cfg.across_slide_deg))
+
+
+def _beyond_candidates(c: _FitContext) -> list[tuple[str, str, Solution]]:
+    """Rotation candidates of a part whose plane is borrowed, about hinges beyond it (``turned_hinges``): of the
+    hinges along the room's up (the camera's y axis where unknown) and across it, in the borrowed plane, at
+    offsets up to ``FlowTrackConfig.beyond_reach`` of the part's radius on either side, each on the plane turned
+    about it by each of ``beyond_tilts_deg``, the one per direction whose turn explains the most flow, refitted."""
+    obs, cfg, camera, n = c.obs, c.cfg, c.camera, c.plane.n
+    up = np.array([0.0, 1.0, 0.0]) if c.room is None else np.asarray(c.room.up, dtype=np.float64)
+    upright = up - float(up @ n) * n
+    if float(np.linalg.norm(upright)) < 1e-6:
+        return []
+    upright /= np.linalg.norm(upright)
+    first, count, ref_pos = int(obs.span_positions[0]), obs.span_positions.size, c.reference_position
+    rays = camera.rays(c.outline)
+    candidates: list[tuple[str, str, Solution]] = []
+    for name, d in (("upright", upright), ("level", np.cross(n, upright))):
+        points, dirs, normals, tilts = hinges_beyond(c.plane, c.centroid, c.radius, [d], cfg.beyond_reach,
+                                                     cfg.beyond_steps, [math.radians(t) for t in cfg.beyond_tilts_deg],
+                                                     rays)
+        if not len(points):
+            continue
+        best = best_hinge(points, dirs, normals, c.samples, ref_pos, camera, cfg.fit)
+        if best is None:
+            continue
+        turned = Plane.from_normal_offset(normals[best], float(normals[best] @ points[best]))
+        outline_m = _outline_on(turned, c.outline, camera)
+        model = model_for_axis("rotation", points[best], dirs[best], c.samples, turned, ref_pos, camera, first, count,
+                               cfg.fit)
+        if outline_m is None or model is None:
+            continue
+        hyp = _hypothesis(model, ref_pos, turned, c.outline, outline_m, c.radius, camera)
+        candidates += _value_candidates(f"{name} hinge beyond", f", plane turned {math.degrees(tilts[best]):+.0f} deg",
+                                        model, hyp, obs, camera, c.acfg)
+    return candidates
+
+
 def _scored(c: _FitContext, candidates: Sequence[tuple[str, str, Solution]], kinds: tuple[MotionType, ...],
             stillness_of: dict[str, float]) -> list[tuple[float, float, float, Solution]]:
     """(ranking score, flow agreement, hinge stillness, solution) of the candidates of the types ``kinds`` that move
@@ -872,13 +925,15 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                         articulation: ArticulationConfig | None = None,
                         min_moving_pairs: int | None = None,
                         axes_at: AxesAt | None = None, snap_slides: bool = True,
-                        hands_at: HandsAt | None = None) -> FlowTrackFit:
+                        hands_at: HandsAt | None = None, plane_seen: bool = True) -> FlowTrackFit:
     """Explain a track by the flow of its pixels and its masks (see the module docstring); ``min_moving_pairs``
     overrides ``config.min_moving_pairs``; ``axes_at``: the room's axes (camera frame) at an analysed frame, or
     None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``); ``snap_slides``
     False: a translation keeps its own direction (a motion region's slide is mostly an arm, a tool or parallax,
     to which the room's axes say nothing); ``hands_at``: the hands in view at an analysed frame (the reported
-    hinge lies far from the hands that move the part; ``FlowTrackConfig.hand_lever_min``)."""
+    hinge lies far from the hands that move the part; ``FlowTrackConfig.hand_lever_min``); ``plane_seen`` False:
+    the track's plane is borrowed, not detected (a motion region's), and a slide across the view on it is also
+    tried as a turn about a hinge beyond it (``FlowTrackConfig.across_slide_deg``)."""
     cfg = config or FlowTrackConfig()
     min_moving_pairs = cfg.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
     acfg = articulation or ArticulationConfig()
@@ -907,17 +962,31 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     kinds = _kinds_from_gradient(gradient, cfg)
     room = None if axes_at is None else axes_at(ref_pos)
     context = _FitContext(obs, samples, result, ref_pos, plane, outline, outline_m, centroid, radius, camera, cfg,
-                          acfg, room)
+                          acfg, room, plane_seen=plane_seen)
     detected = solve_track(obs, camera, acfg)
     from_detector = [] if detected is None else [("detector axis", "mask values", _smoothed(
         detected.hypothesis, detected.fit.values, obs, camera, acfg.smoothing_window))]
     stillness_of: dict[str, float] = {}
     scored = _scored(context, _candidates(context, kinds) + from_detector, kinds, stillness_of)
+    tried_rotations = "rotation" in kinds
     if kinds == ("translation",) and scored and _vertical(max(scored, key=lambda item: item[0])[3], context):
         # the flow moves alike all over the part, but along the vertical: a horizontal hinge beyond it
         # (an oven door's fast-moving share, a lid) explains that as well, and parts seldom slide vertically
         _LOG.debug("track %d: the best translation is vertical; rotations are tried too", obs.track.track_id)
         scored += _scored(context, _candidates(context, ("rotation",)) + from_detector, ("rotation",), stillness_of)
+        tried_rotations = True
+    if not plane_seen and _slides_across(scored, context):
+        # on a borrowed plane facing the camera, a flow running alike across the view is a slide there, and as well
+        # the fast-moving share of a door turning about a hinge beyond it, on a plane turned away from the camera
+        _LOG.debug("track %d: its slide runs across the view on a borrowed plane; translations rank %.0f %% lower, "
+                   "and rotations about hinges beyond it are tried", obs.track.track_id,
+                   100 * cfg.across_slide_penalty)
+        scored = [(total * (1.0 - cfg.across_slide_penalty) if sol.hypothesis.kind == "translation" else total,
+                   agree, still, sol) for total, agree, still, sol in scored]
+        extra = _beyond_candidates(context)
+        if not tried_rotations:
+            extra += _candidates(context, ("rotation",))
+        scored += _scored(context, extra, ("rotation",), stillness_of)
     if not scored:
         return FlowTrackFit(result, None, "static: no candidate moves the part")
     scored.sort(key=lambda item: -item[0])

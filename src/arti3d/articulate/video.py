@@ -197,7 +197,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
              flow: PairSource | None, method: ArticulationMethod,
              min_moving_pairs: int | None = None, continue_lost: bool = True,
              axes_at: AxesAt | None = None, snap_slides: bool = True,
-             hands_at: HandsAt | None = None) -> Articulation | None:
+             hands_at: HandsAt | None = None, plane_seen: bool = True) -> Articulation | None:
     """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks;
     ``continue_lost``: a flow articulation whose motion reaches an end of its track is continued where the track's
     detections stop (``flow_track.continue_by_flow``; a motion track ends where its region stops moving)."""
@@ -208,7 +208,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     runs: tuple[tuple[int, int], ...] = ()
     if flow is not None:
         fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
-                                  snap_slides, hands_at)
+                                  snap_slides, hands_at, plane_seen)
         sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
         runs = fit.other_stretches
         if sol is None:
@@ -376,7 +376,7 @@ def _motion_articulations(records: Sequence[Sequence[FrameDetection]], span_fram
     for track in motion_tracks:
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
                        cfg.motion_tracks.min_moving_pairs, continue_lost=False, axes_at=axes_at,
-                       snap_slides=False, hands_at=hands_at)
+                       snap_slides=False, hands_at=hands_at, plane_seen=False)
         if art is not None:
             box = _part_box(art, track, records, positions)
             if hands_at is not None and _far_from_hands(art, box, hands_at, positions, camera, cfg.motion_tracks):
