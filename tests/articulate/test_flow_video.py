@@ -158,9 +158,16 @@ def test_a_door_the_detector_loses_while_it_turns_is_followed_by_its_flow(small_
     # detection's 29.0 deg held; the part boxes there follow it too
     assert np.max(np.abs(np.asarray(art.angle_deg[N - 8:]) - truth[N - 8:])) < 4.0
     assert art.part_boxes_px is not None and all(b is not None for b in art.part_boxes_px)
+    # without the continuation the door's moving region still carries it on: its slide across the view is a turn
+    # about a hinge beyond it (FlowTrackConfig.across_slide_deg), the same part's successive fragment, and the
+    # detector's articulation is reported over its frames too (to frame 27; one_per_part)
     off = dataclasses.replace(ArticulationConfig(), flow=dataclasses.replace(ArticulationConfig().flow,
                                                                            continue_frames=0))
-    held = max(articulate_video(lost, small_camera, off, timestamps_s=TIMES, flow=flow).articulations,
+    (carried,) = articulate_video(lost, small_camera, off, timestamps_s=TIMES, flow=flow).articulations
+    assert carried.source == "detector" and carried.frames[-1] >= N - 4
+    # with neither, the articulation ends with the detections
+    alone = dataclasses.replace(off, flow=dataclasses.replace(off.flow, across_slide_deg=0.0))
+    held = max(articulate_video(lost, small_camera, alone, timestamps_s=TIMES, flow=flow).articulations,
                key=lambda a: a.confidence)
     assert held.frames == tuple(range(N - 8))
 

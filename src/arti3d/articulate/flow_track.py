@@ -738,15 +738,19 @@ def _beyond_candidates(c: _FitContext) -> list[tuple[str, str, Solution]]:
         points, dirs, normals, tilts = hinges_beyond(c.plane, c.centroid, c.radius, [d], cfg.beyond_reach,
                                                      cfg.beyond_steps, [math.radians(t) for t in cfg.beyond_tilts_deg],
                                                      rays)
-        if not len(points):
-            continue
-        best = best_hinge(points, dirs, normals, c.samples, ref_pos, camera, cfg.fit)
+        best = best_hinge(points, dirs, normals, c.samples, ref_pos, camera, cfg.fit) if len(points) else None
         if best is None:
+            _LOG.debug("track %d: no %s hinge beyond it (%d on planes it is not edge-on to)", obs.track.track_id,
+                       name, len(points))
             continue
         turned = Plane.from_normal_offset(normals[best], float(normals[best] @ points[best]))
         outline_m = _outline_on(turned, c.outline, camera)
         model = model_for_axis("rotation", points[best], dirs[best], c.samples, turned, ref_pos, camera, first, count,
                                cfg.fit)
+        _LOG.debug("track %d: %s hinge beyond it, %.2f radii from its centroid, plane turned %+.0f deg: %s",
+                   obs.track.track_id, name, float(np.linalg.norm(points[best] - c.centroid)) / max(c.radius, 1e-9),
+                   math.degrees(tilts[best]), "no fit" if model is None or outline_m is None
+                   else f"explains {model.explained:.3f}")
         if outline_m is None or model is None:
             continue
         hyp = _hypothesis(model, ref_pos, turned, c.outline, outline_m, c.radius, camera)
