@@ -450,6 +450,14 @@ def test_a_panel_sliding_across_the_view_stays_a_slide_on_a_borrowed_plane(small
     assert abs(float(np.asarray(art.axis.direction)[0])) > math.cos(math.radians(5.0))
 
 
+@pytest.mark.parametrize(("field", "value"), [("across_slide_deg", 90.0), ("across_slide_penalty", 1.0),
+                                              ("beyond_tilts_deg", (90.0,)), ("beyond_reach", 0.0),
+                                              ("beyond_steps", 0)])
+def test_flow_track_config_refuses_bad_settings_of_the_hinges_beyond(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=field):
+        dataclasses.replace(ArticulationConfig().flow, **{field: value})
+
+
 def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
     flow = ArticulationConfig().flow
     with pytest.raises(ValueError, match="vertical_slide_deg"):
@@ -458,14 +466,6 @@ def test_flow_track_config_refuses_bad_vertical_slide_settings() -> None:
         dataclasses.replace(flow, vertical_slide_penalty=1.0)
     with pytest.raises(ValueError, match="view_turns_deg"):
         dataclasses.replace(flow, view_turns_deg=(0.0,))
-    with pytest.raises(ValueError, match="across_slide_deg"):
-        dataclasses.replace(flow, across_slide_deg=90.0)
-    with pytest.raises(ValueError, match="across_slide_penalty"):
-        dataclasses.replace(flow, across_slide_penalty=1.0)
-    with pytest.raises(ValueError, match="beyond_tilts_deg"):
-        dataclasses.replace(flow, beyond_tilts_deg=(90.0,))
-    with pytest.raises(ValueError, match="beyond_reach"):
-        dataclasses.replace(flow, beyond_reach=0.0)
     with pytest.raises(ValueError, match="upright_snap_deg"):
         dataclasses.replace(flow, upright_snap_deg=-1.0)
     with pytest.raises(ValueError, match="upright_tolerance"):
