@@ -22,7 +22,7 @@ def test_hinges_lie_in_the_plane_beyond_the_part_with_the_plane_turned_about_the
     plane, centroid, rays = _facing()
     up = np.array([0.0, 1.0, 0.0])
     tilts = [math.radians(t) for t in (-60.0, 0.0, 30.0)]
-    points, dirs, normals, turned = hinges_beyond(plane, centroid, 0.3, [up], 2.0, 5, tilts, rays)
+    points, dirs, normals, turned = hinges_beyond(plane, centroid, 0.3, up, 2.0, 5, tilts, rays)
     assert points.shape == dirs.shape == normals.shape == (15, 3) and turned.shape == (15,)
     # each hinge lies in the given plane, along the given direction, at the offsets -2 .. 2 radii across it
     np.testing.assert_allclose(points @ plane.n, plane.offset_m, atol=1e-12)
@@ -42,10 +42,10 @@ def test_a_plane_turned_edge_on_or_behind_the_camera_is_left_out() -> None:
     up = np.array([0.0, 1.0, 0.0])
     # turned by 85 deg the plane nearly holds the camera's rays to the region: edge-on
     edge_on = math.radians(90.0 - EDGE_ON_DEG / 2)
-    points, *_ = hinges_beyond(plane, centroid, 0.3, [up], 1.0, 3, [edge_on], rays)
+    points, *_ = hinges_beyond(plane, centroid, 0.3, up, 1.0, 3, [edge_on], rays)
     assert points.shape == (0, 3)
     # turned by 60 deg about a hinge 6 m to the side, the plane passes behind the camera for the region's rays
-    points, _, normals, _ = hinges_beyond(plane, centroid, 0.3, [up], 20.0, 3, [math.radians(60.0)], rays)
+    points, _, normals, _ = hinges_beyond(plane, centroid, 0.3, up, 20.0, 3, [math.radians(60.0)], rays)
     assert points.shape[0] < 3
     for p, n in zip(points, normals, strict=True):
         depths = (n @ p) / (rays @ n)
@@ -57,7 +57,7 @@ def test_the_hinges_of_a_level_direction_spread_along_the_cameras_y_axis() -> No
     plane, centroid, _ = _facing()
     rays = camera.rays(np.array([[150.0, 110.0], [170.0, 110.0], [170.0, 130.0], [150.0, 130.0]]))
     level = np.array([1.0, 0.0, 0.0])
-    points, dirs, _, _ = hinges_beyond(plane, centroid, 0.3, [level], 1.0, 3, [0.0], rays)
+    points, dirs, _, _ = hinges_beyond(plane, centroid, 0.3, level, 1.0, 3, [0.0], rays)
     np.testing.assert_allclose(points[:, 1], [-0.3, 0.0, 0.3], atol=1e-12)
     np.testing.assert_allclose(points[:, 0], 0.0, atol=1e-12)
     np.testing.assert_allclose(dirs, np.broadcast_to(level, dirs.shape))

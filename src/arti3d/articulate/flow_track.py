@@ -62,7 +62,7 @@ from arti3d.articulate.motion_fit import FitSummary, linear_fit
 from arti3d.articulate.observations import TrackObservations, with_span
 from arti3d.articulate.search import FrameFit, moved_outlines, project_outlines
 from arti3d.articulate.solve import Solution, fit_hypothesis, neighbourhood_normal, solve_track
-from arti3d.articulate.turned_hinges import hinges_beyond
+from arti3d.articulate.turned_hinges import EDGE_ON_DEG, hinges_beyond
 from arti3d.geometry.axis3d import Axis3D, lift_axis_to_plane
 from arti3d.geometry.camera import Camera
 from arti3d.geometry.masks import polygon_to_mask
@@ -439,7 +439,7 @@ def _outline_on(plane: Plane, outline: NDArray[np.float64], camera: Camera) -> N
         return None
     rays = camera.rays(outline)
     rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
-    if float(np.min(np.abs(rays @ plane.n))) < math.sin(math.radians(10.0)):
+    if float(np.min(np.abs(rays @ plane.n))) < math.sin(math.radians(EDGE_ON_DEG)):
         return None
     outline_m = lift_pixels_to_plane(outline, plane, camera)
     if not np.all(np.isfinite(outline_m)) or float(np.min(outline_m[:, 2])) <= 1e-3:
@@ -693,6 +693,11 @@ def _held_rotations(c: _FitContext, rotations: list[tuple[float, float, float, S
     return held or rotations
 
 
+def _up(c: _FitContext) -> NDArray[np.float64]:
+    """The room's up direction where known, else the camera's y axis (camera frame)."""
+    return np.array([0.0, 1.0, 0.0]) if c.room is None else np.asarray(c.room.up, dtype=np.float64)
+
+
 def _vertical(sol: Solution, c: _FitContext) -> bool:
     """Whether a candidate is a translation along the vertical (within ``FlowTrackConfig.vertical_slide_deg`` of
     the room's up direction where known, else of the camera's y axis)."""
@@ -700,24 +705,29 @@ def _vertical(sol: Solution, c: _FitContext) -> bool:
     if hyp.kind != "translation" or cfg.vertical_slide_deg <= 0:
         return False
     d = np.asarray(hyp.axis.d, dtype=np.float64)
-    up = np.array([0.0, 1.0, 0.0]) if c.room is None else c.room.up
+    up = _up(c)
     off_vertical = math.acos(min(1.0, abs(float(d @ up)) / max(float(np.linalg.norm(d)), 1e-12)))
     return off_vertical < math.radians(cfg.vertical_slide_deg)
 
 
-def _slides_across(scored: Sequence[tuple[float, float, float, Solution]], c: _FitContext) -> bool:
-    """Whether the best of the ``scored`` candidates is a translation reported (``_preferred_slide``) within
-    ``FlowTrackConfig.across_slide_deg`` of the part's plane: a slide across the view."""
-    cfg = c.cfg
-    if not scored or cfg.across_slide_deg <= 0:
-        return False
+def _reported_slide(scored: Sequence[tuple[float, float, float, Solution]], c: _FitContext
+                    ) -> tuple[Solution, Solution] | None:
+    """(the best of the ``scored`` candidates, the slide reported for it: ``_preferred_slide``) where that best
+    is a translation; else None."""
+    if not scored:
+        return None
     best = max(scored, key=lambda item: item[0])[3]
     if best.hypothesis.kind != "translation":
-        return False
-    slide = _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"], c)
+        return None
+    return best, _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"], c)
+
+
+def _across(slide: Solution, c: _FitContext) -> bool:
+    """Whether the translation ``slide`` runs within ``FlowTrackConfig.across_slide_deg`` of the part's plane: a
+    slide across the view."""
     d = np.asarray(slide.hypothesis.axis.d, dtype=np.float64)
     out_of_plane = abs(float(d @ c.plane.n)) / max(float(np.linalg.norm(d)), 1e-12)
-    return out_of_plane < math.sin(math.radians(cfg.across_slide_deg))
+    return out_of_plane < math.sin(math.radians(c.cfg.across_slide_deg))
 
 
 def _beyond_candidates(c: _FitContext) -> list[tuple[str, str, Solution]]:
@@ -726,18 +736,18 @@ def _beyond_candidates(c: _FitContext) -> list[tuple[str, str, Solution]]:
     offsets up to ``FlowTrackConfig.beyond_reach`` of the part's radius on either side, each on the plane turned
     about it by each of ``beyond_tilts_deg``, the one per direction whose turn explains the most flow, refitted."""
     obs, cfg, camera, n = c.obs, c.cfg, c.camera, c.plane.n
-    up = np.array([0.0, 1.0, 0.0]) if c.room is None else np.asarray(c.room.up, dtype=np.float64)
+    up = _up(c)
     upright = up - float(up @ n) * n
     if float(np.linalg.norm(upright)) < 1e-6:
         return []
     upright /= np.linalg.norm(upright)
     first, count, ref_pos = int(obs.span_positions[0]), obs.span_positions.size, c.reference_position
     rays = camera.rays(c.outline)
+    tilts_rad = [math.radians(t) for t in cfg.beyond_tilts_deg]
     candidates: list[tuple[str, str, Solution]] = []
     for name, d in (("upright", upright), ("level", np.cross(n, upright))):
-        points, dirs, normals, tilts = hinges_beyond(c.plane, c.centroid, c.radius, [d], cfg.beyond_reach,
-                                                     cfg.beyond_steps, [math.radians(t) for t in cfg.beyond_tilts_deg],
-                                                     rays)
+        points, dirs, normals, tilts = hinges_beyond(c.plane, c.centroid, c.radius, d, cfg.beyond_reach,
+                                                     cfg.beyond_steps, tilts_rad, rays)
         best = best_hinge(points, dirs, normals, c.samples, ref_pos, camera, cfg.fit) if len(points) else None
         if best is None:
             _LOG.debug("track %d: no %s hinge beyond it (%d on planes it is not edge-on to)", obs.track.track_id,
@@ -979,7 +989,9 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
         _LOG.debug("track %d: the best translation is vertical; rotations are tried too", obs.track.track_id)
         scored += _scored(context, _candidates(context, ("rotation",)) + from_detector, ("rotation",), stillness_of)
         tried_rotations = True
-    if not plane_seen and _slides_across(scored, context):
+    # (the best translation, the slide reported for it), once: the type decided below reports the same
+    reported = _reported_slide(scored, context) if not plane_seen and cfg.across_slide_deg > 0 else None
+    if reported is not None and _across(reported[1], context):
         # on a borrowed plane facing the camera, a flow running alike across the view is a slide there, and as well
         # the fast-moving share of a door turning about a hinge beyond it, on a plane turned away from the camera
         _LOG.debug("track %d: its slide runs across the view on a borrowed plane; translations rank %.0f %% lower, "
@@ -1003,8 +1015,8 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
     confidence = float(np.clip(agree * (0.5 + 0.5 * lead) * evidence, 0.0, 1.0))
     stillness = None
     if best.hypothesis.kind == "translation" and cfg.slide_share < 1.0:
-        best = _preferred_slide(best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"],
-                                context)
+        best = reported[1] if reported is not None and reported[0] is best else _preferred_slide(
+            best, [item[1] for item in scored if item[3].hypothesis.kind == "translation"], context)
     if best.hypothesis.kind == "rotation":
         # the type (and the confidence in it) is decided; the hinge reported is the rotation whose axis line is
         # also the stillest, and far from the hands that turn the part

@@ -25,37 +25,31 @@ from arti3d.geometry.plane import Plane
 EDGE_ON_DEG = 10.0
 
 
-def hinges_beyond(plane: Plane, centroid_m: NDArray[np.float64], radius_m: float,
-                  directions: Sequence[NDArray[np.float64]], reach: float, steps: int,
-                  tilts_rad: Sequence[float], rays: NDArray[np.float64]
+def hinges_beyond(plane: Plane, centroid_m: NDArray[np.float64], radius_m: float, direction: NDArray[np.float64],
+                  reach: float, steps: int, tilts_rad: Sequence[float], rays: NDArray[np.float64]
                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """(points, directions, normals, tilts): every hinge of the given unit ``directions`` (each in ``plane``)
-    through ``centroid_m + s * (n x d)`` for ``steps`` offsets s from ``-reach`` to ``+reach`` times ``radius_m``,
-    with the plane turned about it by each of ``tilts_rad`` (0: the plane itself), as (C, 3), (C, 3), (C, 3) and
-    (C,) arrays. Only the hinges whose turned plane every ray of ``rays`` (K, 3; the part's outline) meets in
-    front of the camera at more than ``EDGE_ON_DEG`` are kept."""
+    """(points, directions, normals, tilts): every hinge of the unit ``direction`` (in ``plane``) through
+    ``centroid_m + s * (n x d)`` for ``steps`` offsets s from ``-reach`` to ``+reach`` times ``radius_m``, with the
+    plane turned about it by each of ``tilts_rad`` (0: the plane itself), as (C, 3), (C, 3), (C, 3) and (C,)
+    arrays. Only the hinges whose turned plane every ray of ``rays`` (K, 3; the part's outline) meets in front of
+    the camera at more than ``EDGE_ON_DEG`` are kept."""
     n = np.asarray(plane.n, dtype=np.float64)
-    centroid = np.asarray(centroid_m, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
     unit_rays = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     offsets = np.linspace(-reach, reach, steps) * radius_m
-    points, dirs, normals, tilts = [], [], [], []
-    for d in directions:
-        d = np.asarray(d, dtype=np.float64)
-        across = np.cross(n, d)
-        turned = rotation_matrices(d, list(tilts_rad)) @ n  # (T, 3)
-        p = centroid[None] + offsets[:, None] * across[None]  # (S, 3)
-        for k, normal in enumerate(turned):
-            offset = p @ normal  # (S,): n' . x = offset on the turned plane through each hinge
-            cos = unit_rays @ normal  # (K,)
-            if float(np.min(np.abs(cos))) < math.sin(math.radians(EDGE_ON_DEG)) or np.ptp(np.sign(cos)) > 0:
-                continue  # edge-on, or the outline straddles the plane's horizon
-            ahead = offset * float(np.sign(cos[0])) > 1e-3  # the rays meet the plane in front of the camera
-            count = int(np.count_nonzero(ahead))
-            points.append(p[ahead])
-            dirs.append(np.broadcast_to(d, (count, 3)))
-            normals.append(np.broadcast_to(normal * float(np.sign(cos[0])), (count, 3)))
-            tilts.append(np.full(count, float(tilts_rad[k])))
+    p = np.asarray(centroid_m, dtype=np.float64)[None] + offsets[:, None] * np.cross(n, d)[None]  # (S, 3)
+    points, normals, tilts = [], [], []
+    for tilt, normal in zip(tilts_rad, rotation_matrices(d, list(tilts_rad)) @ n, strict=True):
+        cos = unit_rays @ normal  # (K,)
+        if float(np.min(np.abs(cos))) < math.sin(math.radians(EDGE_ON_DEG)) or np.ptp(np.sign(cos)) > 0:
+            continue  # edge-on, or the outline straddles the plane's horizon
+        facing = normal * float(np.sign(cos[0]))  # oriented so that n' . x = offset > 0 ahead of the camera
+        ahead = p @ facing > 1e-3  # the hinge's turned plane lies in front of the camera
+        points.append(p[ahead])
+        normals.append(np.broadcast_to(facing, (int(np.count_nonzero(ahead)), 3)))
+        tilts.append(np.full(int(np.count_nonzero(ahead)), float(tilt)))
     if not points:
         empty = np.zeros((0, 3))
         return empty, empty, empty, np.zeros(0)
-    return (np.concatenate(points), np.concatenate(dirs), np.concatenate(normals), np.concatenate(tilts))
+    stacked = np.concatenate(points)
+    return stacked, np.broadcast_to(d, stacked.shape).copy(), np.concatenate(normals), np.concatenate(tilts)
