@@ -18,6 +18,7 @@ from arti3d.articulate.flow_track import HandsAt
 from arti3d.articulate.video import (
     FragmentRule,
     _contradicted,
+    _outweighed,
     held_strokes,
     moving_window,
     one_per_part,
@@ -646,6 +647,24 @@ def test_a_detector_fit_that_misses_its_own_masks_contradicts_nothing() -> None:
     assert _contradicted(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5) == []
     assert _contradicted(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.25) == [poor]
     assert _contradicted(motion, SAME_PART, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5) == [detector]
+
+
+@pytest.mark.parametrize(("motion_kind", "moving", "box", "replaced"), [
+    ("translation", (5, 19), SAME_PART, True),  # the part moves as its pixels say: the poor fit goes
+    ("rotation", (5, 19), SAME_PART, False),  # the same type: one_per_part decides
+    ("translation", (13, 19), SAME_PART, False),  # after the detector's part stopped moving
+    ("translation", (5, 19), ELSEWHERE, False),  # another part
+], ids=["other-type", "same-type", "later", "elsewhere"])
+def test_a_motion_region_replaces_a_detector_fit_of_its_part_that_misses_its_masks(
+        motion_kind: str, moving: tuple[int, int], box: tuple[float, float, float, float], replaced: bool) -> None:
+    detector = _articulation(0, 0.4, (0, 12))
+    poor = dataclasses.replace(detector, iou=tuple(0.3 if f <= 12 else 0.9 for f in detector.frames))
+    motion = _translation(5, moving) if motion_kind == "translation" else _articulation(5, 0.5, moving)
+    assert _outweighed(motion, box, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5) == ([poor] if replaced else [])
+    # a fit of its part (IoU 0.9 everywhere) vetoes the region instead (_contradicted), and is never replaced
+    assert _outweighed(motion, box, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5) == []
+    # iou_min 0 replaces none
+    assert _outweighed(motion, box, [poor], {0: PART}, overlap_min=0.3, iou_min=0.0) == []
 
 
 def test_window_iou_skips_frames_without_a_detection_and_falls_back_to_all() -> None:

@@ -100,8 +100,10 @@ class MotionTrackConfig:
             window at a mean IoU of at least this (``articulate.video.window_iou``; the paper's inlier IoU, 0.5):
             a fit whose modelled part misses the detected one (rbo_ikeasmall01's drawer front, fitted as a turning
             panel at IoU 0.22 on bf16 detections) does not outweigh a region whose pixels slide. Every detector
-            articulation that vetoes a motion region on the real dev set explains its masks at 0.66 or more. 0
-            turns the test off.
+            articulation that vetoes a motion region on the real dev set explains its masks at 0.66 or more. A
+            detector articulation under it that the region would contradict is replaced by the region's
+            (``articulate.video._outweighed``: one part moves one way at a time, and such a fit does not describe
+            it). 0 turns the test off.
     """
 
     enabled: bool = True

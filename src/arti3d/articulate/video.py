@@ -13,7 +13,8 @@ that moves at the same time as a more confident articulation of another part is 
 boxes hidden (``ArticulationConfig.hide_stronger_parts``: flow bleeds across a moving outline). Then moving regions
 the detector missed become motion tracks (``motion_tracks.py``), explained the same way (``source="motion"``,
 confidence x ``MotionTrackConfig.confidence_factor``). A motion articulation that contradicts a detector track's
-articulation (the other type, at the same time, over the same part) is dropped. Finally ``one_per_part`` keeps one
+articulation (the other type, at the same time, over the same part) is dropped, unless that articulation's modelled
+masks miss its detected ones: then it is the detector's that goes. Finally ``one_per_part`` keeps one
 articulation per moving part.
 """
 
@@ -443,6 +444,25 @@ def _reference_outline(art: Articulation, track: Track, records: Sequence[Sequen
     return None if simple is None else tuple((float(u), float(v)) for u, v in simple)
 
 
+def _same_part_other_type(art: Articulation, box: tuple[float, float, float, float] | None,
+                          found: Sequence[Articulation], boxes: dict[int, tuple[float, float, float, float] | None],
+                          overlap_min: float) -> list[Articulation]:
+    """The detector tracks' articulations of the other type than a motion track's that move at the same time over
+    the same part: their moving windows overlap and the motion region's box lies at least ``overlap_min`` inside
+    the part's box (or either box is unknown)."""
+    out = []
+    for other in found:
+        if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
+            continue
+        ob = boxes.get(other.track_id)
+        if box is not None and ob is not None and (share := inside_share(box, ob)) < overlap_min:
+            _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
+                       np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
+            continue
+        out.append(other)
+    return out
+
+
 def _contradicted(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
                   boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float,
                   iou_min: float = 0.0) -> list[Articulation]:
@@ -453,23 +473,29 @@ def _contradicted(art: Articulation, box: tuple[float, float, float, float] | No
     it can look like a translation: the detector's track holds the whole part and decides (``articulate_video``
     drops the motion track's articulation) -- but only where its articulation is a fit of that part: one whose
     modelled masks miss the detected ones (a drawer's front fitted as a turning panel) is no witness against the
-    pixels' motion. Comparing the two confidences instead was tried (session 15): it let a steadily opening door's
-    moving region, a confident slide, replace the door's rotation (itaco_cabinet_door2)."""
+    pixels' motion (:func:`_outweighed`). Comparing the two confidences instead was tried (session 15): it let a
+    steadily opening door's moving region, a confident slide, replace the door's rotation (itaco_cabinet_door2)."""
     out = []
-    for other in found:
-        if other.kind == art.kind or not _windows_overlap(art.moving_frames, other.moving_frames):
-            continue
+    for other in _same_part_other_type(art, box, found, boxes, overlap_min):
         if (explained := window_iou(other)) < iou_min:
             _LOG.debug("motion track %d: track %d's %s explains its masks at IoU %.2f < %.2f over its moving window; "
                        "no contradiction", art.track_id, other.track_id, other.kind, explained, iou_min)
             continue
-        ob = boxes.get(other.track_id)
-        if box is not None and ob is not None and (share := inside_share(box, ob)) < overlap_min:
-            _LOG.debug("motion track %d (box %s) lies %.2f inside track %d's box %s", art.track_id,
-                       np.round(box).tolist(), share, other.track_id, np.round(ob).tolist())
-            continue
         out.append(other)
     return out
+
+
+def _outweighed(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
+                boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float,
+                iou_min: float) -> list[Articulation]:
+    """The detector tracks' articulations that a motion track's articulation replaces: the same part moving at the
+    same time in the other type (as :func:`_contradicted`), fitted so that their modelled masks miss the detected
+    ones (:func:`window_iou` under ``iou_min``). Such a fit is no witness of the part's motion, and one part moves
+    in one way at a time: the region's pixels tell it (the mirrored a3d_teaser_microwave: the shut door's track,
+    continued back by its flow, is a slide at IoU 0.46 while the door's moving region turns about its hinge).
+    ``iou_min`` 0 replaces none."""
+    return [other for other in _same_part_other_type(art, box, found, boxes, overlap_min)
+            if window_iou(other) < iou_min]
 
 
 def window_iou(art: Articulation) -> float:
@@ -796,6 +822,14 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
                            art.kind, art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})"
                                                                for a in against))
                 continue
+            weak = _outweighed(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap,
+                               cfg.motion_tracks.contradiction_iou_min)
+            if weak:
+                _LOG.debug("motion track %d: its %s (%.3f) replaces track %s's articulation", art.track_id, art.kind,
+                           art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})" for a in weak))
+                gone = {a.track_id for a in weak}
+                articulations = [a for a in articulations if a.track_id not in gone]
+                found = [a for a in found if a.track_id not in gone]
             articulations.append(art)
             boxes[art.track_id] = box
         times = None if timestamps_s is None else {int(f): float(timestamps_s[p]) for p, f in enumerate(span_frames)}
