@@ -815,15 +815,15 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         found = list(articulations)
         for art, box in _motion_articulations(records, span_frames, camera, cfg, occluders, timestamps_s, flow,
                                               first_id, axes_at, hands_at):
-            against = _contradicted(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap,
-                                    cfg.motion_tracks.contradiction_iou_min)
+            overlap = cfg.motion_tracks.contradiction_overlap
+            same = _same_part_other_type(art, box, found, boxes, overlap)  # judged once, then split by fit
+            against = _contradicted(art, box, same, boxes, overlap, cfg.motion_tracks.contradiction_iou_min)
             if against:
                 _LOG.debug("motion track %d: %s (%.3f) contradicts track %s's articulation; dropped", art.track_id,
                            art.kind, art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})"
                                                                for a in against))
                 continue
-            weak = _outweighed(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap,
-                               cfg.motion_tracks.contradiction_iou_min)
+            weak = _outweighed(art, box, same, boxes, overlap, cfg.motion_tracks.contradiction_iou_min)
             if weak:
                 _LOG.debug("motion track %d: its %s (%.3f) replaces track %s's articulation", art.track_id, art.kind,
                            art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})" for a in weak))
