@@ -15,9 +15,11 @@ from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
 from arti3d.articulate.flow_track import HandsAt
+from arti3d.articulate.motion_tracks import motion_detections
 from arti3d.articulate.video import (
     FragmentRule,
     _contradicted,
+    _motion_articulations,
     _outweighed,
     held_strokes,
     moving_window,
@@ -449,6 +451,42 @@ def test_a_panel_sliding_across_the_view_stays_a_slide_on_a_borrowed_plane(small
     (art,) = articulate_video(none, small_camera, ArticulationConfig(), timestamps_s=TIMES, flow=flow).articulations
     assert art.kind == "translation" and art.source == "motion"
     assert abs(float(np.asarray(art.axis.direction)[0])) > math.cos(math.radians(5.0))
+
+
+def _slow_fast_slow_slide(camera: Camera, slow_px: float, fast_px: float, fast: range) -> NDArray[np.float64]:
+    """(N, 3) offsets of the door sliding sideways in depth 2.2 m: ``fast_px`` image pixels a frame over the
+    frames in ``fast``, ``slow_px`` over the others."""
+    metres_per_px = HINGE_POINT[2] / camera.fx
+    steps = np.array([fast_px if k in fast else slow_px for k in range(1, N)]) * metres_per_px
+    offsets = np.zeros((N, 3))
+    offsets[1:, 0] = np.cumsum(steps)
+    return offsets
+
+
+def test_a_moving_region_is_followed_by_its_flow_beyond_its_own_frames_once_accepted(small_camera: Camera) -> None:
+    # undetected, the door slides 1.1 px a frame, 4 px over frames 10-20, then 1.1 px again. Its moving region is
+    # kept over frames 9-21 only (as where a region's test, 1.5 px, misses the slow start and end), but the flow fit
+    # counts 1 px as motion: once the region's articulation is accepted there, its motion is followed beyond them
+    offsets = _slow_fast_slow_slide(small_camera, 1.1, 4.0, range(10, 21))
+    frames, detections = _clip(small_camera, 0.0, offsets_m=offsets)
+    flow = _video_flow(frames, detections)
+    none: list[list[FrameDetection]] = [[] for _ in range(N)]
+    cfg = dataclasses.replace(ArticulationConfig(), flow=dataclasses.replace(ArticulationConfig().flow,
+                                                                           min_stroke_frac=0.0))
+    span = np.arange(N, dtype=np.int64)
+    regions = motion_detections(flow, N, W, H, none, None, list(range(N)), cfg.motion_tracks)
+    held = [frame if 9 <= k <= 21 else [] for k, frame in enumerate(regions)]
+    assert all(held[k] for k in range(9, 22))
+    ((art, _),) = _motion_articulations(held, span, small_camera, cfg, None, TIMES, flow, 0)
+    assert art.kind == "translation" and art.moving_frames is not None
+    assert art.moving_frames[0] <= 6 and art.moving_frames[1] >= 24
+    # without the continuation its window is the region's
+    off = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, continue_frames=0))
+    ((alone, _),) = _motion_articulations(held, span, small_camera, off, None, TIMES, flow, 0)
+    assert alone.moving_frames is not None and 9 <= alone.moving_frames[0] and alone.moving_frames[1] <= 21
+    # a region too short to be accepted (it needs MotionTrackConfig.min_moving_pairs, 10) is not made one by it
+    short = [frame if 12 <= k <= 18 else [] for k, frame in enumerate(regions)]
+    assert _motion_articulations(short, span, small_camera, cfg, None, TIMES, flow, 0) == []
 
 
 @pytest.mark.parametrize(("field", "value"), [("across_slide_deg", 90.0), ("across_slide_penalty", 1.0),

@@ -194,7 +194,8 @@ class FlowTrackConfig:
         normal_window: analysed frames on each side whose detected normals give the reference normal.
         continue_frames: an accepted articulation is continued over at most this many analysed frames after (and
             before) its track while its part, where the articulation puts it at the track's last (first) frame,
-            keeps moving (``flow_track.continue_by_flow``); 0 turns it off.
+            keeps moving (``flow_track.continue_by_flow``); a motion region's articulation too, once accepted on the
+            region's own frames (``articulate.video._explain(judged_alone)``). 0 turns it off.
         slide_share: a part decided to translate is reported sliding within its plane (a sliding door or window:
             the best in-plane direction, ``translation_in_plane``) where that explains at least this share of the
             best translation candidate's flow agreement; only a free 3D direction that explains clearly more is

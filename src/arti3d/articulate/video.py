@@ -12,7 +12,8 @@ between its extreme fitted states sees its pixels move (``stroke_check.py``); a 
 that moves at the same time as a more confident articulation of another part is explained again with that part's
 boxes hidden (``ArticulationConfig.hide_stronger_parts``: flow bleeds across a moving outline). Then moving regions
 the detector missed become motion tracks (``motion_tracks.py``), explained the same way (``source="motion"``,
-confidence x ``MotionTrackConfig.confidence_factor``). A motion articulation that contradicts a detector track's
+confidence x ``MotionTrackConfig.confidence_factor``) and, once accepted on their own frames, continued by their
+flow like a detector track. A motion articulation that contradicts a detector track's
 articulation (the other type, at the same time, over the same part) is dropped, unless that articulation's modelled
 masks miss its detected ones: then it is the detector's that goes. Finally ``one_per_part`` keeps one
 articulation per moving part.
@@ -33,7 +34,14 @@ from numpy.typing import NDArray
 from arti3d.articulate.articulation import build_articulation, rest_values
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
-from arti3d.articulate.flow_track import AxesAt, HandsAt, continue_by_flow, flow_gap_positions, solve_track_by_flow
+from arti3d.articulate.flow_track import (
+    AxesAt,
+    FlowTrackFit,
+    HandsAt,
+    continue_by_flow,
+    flow_gap_positions,
+    solve_track_by_flow,
+)
 from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_confirmed, motion_detections
 from arti3d.articulate.observations import TrackObservations, observe_track, position_frame_indices
 from arti3d.articulate.solve import solve_track
@@ -198,23 +206,54 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
              flow: PairSource | None, method: ArticulationMethod,
              min_moving_pairs: int | None = None, continue_lost: bool = True,
              axes_at: AxesAt | None = None, snap_slides: bool = True,
-             hands_at: HandsAt | None = None, plane_seen: bool = True) -> Articulation | None:
+             hands_at: HandsAt | None = None, plane_seen: bool = True,
+             judged_alone: Callable[[Articulation], bool] | None = None) -> Articulation | None:
     """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks;
     ``continue_lost``: a flow articulation whose motion reaches an end of its track is continued where the track's
-    detections stop (``flow_track.continue_by_flow``; a motion track ends where its region stops moving)."""
-    obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
-    if obs is None:
+    detections stop (``flow_track.continue_by_flow``). ``judged_alone`` (motion tracks, with ``flow``): the
+    articulation is first built on the track's own frames, where it must also pass this test, and only then
+    continued so: a region's own test of motion is stricter than the flow fit's (``MotionTrackConfig.min_flow_px``,
+    ``noise_factor`` against ``FlowFitConfig``'s), so a part's slow start and end lie outside its region's frames,
+    but a motion seen only there is no part's. Should the continued one fail a check, the first is kept."""
+    first_obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
+    if first_obs is None:
         return None
-    stretch = stillness = room = None
-    runs: tuple[tuple[int, int], ...] = ()
+    fit = None
     if flow is not None:
-        fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
+        fit = solve_track_by_flow(first_obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
                                   snap_slides, hands_at, plane_seen)
-        sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
-        runs = fit.other_stretches
-        if sol is None:
+        if fit.solution is None:
             _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
             return None
+    if judged_alone is not None and flow is not None:
+        art = _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
+                        method, min_moving_pairs, first_obs, fit, False)
+        if art is None or not judged_alone(art):
+            return None
+        longer = _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s,
+                           flow, method, min_moving_pairs, first_obs, fit, True)
+        if longer is not None and longer.moving_frames != art.moving_frames:
+            _LOG.debug("track %d: accepted over %s, continued by its flow over %s", track.track_id, art.moving_frames,
+                       longer.moving_frames)
+        return art if longer is None else longer
+    return _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
+                     method, min_moving_pairs, first_obs, fit, continue_lost)
+
+
+def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], frame_positions: dict[int, int],
+              span_frames: NDArray[np.int64], camera: Camera, cfg: ArticulationConfig,
+              occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
+              flow: PairSource | None, method: ArticulationMethod, min_moving_pairs: int | None,
+              obs: TrackObservations, fit: FlowTrackFit | None, continue_lost: bool) -> Articulation | None:
+    """:func:`_explain` once the track is observed (``obs``) and its flow fitted (``fit``; None: explained by its
+    masks): the continuation, the moving window and the checks on it."""
+    stretch = stillness = room = None
+    runs: tuple[tuple[int, int], ...] = ()
+    if fit is not None and flow is not None:
+        if fit.solution is None:
+            return None
+        sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
+        runs = fit.other_stretches
         first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
         gap = flow_gap_positions(obs, cfg.flow)
         # the detector lost the part while it still moved: its motion reaches an end of the track
@@ -228,9 +267,10 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
             stretch = (int(obs.span_positions[0]) if at_start else stretch[0],
                        int(obs.span_positions[-1]) if at_end else stretch[1])
     else:
-        sol = solve_track(obs, camera, cfg)
-        if sol is None:
+        solved = solve_track(obs, camera, cfg)
+        if solved is None:
             return None
+        sol = solved
     art = build_articulation(obs, sol, camera, cfg, method=method)
     if stretch is not None:  # the part moves where its pixels move (flow) and its fitted state changes (values)
         frames = span_frames[list(stretch)]
@@ -375,13 +415,15 @@ def _motion_articulations(records: Sequence[Sequence[FrameDetection]], span_fram
     motion_tracks = [dataclasses.replace(t, track_id=first_id + k)
                      for k, t in enumerate(build_tracks(records, cfg.motion_tracker))]
     for track in motion_tracks:
+        def near_hands(art: Articulation, track: Track = track) -> bool:
+            box = _part_box(art, track, records, positions)
+            return hands_at is None or not _far_from_hands(art, box, hands_at, positions, camera, cfg.motion_tracks)
+
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
                        cfg.motion_tracks.min_moving_pairs, continue_lost=False, axes_at=axes_at,
-                       snap_slides=False, hands_at=hands_at, plane_seen=False)
+                       snap_slides=False, hands_at=hands_at, plane_seen=False, judged_alone=near_hands)
         if art is not None:
             box = _part_box(art, track, records, positions)
-            if hands_at is not None and _far_from_hands(art, box, hands_at, positions, camera, cfg.motion_tracks):
-                continue
             art = dataclasses.replace(art, source="motion",
                                       confidence=art.confidence * cfg.motion_tracks.confidence_factor,
                                       part_outline_px=_reference_outline(art, track, records, positions))
