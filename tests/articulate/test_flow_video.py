@@ -18,9 +18,8 @@ from arti3d.articulate.flow_track import HandsAt
 from arti3d.articulate.motion_tracks import motion_detections
 from arti3d.articulate.video import (
     FragmentRule,
-    _contradicted,
+    _judged,
     _motion_articulations,
-    _outweighed,
     held_strokes,
     moving_window,
     one_per_part,
@@ -672,7 +671,7 @@ def test_a_motion_region_inside_a_part_explained_otherwise_is_dropped(
         dropped: bool) -> None:
     detector = _articulation(0, 0.4, (0, 12))
     motion = _translation(5, moving) if motion_kind == "translation" else _articulation(5, 0.5, moving)
-    against = _contradicted(motion, box, [detector], {0: PART}, overlap_min=0.3)
+    against = _judged(motion, box, [detector], {0: PART}, overlap_min=0.3)[0]
     assert against == ([detector] if dropped else [])
 
 
@@ -682,9 +681,9 @@ def test_a_detector_fit_that_misses_its_own_masks_contradicts_nothing() -> None:
     poor = dataclasses.replace(detector, iou=tuple(0.3 if f <= 12 else 0.9 for f in detector.frames))
     motion = _translation(5, (5, 19))
     assert window_iou(poor) == pytest.approx(0.3)
-    assert _contradicted(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5) == []
-    assert _contradicted(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.25) == [poor]
-    assert _contradicted(motion, SAME_PART, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5) == [detector]
+    assert _judged(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5)[0] == []
+    assert _judged(motion, SAME_PART, [poor], {0: PART}, overlap_min=0.3, iou_min=0.25)[0] == [poor]
+    assert _judged(motion, SAME_PART, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5)[0] == [detector]
 
 
 @pytest.mark.parametrize(("motion_kind", "moving", "box", "replaced"), [
@@ -698,11 +697,11 @@ def test_a_motion_region_replaces_a_detector_fit_of_its_part_that_misses_its_mas
     detector = _articulation(0, 0.4, (0, 12))
     poor = dataclasses.replace(detector, iou=tuple(0.3 if f <= 12 else 0.9 for f in detector.frames))
     motion = _translation(5, moving) if motion_kind == "translation" else _articulation(5, 0.5, moving)
-    assert _outweighed(motion, box, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5) == ([poor] if replaced else [])
-    # a fit of its part (IoU 0.9 everywhere) vetoes the region instead (_contradicted), and is never replaced
-    assert _outweighed(motion, box, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5) == []
+    assert _judged(motion, box, [poor], {0: PART}, overlap_min=0.3, iou_min=0.5)[1] == ([poor] if replaced else [])
+    # a fit of its part (IoU 0.9 everywhere) vetoes the region instead (contradicted), and is never replaced
+    assert _judged(motion, box, [detector], {0: PART}, overlap_min=0.3, iou_min=0.5)[1] == []
     # iou_min 0 replaces none
-    assert _outweighed(motion, box, [poor], {0: PART}, overlap_min=0.3, iou_min=0.0) == []
+    assert _judged(motion, box, [poor], {0: PART}, overlap_min=0.3, iou_min=0.0)[1] == []
 
 
 def test_window_iou_skips_frames_without_a_detection_and_falls_back_to_all() -> None:

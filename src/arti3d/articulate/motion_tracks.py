@@ -102,7 +102,7 @@ class MotionTrackConfig:
             panel at IoU 0.22 on bf16 detections) does not outweigh a region whose pixels slide. Every detector
             articulation that vetoes a motion region on the real dev set explains its masks at 0.66 or more. A
             detector articulation under it that the region would contradict is replaced by the region's
-            (``articulate.video._outweighed``: one part moves one way at a time, and such a fit does not describe
+            (``articulate.video._judged``: one part moves one way at a time, and such a fit does not describe
             it). 0 turns the test off.
     """
 

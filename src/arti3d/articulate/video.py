@@ -44,7 +44,7 @@ from arti3d.articulate.flow_track import (
 )
 from arti3d.articulate.motion_tracks import MotionTrackConfig, motion_confirmed, motion_detections
 from arti3d.articulate.observations import TrackObservations, observe_track, position_frame_indices
-from arti3d.articulate.solve import solve_track
+from arti3d.articulate.solve import Solution, solve_track
 from arti3d.articulate.still_ends import still_ends
 from arti3d.articulate.stroke_check import observed_stroke
 from arti3d.errors import InputError
@@ -215,62 +215,75 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
     continued so: a region's own test of motion is stricter than the flow fit's (``MotionTrackConfig.min_flow_px``,
     ``noise_factor`` against ``FlowFitConfig``'s), so a part's slow start and end lie outside its region's frames,
     but a motion seen only there is no part's. Should the continued one fail a check, the first is kept."""
-    first_obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
-    if first_obs is None:
+    obs = observe_track(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s)
+    if obs is None:
         return None
-    fit = None
-    if flow is not None:
-        fit = solve_track_by_flow(first_obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at,
-                                  snap_slides, hands_at, plane_seen)
-        if fit.solution is None:
-            _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
-            return None
-    if judged_alone is not None and flow is not None:
-        art = _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
-                        method, min_moving_pairs, first_obs, fit, False)
-        if art is None or not judged_alone(art):
-            return None
-        longer = _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s,
-                           flow, method, min_moving_pairs, first_obs, fit, True)
-        if longer is not None and longer.moving_frames != art.moving_frames:
-            _LOG.debug("track %d: accepted over %s, continued by its flow over %s", track.track_id, art.moving_frames,
-                       longer.moving_frames)
-        return art if longer is None else longer
-    return _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
-                     method, min_moving_pairs, first_obs, fit, continue_lost)
+    if flow is None:
+        solved = solve_track(obs, camera, cfg)
+        return None if solved is None else _finished(track, detections, frame_positions, span_frames, camera, cfg,
+                                                     occluders, timestamps_s, None, method, min_moving_pairs, obs,
+                                                     solved, None, None)
+    fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at, snap_slides,
+                              hands_at, plane_seen)
+    if fit.solution is None:
+        _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
+        return None
+    alone = (obs, fit.solution, fit.moving_positions)
+    if judged_alone is None:
+        grown = _continued(obs, fit, flow, camera, occluders, span_frames, timestamps_s, cfg) if continue_lost else None
+        return _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
+                         method, min_moving_pairs, *(grown or alone), fit)
+    art = _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
+                    method, min_moving_pairs, *alone, fit)
+    if art is None or not judged_alone(art):
+        return None
+    grown = _continued(obs, fit, flow, camera, occluders, span_frames, timestamps_s, cfg)
+    if grown is None:
+        return art
+    longer = _finished(track, detections, frame_positions, span_frames, camera, cfg, occluders, timestamps_s, flow,
+                       method, min_moving_pairs, *grown, fit)
+    if longer is not None and longer.moving_frames != art.moving_frames:
+        _LOG.debug("track %d: accepted over %s, continued by its flow over %s", track.track_id, art.moving_frames,
+                   longer.moving_frames)
+    return art if longer is None else longer
+
+
+def _continued(obs: TrackObservations, fit: FlowTrackFit, flow: PairSource, camera: Camera,
+               occluders: Sequence[NDArray[np.bool_] | None] | None, span_frames: NDArray[np.int64],
+               timestamps_s: Sequence[float] | None, cfg: ArticulationConfig
+               ) -> tuple[TrackObservations, Solution, tuple[int, int]] | None:
+    """(observations, solution, moving positions) of a flow fit continued where its motion reaches an end of its
+    track (``flow_track.continue_by_flow``: the detector lost the part while it still moved); None where it does not
+    reach one, or the part moves in none of the frames beyond."""
+    stretch, sol = fit.moving_positions, fit.solution
+    if stretch is None or sol is None or fit.samples is None:
+        return None
+    first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
+    gap = flow_gap_positions(obs, cfg.flow)
+    at_start, at_end = stretch[0] <= first + gap, stretch[1] >= last - gap
+    if not (at_start or at_end):
+        return None
+    continued = continue_by_flow(obs, sol, fit.samples, flow, camera, occluders, span_frames, timestamps_s, cfg.flow,
+                                 before=at_start, after=at_end)
+    if continued is None:
+        return None
+    longer, sol = continued
+    return longer, sol, (int(longer.span_positions[0]) if at_start else stretch[0],
+                         int(longer.span_positions[-1]) if at_end else stretch[1])
 
 
 def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], frame_positions: dict[int, int],
               span_frames: NDArray[np.int64], camera: Camera, cfg: ArticulationConfig,
               occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
               flow: PairSource | None, method: ArticulationMethod, min_moving_pairs: int | None,
-              obs: TrackObservations, fit: FlowTrackFit | None, continue_lost: bool) -> Articulation | None:
-    """:func:`_explain` once the track is observed (``obs``) and its flow fitted (``fit``; None: explained by its
-    masks): the continuation, the moving window and the checks on it."""
-    stretch = stillness = room = None
-    runs: tuple[tuple[int, int], ...] = ()
-    if fit is not None and flow is not None:
-        if fit.solution is None:
-            return None
-        sol, stretch, stillness, room = fit.solution, fit.moving_positions, fit.hinge_stillness, fit.room
-        runs = fit.other_stretches
-        first, last = int(obs.span_positions[0]), int(obs.span_positions[-1])
-        gap = flow_gap_positions(obs, cfg.flow)
-        # the detector lost the part while it still moved: its motion reaches an end of the track
-        at_start = continue_lost and stretch is not None and stretch[0] <= first + gap
-        at_end = continue_lost and stretch is not None and stretch[1] >= last - gap
-        continued = None if fit.samples is None or not (at_start or at_end) else continue_by_flow(
-            obs, sol, fit.samples, flow, camera, occluders, span_frames, timestamps_s, cfg.flow, before=at_start,
-            after=at_end)
-        if continued is not None and stretch is not None:
-            obs, sol = continued
-            stretch = (int(obs.span_positions[0]) if at_start else stretch[0],
-                       int(obs.span_positions[-1]) if at_end else stretch[1])
-    else:
-        solved = solve_track(obs, camera, cfg)
-        if solved is None:
-            return None
-        sol = solved
+              obs: TrackObservations, sol: Solution, stretch: tuple[int, int] | None,
+              fit: FlowTrackFit | None) -> Articulation | None:
+    """:func:`_explain`'s articulation of ``sol`` over ``obs`` (continued or not) and, for a flow fit (``fit``;
+    None: explained by its masks), its moving window from the positions ``stretch`` where its pixels move, and the
+    checks on it."""
+    stillness = None if fit is None else fit.hinge_stillness
+    room = None if fit is None else fit.room
+    runs: tuple[tuple[int, int], ...] = () if fit is None else fit.other_stretches
     art = build_articulation(obs, sol, camera, cfg, method=method)
     if stretch is not None:  # the part moves where its pixels move (flow) and its fitted state changes (values)
         frames = span_frames[list(stretch)]
@@ -505,39 +518,31 @@ def _same_part_other_type(art: Articulation, box: tuple[float, float, float, flo
     return out
 
 
-def _contradicted(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
-                  boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float,
-                  iou_min: float = 0.0) -> list[Articulation]:
-    """The detector tracks' articulations that a motion track's articulation contradicts: of the other type, their
-    moving windows overlap, the motion region's box lies at least ``overlap_min`` inside the part's box (or
-    either box is unknown), and the detector's articulation explains its own masks over its moving window
-    (:func:`window_iou` at least ``iou_min``). A region of moving pixels leaves out a door's still hinge side, so
-    it can look like a translation: the detector's track holds the whole part and decides (``articulate_video``
-    drops the motion track's articulation) -- but only where its articulation is a fit of that part: one whose
-    modelled masks miss the detected ones (a drawer's front fitted as a turning panel) is no witness against the
-    pixels' motion (:func:`_outweighed`). Comparing the two confidences instead was tried (session 15): it let a
-    steadily opening door's moving region, a confident slide, replace the door's rotation (itaco_cabinet_door2)."""
-    out = []
+def _judged(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
+            boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float,
+            iou_min: float = 0.0) -> tuple[list[Articulation], list[Articulation]]:
+    """(contradicted, outweighed): the detector tracks' articulations of the same part moving at the same time in
+    the other type than a motion track's (:func:`_same_part_other_type`), split by whether each explains its own
+    masks over its moving window (:func:`window_iou` at least ``iou_min``).
+
+    A region of moving pixels leaves out a door's still hinge side, so it can look like a translation: the
+    detector's track holds the whole part and decides, so a motion articulation that *contradicts* one is dropped
+    (``articulate_video``) -- but only where the detector's articulation is a fit of that part. One whose modelled
+    masks miss the detected ones (a drawer's front fitted as a turning panel) is no witness against the pixels'
+    motion; it is *outweighed* and replaced by the region's: one part moves one way at a time (the mirrored
+    a3d_teaser_microwave: the shut door's track, continued back by its flow, is a slide at IoU 0.46 while the
+    door's moving region turns about its hinge). ``iou_min`` 0: every one contradicts, none is outweighed.
+    Comparing the two confidences instead was tried (session 15): it let a steadily opening door's moving region, a
+    confident slide, replace the door's rotation (itaco_cabinet_door2)."""
+    contradicted, outweighed = [], []
     for other in _same_part_other_type(art, box, found, boxes, overlap_min):
         if (explained := window_iou(other)) < iou_min:
             _LOG.debug("motion track %d: track %d's %s explains its masks at IoU %.2f < %.2f over its moving window; "
                        "no contradiction", art.track_id, other.track_id, other.kind, explained, iou_min)
-            continue
-        out.append(other)
-    return out
-
-
-def _outweighed(art: Articulation, box: tuple[float, float, float, float] | None, found: Sequence[Articulation],
-                boxes: dict[int, tuple[float, float, float, float] | None], overlap_min: float,
-                iou_min: float) -> list[Articulation]:
-    """The detector tracks' articulations that a motion track's articulation replaces: the same part moving at the
-    same time in the other type (as :func:`_contradicted`), fitted so that their modelled masks miss the detected
-    ones (:func:`window_iou` under ``iou_min``). Such a fit is no witness of the part's motion, and one part moves
-    in one way at a time: the region's pixels tell it (the mirrored a3d_teaser_microwave: the shut door's track,
-    continued back by its flow, is a slide at IoU 0.46 while the door's moving region turns about its hinge).
-    ``iou_min`` 0 replaces none."""
-    return [other for other in _same_part_other_type(art, box, found, boxes, overlap_min)
-            if window_iou(other) < iou_min]
+            outweighed.append(other)
+        else:
+            contradicted.append(other)
+    return contradicted, outweighed
 
 
 def window_iou(art: Articulation) -> float:
@@ -857,15 +862,13 @@ def articulate_video(detections: Sequence[Sequence[FrameDetection]], camera: Cam
         found = list(articulations)
         for art, box in _motion_articulations(records, span_frames, camera, cfg, occluders, timestamps_s, flow,
                                               first_id, axes_at, hands_at):
-            overlap = cfg.motion_tracks.contradiction_overlap
-            same = _same_part_other_type(art, box, found, boxes, overlap)  # judged once, then split by fit
-            against = _contradicted(art, box, same, boxes, overlap, cfg.motion_tracks.contradiction_iou_min)
+            against, weak = _judged(art, box, found, boxes, cfg.motion_tracks.contradiction_overlap,
+                                    cfg.motion_tracks.contradiction_iou_min)
             if against:
                 _LOG.debug("motion track %d: %s (%.3f) contradicts track %s's articulation; dropped", art.track_id,
                            art.kind, art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})"
                                                                for a in against))
                 continue
-            weak = _outweighed(art, box, same, boxes, overlap, cfg.motion_tracks.contradiction_iou_min)
             if weak:
                 _LOG.debug("motion track %d: its %s (%.3f) replaces track %s's articulation", art.track_id, art.kind,
                            art.confidence, ", ".join(f"{a.track_id} ({a.kind} {a.confidence:.3f})" for a in weak))
