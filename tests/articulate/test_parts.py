@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from arti3d.articulate.articulation import local_linear_smooth, moving_span, project_line_px
+from arti3d.articulate.articulation import local_linear_smooth, moving_span, project_line_px, value_strokes
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.motion_fit import linear_fit, summarise_fit
 from arti3d.articulate.search import robust_local_trend
@@ -70,6 +70,22 @@ def test_moving_span() -> None:
     # below tolerance / fraction the absolute tolerance rules alone
     small = values * 0.03
     assert moving_span(small, frames, 0.02, range_fraction=0.1) == moving_span(small, frames, 0.02) == (115, 115)
+
+
+def test_value_strokes_turn_where_the_values_go_back_by_more_than_the_reversal() -> None:
+    ramp = np.concatenate([np.zeros(5), np.linspace(0, 10, 11)[1:], np.full(5, 10.0)])
+    assert value_strokes(ramp, 1.0) == [(4, 14)]  # from the last start value to the first end value
+    assert value_strokes(np.full(8, 3.0), 0.5) == [] and value_strokes(np.array([1.0]), 0.5) == []
+    assert value_strokes(np.array([0.0, 0.4, 0.1, 0.45, 0.2]), 0.5) == []  # never leaves a 0.5 band
+    # a wiggle of 0.8 in the middle of the ramp is part of it at a reversal of 1, a stroke of its own at 0.5
+    wiggly = np.array([0.0, 2.0, 4.0, 3.2, 5.0, 7.0])
+    assert value_strokes(wiggly, 1.0) == [(0, 5)]
+    assert value_strokes(wiggly, 0.5) == [(0, 2), (2, 3), (3, 5)]
+    # opened, held (wiggling under the reversal) and shut: two strokes meeting at the widest opening
+    held = np.array([0.0, 5.0, 10.0, 9.6, 10.2, 9.8, 5.0, 0.0, 0.3])
+    assert value_strokes(held, 1.0) == [(0, 4), (4, 7)]
+    # falling first, and a last stroke that ends where the values stop
+    assert value_strokes(np.array([5.0, 4.0, 0.0, 0.5, 3.0, 3.2, 3.1]), 1.0) == [(0, 2), (2, 5)]
 
 
 def test_projected_line_is_clipped_to_the_image(camera: Camera) -> None:

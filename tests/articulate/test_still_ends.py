@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -57,10 +58,12 @@ class _BiasedPair:
 
 
 class _Biased:
-    """The clip's flow with the rest's short pairs biased (:class:`_BiasedPair`); any other pair as it is."""
+    """The clip's flow with the rest's short pairs biased (:class:`_BiasedPair`, ``gain``, or ``gain(position)``);
+    any other pair as it is."""
 
-    def __init__(self, flow, detections, gain: float) -> None:
-        self._flow, self._detections, self._gain = flow, detections, gain
+    def __init__(self, flow, detections, gain: float | Callable[[int], float]) -> None:
+        self._flow, self._detections = flow, detections
+        self._gain = gain if callable(gain) else (lambda i: gain)
 
     def partner(self, i: int) -> int | None:
         return self._flow.partner(i)
@@ -68,21 +71,23 @@ class _Biased:
     def pair(self, i: int, j: int):
         pair = self._flow.pair(i, j)
         if i >= TURN and j == self._flow.partner(i):
-            return _BiasedPair(pair, self._detections[i][0].box_xyxy_px, self._gain)
+            return _BiasedPair(pair, self._detections[i][0].box_xyxy_px, self._gain(i))
         return pair
 
     def grey(self, i: int):
         return self._flow.grey(i)
 
 
-def _window(camera: Camera, cfg: ArticulationConfig, gain: float) -> tuple[int, int]:
-    frames, detections = _clip(camera, 0.0, angles_deg=ANGLES)
-    flow = _Biased(_video_flow(frames, detections, TIMES), detections, gain)
+def _window(camera: Camera, cfg: ArticulationConfig, gain: float | Callable[[int], float],
+            angles_deg: np.ndarray = ANGLES) -> tuple[int, int]:
+    times = [k / FPS for k in range(len(angles_deg))]
+    frames, detections = _clip(camera, 0.0, angles_deg=angles_deg)
+    flow = _Biased(_video_flow(frames, detections, times), detections, gain)
     # the stroke check is off: its one direct pair over the whole stroke loses this fine texture (1 px of 16) and,
     # the chain gone astray through the bias, would drop the door (test_stroke_check covers it)
     off = dataclasses.replace(cfg, motion_tracks=dataclasses.replace(cfg.motion_tracks, enabled=False),
                               flow=dataclasses.replace(cfg.flow, min_stroke_frac=0.0))
-    (art,) = articulate_video(detections, camera, off, timestamps_s=TIMES, flow=flow).articulations
+    (art,) = articulate_video(detections, camera, off, timestamps_s=times, flow=flow).articulations
     assert art.kind == "rotation" and art.moving_frames is not None
     return art.moving_frames
 
@@ -101,6 +106,28 @@ def test_a_part_whose_short_pairs_drift_after_its_stroke_ends_its_window_where_i
     # a rest shorter than still_end_min_s is not cut
     longer = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, still_end_min_s=2.0))
     assert _window(camera, longer, 0.09)[1] >= TURN + FPS
+
+
+def test_a_part_whose_fitted_value_drifts_back_and_on_after_its_stroke_ends_its_window_with_the_stroke(
+        camera: Camera) -> None:
+    # the rest's short pairs move the door's free edge back towards open for half a second, then on towards its
+    # hinge for a second: its fitted angle turns back and on while no two frames see it apart (a3d_teaser_microwave's
+    # shut door under a hand-held camera). The window's ends do not move in over this rest (still_end_min_s 10 s):
+    # what ends the window is that a direct look over each later stroke of the values sees nothing
+    def gain(i: int) -> float:
+        return -0.09 if i < TURN + 15 else 0.09
+
+    cfg = ArticulationConfig()
+    looks_off = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, still_end_min_s=10.0))
+    strokes_off = dataclasses.replace(looks_off, flow=dataclasses.replace(looks_off.flow, stroke_reversal_frac=0.0))
+    assert _window(camera, strokes_off, gain)[1] >= TURN + FPS  # the drift in the window
+    start, end = _window(camera, looks_off, gain)
+    assert start <= 3
+    assert TURN - 3 <= end <= TURN + STEP
+    # opened, held half a second and shut: the look over the shutting stroke sees it, and the window spans both
+    there_and_back = np.concatenate([ANGLES[:TURN], np.full(15, 40.0), ANGLES[TURN - 1::-1], np.zeros(15)])
+    start, end = _window(camera, looks_off, 0.0, there_and_back)
+    assert start <= 3 and 2 * TURN + 15 - 4 <= end <= 2 * TURN + 15 + STEP
 
 
 def test_still_ends_steps_in_from_a_rest_and_not_into_a_stroke(camera: Camera) -> None:
@@ -129,4 +156,12 @@ def test_flow_track_config_refuses_bad_still_end_settings() -> None:
     for bad in ({"still_end_frac": -0.1}, {"still_end_frac": 1.0}, {"still_end_min_s": -1.0},
                 {"still_end_min_s": float("nan")}):
         with pytest.raises(ValueError, match="still_end"):
+            FlowTrackConfig(**bad)
+
+
+def test_flow_track_config_refuses_bad_stroke_settings() -> None:
+    assert FlowTrackConfig(stroke_reversal_frac=0.0).stroke_reversal_frac == 0.0
+    for bad in ({"stroke_reversal_frac": -0.1}, {"stroke_reversal_frac": 1.0}, {"stroke_seen_share": -0.5},
+                {"stroke_seen_share": 1.5}, {"stroke_seen_frac": 0.0}, {"stroke_seen_frac": 2.0}):
+        with pytest.raises(ValueError, match="stroke_"):
             FlowTrackConfig(**bad)

@@ -48,7 +48,7 @@ from arti3d.geometry.plane import Plane
 from arti3d.results import Articulation, ArticulationMethod, FitStats
 
 __all__ = ["build_articulation", "local_linear_smooth", "moving_span", "part_boxes_px", "project_line_px",
-           "project_lines_px", "rest_values"]
+           "project_lines_px", "rest_values", "value_strokes"]
 
 #: |d . n| above this (sin 6 deg) makes a translation direction "out of plane" for the sign rule.
 _OUT_OF_PLANE = math.sin(math.radians(6.0))
@@ -117,6 +117,38 @@ def moving_span(values: NDArray[np.float64], frames: NDArray[np.int64], toleranc
     first = max(int(away[0]) - 1, 0)
     last = min(int(before[-1]) + 1, values.size - 1)
     return (int(frames[first]), int(frames[max(last, first)]))
+
+
+def value_strokes(values: NDArray[np.float64], reversal: float) -> list[tuple[int, int]]:
+    """The monotone strokes of ``values``: (first, last) indices between its turning points, in order.
+
+    A turning point is an extreme from which the values go back by more than ``reversal`` (hysteresis: wiggles
+    smaller than that belong to the stroke they sit in). A stroke starts at the last frame at its start value and
+    ends at the first at its end value. Values before the first stroke's start and after the
+    last stroke's end move by no more than ``reversal``; empty where the values never move by more than it.
+    """
+    out: list[tuple[int, int]] = []
+    if values.size < 2:
+        return out
+    lo = hi = 0
+    start, extreme, rising = -1, -1, True
+    for i in range(1, values.size):
+        v = float(values[i])
+        if start < 0:  # no stroke yet: wait for the values to leave their range so far by more than reversal
+            lo = i if v <= values[lo] else lo  # the latest extremes: a stroke starts where the values leave rest
+            hi = i if v >= values[hi] else hi
+            if float(values[hi] - values[lo]) > reversal:
+                rising = hi > lo
+                start, extreme = (lo, hi) if rising else (hi, lo)
+            continue
+        if (v > values[extreme]) if rising else (v < values[extreme]):
+            extreme = i  # the first frame at a stroke's extreme ends it
+        elif abs(v - float(values[extreme])) > reversal:  # turned: the stroke ends at its extreme
+            out.append((start, extreme))
+            start, extreme, rising = extreme, i, not rising
+    if start >= 0:
+        out.append((start, extreme))
+    return out
 
 
 def part_boxes_px(hyp: Hypothesis, values: NDArray[np.float64], camera: Camera

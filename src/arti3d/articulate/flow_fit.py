@@ -179,6 +179,14 @@ class FlowTrackConfig:
             (``articulate.video.held_strokes``: each changes the fitted value by this share of its range, and in
             between the part stays this share of the range away from both its start and end values): a door
             opened, held open for a second and shut is one motion. 0 turns it off.
+        stroke_reversal_frac: the fitted values' side of the moving window spans their largest monotone stroke
+            (turning where they go back by more than this share of their range) and the strokes before and after
+            it that the video sees (``articulate.video._seen_strokes``): a part shut under a hand-held camera keeps
+            changing its fitted value by parallax. 0 turns it off (the values' window is
+            ``Articulation.moving_frames``).
+        stroke_seen_share: ... a stroke is seen where one direct look across it (``stroke_check``) sees the part's
+            pixels move by at least this share of what the fitted stroke predicts, ...
+        stroke_seen_frac: ... or by at least this share of the image's longer side.
         mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
         still_edge_weight: among the rotation candidates (once the type is decided by the ranking above), the
             reported one maximises that score plus ``still_edge_weight`` times its hinge's stillness
@@ -292,6 +300,9 @@ class FlowTrackConfig:
     rotation_uniformity: float = 0.4
     stretch_gap_s: float = 0.5
     held_stroke_share: float = 0.25
+    stroke_reversal_frac: float = 0.1
+    stroke_seen_share: float = 0.5
+    stroke_seen_frac: float = 0.01
     translation_uniformity: float = 0.55
     normal_window: int = 15
     continue_frames: int = 15
@@ -336,6 +347,12 @@ class FlowTrackConfig:
                              f"degrees. Got {self.view_turns_deg}")
         if not (math.isfinite(self.min_moving_s) and self.min_moving_s >= 0):
             raise ValueError(f"FlowTrackConfig.min_moving_s must be >= 0 seconds. Got {self.min_moving_s}")
+        if not 0.0 < self.stroke_seen_frac <= 1.0:
+            raise ValueError(f"FlowTrackConfig.stroke_seen_frac must be in (0, 1]. Got {self.stroke_seen_frac}")
+        if not 0.0 <= self.stroke_seen_share <= 1.0:
+            raise ValueError(f"FlowTrackConfig.stroke_seen_share must be in [0, 1]. Got {self.stroke_seen_share}")
+        if not 0.0 <= self.stroke_reversal_frac < 1.0:
+            raise ValueError(f"FlowTrackConfig.stroke_reversal_frac must be in [0, 1). Got {self.stroke_reversal_frac}")
         if not 0.0 <= self.held_stroke_share <= 0.5:
             raise ValueError(f"FlowTrackConfig.held_stroke_share must be in [0, 0.5]. Got {self.held_stroke_share}")
         if not 0.0 <= self.min_stroke_frac < 1.0:

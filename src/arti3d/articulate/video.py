@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from arti3d.articulate.articulation import build_articulation, rest_values
+from arti3d.articulate.articulation import build_articulation, moving_span, rest_values, value_strokes
 from arti3d.articulate.config import ArticulationConfig
 from arti3d.articulate.flow_fit import PairSource
 from arti3d.articulate.flow_track import (
@@ -291,7 +291,11 @@ def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], fram
         main = (int(frames[0]), int(frames[1]))
         others = [(int(span_frames[a]), int(span_frames[b])) for a, b in runs]
         held = held_strokes(art, main, others, cfg.flow.held_stroke_share)
-        window = moving_window(main, art.moving_frames, span_frames, least, held)
+        values_window = art.moving_frames
+        if cfg.flow.stroke_reversal_frac > 0 and flow is not None:
+            values_window = _seen_strokes(art, _reference_mask(art, track, detections, frame_positions), flow, camera,
+                                          span_frames, cfg, track.track_id)
+        window = moving_window(main, values_window, span_frames, least, held)
         if held:
             _LOG.debug("track %d: its stretches of moving pixels %s continue the main one %s after a hold (values "
                        "%s): moving window %s", track.track_id, held, main, art.moving_frames, window)
@@ -332,6 +336,55 @@ def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], fram
         art = dataclasses.replace(art, up_direction=(float(room.up[0]), float(room.up[1]), float(room.up[2])))
     _LOG.debug("track %d explained as %s (score %.3f)", track.track_id, art.kind, art.confidence)
     return art
+
+
+def _seen_strokes(art: Articulation, mask: NDArray[np.bool_] | None, flow: PairSource, camera: Camera,
+                  span_frames: NDArray[np.int64], cfg: ArticulationConfig, track_id: int) -> tuple[int, int] | None:
+    """The values' moving window (as ``Articulation.moving_frames``) over the strokes that the video shows.
+
+    The fitted values are cut into monotone strokes (``value_strokes``, turning where they go back by more than
+    ``stroke_reversal_frac`` of their range). The largest stroke is the motion. The strokes before and after it
+    count where the video sees the part make them: one direct look across a stroke (``stroke_check``, the direct
+    flow pair or the chain of short pairs, whichever the part's patches match better; ``mask`` is the part at the
+    reference frame) sees its pixels move by at least ``stroke_seen_share`` of what the fitted stroke predicts, or
+    by ``stroke_seen_frac`` of the image's longer side (as the whole motion's look must, ``min_stroke_frac``: a fit
+    that overstates a real stroke, as d3dhoi_oven's door dropping towards the camera, 22 px where the fit says 111,
+    is still seen).
+    Strokes the video does not see are cut from the ends, up to the first it sees. A door shut and then filmed
+    from a moving hand keeps changing its fitted angle by parallax pair after pair (real dev set,
+    a3d_teaser_microwave: 24 deg closing by frame 40, then 5 deg back and 11 on by frame 89, whose 40 px the
+    direct look sees as 6.5); a door opened, held and shut moves its pixels as fitted in both strokes."""
+    values = np.asarray(art.values_deg_or_m, dtype=np.float64)
+    frames = np.asarray(art.frames, dtype=np.int64)
+    if mask is None or values.size < 2:
+        return art.moving_frames
+    strokes = value_strokes(values, cfg.flow.stroke_reversal_frac * float(np.ptp(values)))
+    if len(strokes) <= 1:
+        return art.moving_frames
+    main = int(np.argmax([abs(float(values[b] - values[a])) for a, b in strokes]))
+
+    def seen(a: int, b: int) -> bool:
+        over = dataclasses.replace(art, moving_frames=(int(frames[a]), int(frames[b])))
+        look = observed_stroke(over, mask, flow, camera, span_frames, contrast_min=cfg.flow.stroke_contrast_min)
+        out = (look is None or look.observed_px >= cfg.flow.stroke_seen_share * look.predicted_px
+               or look.observed_frac >= cfg.flow.stroke_seen_frac)
+        _LOG.debug("track %d: value stroke over frames %d-%d (%.3g): %s%s", track_id, int(frames[a]),
+                   int(frames[b]), float(values[b] - values[a]), "no look" if look is None else
+                   f"its pixels moved {look.observed_px:.1f} px (the fit says {look.predicted_px:.1f})",
+                   "" if out else ": not seen")
+        return out
+
+    lo_stroke = next((k for k in range(main) if seen(*strokes[k])), main)
+    hi_stroke = next((k for k in range(len(strokes) - 1, main, -1) if seen(*strokes[k])), main)
+    if lo_stroke == 0 and hi_stroke == len(strokes) - 1:
+        return art.moving_frames
+    # values before the first stroke and after the last move by less than the reversal: they stay where it is seen
+    lo = 0 if lo_stroke == 0 else strokes[lo_stroke][0]
+    hi = values.size - 1 if hi_stroke == len(strokes) - 1 else strokes[hi_stroke][1]
+    tol = cfg.moving_tolerance_deg if art.kind == "rotation" else cfg.moving_tolerance_m  # the reported units
+    window = moving_span(values[lo:hi + 1], frames[lo:hi + 1], tol, cfg.moving_range_fraction)
+    _LOG.debug("track %d: its values move over %s; over the strokes seen, %s", track_id, art.moving_frames, window)
+    return window
 
 
 def _moved_in(obs: TrackObservations, window: tuple[int, int], span_frames: NDArray[np.int64], flow: PairSource,
