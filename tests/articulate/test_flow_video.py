@@ -14,12 +14,15 @@ import pytest
 from numpy.typing import NDArray
 
 from arti3d.articulate import ArticulationConfig, articulate_video
+from arti3d.articulate import video as video_module
 from arti3d.articulate.flow_track import HandsAt
 from arti3d.articulate.motion_tracks import motion_detections
+from arti3d.articulate.stroke_check import StrokeCheck
 from arti3d.articulate.video import (
     FragmentRule,
     _judged,
     _motion_articulations,
+    _seen_strokes,
     held_strokes,
     moving_window,
     one_per_part,
@@ -397,7 +400,7 @@ LID_HINGE_DIRECTION = np.array([1.0, 0.0, 0.0])
 def test_a_lids_fast_share_is_a_rotation_once_its_best_translation_counts_as_vertical(small_camera: Camera) -> None:
     # the top 40 % of a turning door moves nearly alike (its flow's uniformity leaves translations only): a
     # translation 53 deg off the camera's y axis explains it (flow 0.99); counted as vertical (vertical_slide_deg
-    # 60 here; 20 by default), rotations are tried, and one about the bottom hinge explains it better still
+    # 60 here; 40 by default), rotations are tried, and one about the bottom hinge explains it better still
     # (measured: flow 0.98 + IoU 0.96 against 0.99 + 0.91; hinge 8 cm off, 46.9 deg)
     frames, detections = _lid_share_clip(small_camera, 0.4)
     flow = _video_flow(frames, detections)
@@ -743,6 +746,36 @@ def test_a_stroke_after_a_hold_open_joins_the_main_one() -> None:
     assert moving_window((10, 20), (9, 51), span, 3) == (10, 20)
     # a joined stretch is cut to the values' window; one outside it is not joined
     assert moving_window((10, 20), (9, 45), span, 3, [(40, 50), (60, 66)]) == (10, 45)
+
+
+@pytest.mark.parametrize(("predicted_px", "observed_px", "kept"), [
+    (40.0, 35.0, True),  # the look sees the shutting stroke as fitted
+    (40.0, 5.0, False),  # the fitted stroke goes nowhere: parallax summed pair by pair
+    (100.0, 20.0, True),  # a real stroke the fit overstates: the look still sees 3 % of the image
+    (3.0, 30.0, False),  # a stroke that moves the part's pixels under 1 % of the image as fitted is rest noise
+    (None, None, True),  # no look can be made: nothing is cut
+])
+def test_the_strokes_beside_the_largest_count_where_a_direct_look_sees_them(
+        monkeypatch: pytest.MonkeyPatch, predicted_px: float | None, observed_px: float | None, kept: bool) -> None:
+    door = _opened_held_shut(rest_after=0.0)  # strokes 10-20 (opening) and 20-50 (held, then shut), 30 deg each
+    camera = Camera.default(640, 480)
+    looked: list[tuple[int, int] | None] = []
+
+    def look(art: Articulation, *_args: object, **_kwargs: object) -> StrokeCheck | None:
+        looked.append(art.moving_frames)
+        if predicted_px is None or observed_px is None:
+            return None
+        return StrokeCheck(first_frame=20, last_frame=50, predicted_px=predicted_px, observed_px=observed_px,
+                           side_px=640, direct_px=observed_px, chained_px=observed_px, direct_error=1.0,
+                           chained_error=1.0, contrast=0.0, decisive=True)
+
+    monkeypatch.setattr(video_module, "observed_stroke", look)
+    cfg = ArticulationConfig()
+    window = _seen_strokes(door, np.ones((480, 640), dtype=bool), None, camera, np.arange(70), cfg, 0)  # type: ignore[arg-type]
+    assert looked == [(20, 50)]  # the largest stroke (the first of two equal ones) is not looked at
+    assert window == ((9, 51) if kept else (10, 20))  # the values' own window, or the opening stroke's
+    off = dataclasses.replace(cfg, flow=dataclasses.replace(cfg.flow, stroke_reversal_frac=0.0))
+    assert _seen_strokes(door, np.ones((480, 640), dtype=bool), None, camera, np.arange(70), off, 0) == (9, 51)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("share", [-0.1, 0.6])

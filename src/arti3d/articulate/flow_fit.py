@@ -184,9 +184,10 @@ class FlowTrackConfig:
             it that the video sees (``articulate.video._seen_strokes``): a part shut under a hand-held camera keeps
             changing its fitted value by parallax. 0 turns it off (the values' window is
             ``Articulation.moving_frames``).
-        stroke_seen_share: ... a stroke is seen where one direct look across it (``stroke_check``) sees the part's
-            pixels move by at least this share of what the fitted stroke predicts, ...
-        stroke_seen_frac: ... or by at least this share of the image's longer side.
+        stroke_seen_frac: ... a stroke counts where it moves the part's pixels by at least this share of the
+            image's longer side as fitted and one direct look across it (``stroke_check``) sees them move by that
+            share ...
+        stroke_seen_share: ... or by at least this share of what the fitted stroke predicts.
         mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
         still_edge_weight: among the rotation candidates (once the type is decided by the ranking above), the
             reported one maximises that score plus ``still_edge_weight`` times its hinge's stillness
@@ -221,7 +222,10 @@ class FlowTrackConfig:
             (the room's up direction where ``arti3d.upright`` finds it, else the camera's y axis) ranks with its
             score lowered by this share: household parts slide horizontally
             (drawers, sliding doors, trays; a sash window is the exception), and a camera pitched down by less
-            than 90 deg minus this angle sees every horizontal direction at least this far from its y axis. When
+            than 90 deg minus this angle sees every horizontal direction at least this far from its y axis. 40, not
+            20: on the mirrored real dev set d3dhoi_oven's dropping door fits best as a slide 33 deg off the
+            vertical (down and towards the camera), while the drawers' best slides lie 58-90 deg off it
+            (``benchmarks/RESULTS.md``, session 26). When
             the best translation is vertical, rotations are tried even where the flow's uniformity alone leaves
             translations only: a uniform flow along the image's vertical is as well the fast-moving share of a
             part turning about a horizontal hinge beyond it (an oven door, a lid). A vertical slide must then
@@ -308,7 +312,7 @@ class FlowTrackConfig:
     continue_frames: int = 15
     plane_tilts_deg: tuple[float, ...] = (-40.0, -20.0, 20.0, 40.0)
     slide_share: float = 0.97
-    vertical_slide_deg: float = 20.0
+    vertical_slide_deg: float = 40.0
     vertical_slide_penalty: float = 0.1
     across_slide_deg: float = 30.0
     across_slide_penalty: float = 0.03

@@ -292,7 +292,7 @@ def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], fram
         others = [(int(span_frames[a]), int(span_frames[b])) for a, b in runs]
         held = held_strokes(art, main, others, cfg.flow.held_stroke_share)
         values_window = art.moving_frames
-        if cfg.flow.stroke_reversal_frac > 0 and flow is not None:
+        if flow is not None:
             values_window = _seen_strokes(art, _reference_mask(art, track, detections, frame_positions), flow, camera,
                                           span_frames, cfg, track.track_id)
         window = moving_window(main, values_window, span_frames, least, held)
@@ -344,19 +344,20 @@ def _seen_strokes(art: Articulation, mask: NDArray[np.bool_] | None, flow: PairS
 
     The fitted values are cut into monotone strokes (``value_strokes``, turning where they go back by more than
     ``stroke_reversal_frac`` of their range). The largest stroke is the motion. The strokes before and after it
-    count where the video sees the part make them: one direct look across a stroke (``stroke_check``, the direct
-    flow pair or the chain of short pairs, whichever the part's patches match better; ``mask`` is the part at the
-    reference frame) sees its pixels move by at least ``stroke_seen_share`` of what the fitted stroke predicts, or
-    by ``stroke_seen_frac`` of the image's longer side (as the whole motion's look must, ``min_stroke_frac``: a fit
-    that overstates a real stroke, as d3dhoi_oven's door dropping towards the camera, 22 px where the fit says 111,
-    is still seen).
+    count where they move the part's pixels by ``stroke_seen_frac`` of the image's longer side or more as fitted
+    (as the whole motion must, ``min_stroke_frac``: less is the noise of a part at rest) and the video sees them:
+    one direct look across the stroke (``stroke_check``, the direct flow pair or the chain of short pairs, whichever
+    the part's patches match better; ``mask`` is the part at the reference frame) sees its pixels move by at least
+    ``stroke_seen_share`` of what the fitted stroke predicts, or by that share of the image (a fit that overstates
+    a real stroke, as d3dhoi_oven's door dropping towards the camera, 22 px where the fit says 111, is still
+    seen). A dip of 6 deg before rbo_laptop01's lid (mirrored) closes moves its pixels 2.8 px as fitted.
     Strokes the video does not see are cut from the ends, up to the first it sees. A door shut and then filmed
     from a moving hand keeps changing its fitted angle by parallax pair after pair (real dev set,
     a3d_teaser_microwave: 24 deg closing by frame 40, then 5 deg back and 11 on by frame 89, whose 40 px the
     direct look sees as 6.5); a door opened, held and shut moves its pixels as fitted in both strokes."""
     values = np.asarray(art.values_deg_or_m, dtype=np.float64)
     frames = np.asarray(art.frames, dtype=np.int64)
-    if mask is None or values.size < 2:
+    if mask is None or values.size < 2 or cfg.flow.stroke_reversal_frac <= 0:
         return art.moving_frames
     strokes = value_strokes(values, cfg.flow.stroke_reversal_frac * float(np.ptp(values)))
     if len(strokes) <= 1:
@@ -366,8 +367,9 @@ def _seen_strokes(art: Articulation, mask: NDArray[np.bool_] | None, flow: PairS
     def seen(a: int, b: int) -> bool:
         over = dataclasses.replace(art, moving_frames=(int(frames[a]), int(frames[b])))
         look = observed_stroke(over, mask, flow, camera, span_frames, contrast_min=cfg.flow.stroke_contrast_min)
-        out = (look is None or look.observed_px >= cfg.flow.stroke_seen_share * look.predicted_px
-               or look.observed_frac >= cfg.flow.stroke_seen_frac)
+        bar_px = cfg.flow.stroke_seen_frac * max(camera.width, camera.height)
+        out = look is None or (look.predicted_px >= bar_px and (
+            look.observed_px >= cfg.flow.stroke_seen_share * look.predicted_px or look.observed_px >= bar_px))
         _LOG.debug("track %d: value stroke over frames %d-%d (%.3g): %s%s", track_id, int(frames[a]),
                    int(frames[b]), float(values[b] - values[a]), "no look" if look is None else
                    f"its pixels moved {look.observed_px:.1f} px (the fit says {look.predicted_px:.1f})",
