@@ -751,8 +751,9 @@ def test_a_stroke_after_a_hold_open_joins_the_main_one() -> None:
 @pytest.mark.parametrize(("predicted_px", "observed_px", "kept"), [
     (40.0, 35.0, True),  # the look sees the shutting stroke as fitted
     (40.0, 5.0, False),  # the fitted stroke goes nowhere: parallax summed pair by pair
-    (100.0, 20.0, True),  # a real stroke the fit overstates: the look still sees 3 % of the image
-    (3.0, 30.0, False),  # a stroke that moves the part's pixels under 1 % of the image as fitted is rest noise
+    (100.0, 20.0, True),  # a real stroke the fit overstates: both see more than 1 % of the image
+    (4.0, 5.0, True),  # a small stroke seen as fitted
+    (3.0, 30.0, False),  # the look saw something else move over the part (a hand), not a stroke of 3 px
     (None, None, True),  # no look can be made: nothing is cut
 ])
 def test_the_strokes_beside_the_largest_count_where_a_direct_look_sees_them(

@@ -184,10 +184,9 @@ class FlowTrackConfig:
             it that the video sees (``articulate.video._seen_strokes``): a part shut under a hand-held camera keeps
             changing its fitted value by parallax. 0 turns it off (the values' window is
             ``Articulation.moving_frames``).
-        stroke_seen_frac: ... a stroke counts where it moves the part's pixels by at least this share of the
-            image's longer side as fitted and one direct look across it (``stroke_check``) sees them move by that
-            share ...
-        stroke_seen_share: ... or by at least this share of what the fitted stroke predicts.
+        stroke_seen_share: ... a stroke counts where one direct look across it (``stroke_check``) sees the part's
+            pixels move by between this share and its inverse of what the fitted stroke predicts ...
+        stroke_seen_frac: ... or where both move them by at least this share of the image's longer side.
         mask_weight: candidates are ranked by ``flow agreement + mask_weight * mean IoU`` with the masks.
         still_edge_weight: among the rotation candidates (once the type is decided by the ranking above), the
             reported one maximises that score plus ``still_edge_weight`` times its hinge's stillness

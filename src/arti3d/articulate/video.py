@@ -344,17 +344,21 @@ def _seen_strokes(art: Articulation, mask: NDArray[np.bool_] | None, flow: PairS
 
     The fitted values are cut into monotone strokes (``value_strokes``, turning where they go back by more than
     ``stroke_reversal_frac`` of their range). The largest stroke is the motion. The strokes before and after it
-    count where they move the part's pixels by ``stroke_seen_frac`` of the image's longer side or more as fitted
-    (as the whole motion must, ``min_stroke_frac``: less is the noise of a part at rest) and the video sees them:
-    one direct look across the stroke (``stroke_check``, the direct flow pair or the chain of short pairs, whichever
-    the part's patches match better; ``mask`` is the part at the reference frame) sees its pixels move by at least
-    ``stroke_seen_share`` of what the fitted stroke predicts, or by that share of the image (a fit that overstates
-    a real stroke, as d3dhoi_oven's door dropping towards the camera, 22 px where the fit says 111, is still
-    seen). A dip of 6 deg before rbo_laptop01's lid (mirrored) closes moves its pixels 2.8 px as fitted.
-    Strokes the video does not see are cut from the ends, up to the first it sees. A door shut and then filmed
-    from a moving hand keeps changing its fitted angle by parallax pair after pair (real dev set,
-    a3d_teaser_microwave: 24 deg closing by frame 40, then 5 deg back and 11 on by frame 89, whose 40 px the
-    direct look sees as 6.5); a door opened, held and shut moves its pixels as fitted in both strokes."""
+    count where the video sees them: one direct look across the stroke (``stroke_check``, the direct flow pair or
+    the chain of short pairs, whichever the part's patches match better; ``mask`` is the part at the reference
+    frame) sees the part's pixels move as the fitted stroke moves them, within a factor of 1 / ``stroke_seen_share``
+    either way, or both the fit and the look move them by ``stroke_seen_frac`` of the image's longer side or more
+    (as the whole motion must, ``min_stroke_frac``). Strokes the video does not see are cut from the ends, up to
+    the first it sees.
+
+    - A door shut and then filmed from a moving hand keeps changing its fitted angle by parallax pair after pair
+      (real dev set, a3d_teaser_microwave: 24 deg closing by frame 40, then 5 deg back and 11 on by frame 89, whose
+      40 px the look sees as 6.5): cut.
+    - A look that sees far more than a small fitted stroke saw something else move over the part: the mirrored
+      rbo_laptop01's lid dips 6 deg before it closes (2.8 px as fitted, 29.9 seen, a hand coming in): cut.
+    - A fit that overstates a real stroke, as d3dhoi_oven's door dropping towards the camera (111 px as fitted, 22
+      seen), and a door opened, held and shut: kept.
+    """
     values = np.asarray(art.values_deg_or_m, dtype=np.float64)
     frames = np.asarray(art.frames, dtype=np.int64)
     if mask is None or values.size < 2 or cfg.flow.stroke_reversal_frac <= 0:
@@ -368,8 +372,9 @@ def _seen_strokes(art: Articulation, mask: NDArray[np.bool_] | None, flow: PairS
         over = dataclasses.replace(art, moving_frames=(int(frames[a]), int(frames[b])))
         look = observed_stroke(over, mask, flow, camera, span_frames, contrast_min=cfg.flow.stroke_contrast_min)
         bar_px = cfg.flow.stroke_seen_frac * max(camera.width, camera.height)
-        out = look is None or (look.predicted_px >= bar_px and (
-            look.observed_px >= cfg.flow.stroke_seen_share * look.predicted_px or look.observed_px >= bar_px))
+        share = cfg.flow.stroke_seen_share
+        out = look is None or (share * look.predicted_px <= look.observed_px <= look.predicted_px / max(share, 1e-9)
+                               or min(look.predicted_px, look.observed_px) >= bar_px)
         _LOG.debug("track %d: value stroke over frames %d-%d (%.3g): %s%s", track_id, int(frames[a]),
                    int(frames[b]), float(values[b] - values[a]), "no look" if look is None else
                    f"its pixels moved {look.observed_px:.1f} px (the fit says {look.predicted_px:.1f})",
