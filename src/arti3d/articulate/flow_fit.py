@@ -260,7 +260,7 @@ class FlowTrackConfig:
             them within ``upright_snap_deg``: a hinge to the vertical (its part's plane then turned upright about
             it: a door hangs vertically) or to one of the room's horizontal axes (a flap, an oven door), a slide to
             one of the room's horizontal axes (drawers and sliding doors run along their cabinets and walls; not a
-            motion region's slide, mostly an arm, a tool or parallax: ``solve_track_by_flow(snap_slides)``); where
+            motion region's slide, mostly an arm, a tool or parallax: ``solve_track_by_flow(plane_seen)``); where
             none of these is kept, a hinge along its plane's horizontal or a slide along its horizontal share (a
             laptop set askew on its desk). The snapped axis, through the same point, its values refitted, is
             reported where its ranking score falls short of the axis' own by at most ``upright_tolerance`` of the

@@ -938,16 +938,16 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
                         config: FlowTrackConfig | None = None,
                         articulation: ArticulationConfig | None = None,
                         min_moving_pairs: int | None = None,
-                        axes_at: AxesAt | None = None, snap_slides: bool = True,
-                        hands_at: HandsAt | None = None, plane_seen: bool = True) -> FlowTrackFit:
+                        axes_at: AxesAt | None = None, hands_at: HandsAt | None = None,
+                        plane_seen: bool = True) -> FlowTrackFit:
     """Explain a track by the flow of its pixels and its masks (see the module docstring); ``min_moving_pairs``
     overrides ``config.min_moving_pairs``; ``axes_at``: the room's axes (camera frame) at an analysed frame, or
-    None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``); ``snap_slides``
-    False: a translation keeps its own direction (a motion region's slide is mostly an arm, a tool or parallax,
-    to which the room's axes say nothing); ``hands_at``: the hands in view at an analysed frame (the reported
-    hinge lies far from the hands that move the part; ``FlowTrackConfig.hand_lever_min``); ``plane_seen`` False:
-    the track's plane is borrowed, not detected (a motion region's), and a slide across the view on it is also
-    tried as a turn about a hinge beyond it (``FlowTrackConfig.across_slide_deg``)."""
+    None where unknown (``arti3d.upright.SceneAxes``; ``FlowTrackConfig.upright_snap_deg``); ``hands_at``: the
+    hands in view at an analysed frame (the reported hinge lies far from the hands that move the part;
+    ``FlowTrackConfig.hand_lever_min``); ``plane_seen`` False: the track's plane is borrowed, not detected (a motion
+    region's): a slide across the view on it is also tried as a turn about a hinge beyond it
+    (``FlowTrackConfig.across_slide_deg``), and a translation keeps its own direction (a motion region's slide is
+    mostly an arm, a tool or parallax, to which the room's axes say nothing)."""
     cfg = config or FlowTrackConfig()
     min_moving_pairs = cfg.min_moving_pairs if min_moving_pairs is None else min_moving_pairs
     acfg = articulation or ArticulationConfig()
@@ -1037,7 +1037,7 @@ def solve_track_by_flow(obs: TrackObservations, flow: PairSource, camera: Camera
             stillness = chosen[2]
             if cfg.view_turns_deg:
                 best = _turned_in_view(best, chosen[0], context)
-    if snap_slides or best.hypothesis.kind == "rotation":
+    if plane_seen or best.hypothesis.kind == "rotation":
         best = _snapped_upright(best, context)
     final = _solution(best.hypothesis, best.fit.values, best.fit.iou, obs, score=confidence)
     stretches = moving_stretches(samples, moving, flow_gap_positions(obs, cfg))

@@ -205,8 +205,7 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
              occluders: Sequence[NDArray[np.bool_] | None] | None, timestamps_s: Sequence[float] | None,
              flow: PairSource | None, method: ArticulationMethod,
              min_moving_pairs: int | None = None, continue_lost: bool = True,
-             axes_at: AxesAt | None = None, snap_slides: bool = True,
-             hands_at: HandsAt | None = None, plane_seen: bool = True,
+             axes_at: AxesAt | None = None, hands_at: HandsAt | None = None, plane_seen: bool = True,
              judged_alone: Callable[[Articulation], bool] | None = None) -> Articulation | None:
     """One track's articulation (None: not explained), by its flow when ``flow`` is given, else its masks;
     ``continue_lost``: a flow articulation whose motion reaches an end of its track is continued where the track's
@@ -223,8 +222,8 @@ def _explain(track: Track, detections: Sequence[Sequence[FrameDetection]], frame
         return None if solved is None else _finished(track, detections, frame_positions, span_frames, camera, cfg,
                                                      occluders, timestamps_s, None, method, min_moving_pairs, obs,
                                                      solved, None, None)
-    fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at, snap_slides,
-                              hands_at, plane_seen)
+    fit = solve_track_by_flow(obs, flow, camera, occluders, cfg.flow, cfg, min_moving_pairs, axes_at, hands_at,
+                              plane_seen)
     if fit.solution is None:
         _LOG.debug("track %d: no articulation (%s)", track.track_id, fit.reason)
         return None
@@ -494,7 +493,7 @@ def _motion_articulations(records: Sequence[Sequence[FrameDetection]], span_fram
 
         art = _explain(track, records, positions, span_frames, camera, cfg, occluders, timestamps_s, flow, "flow",
                        cfg.motion_tracks.min_moving_pairs, continue_lost=False, axes_at=axes_at,
-                       snap_slides=False, hands_at=hands_at, plane_seen=False, judged_alone=near_hands)
+                       hands_at=hands_at, plane_seen=False, judged_alone=near_hands)
         if art is not None:
             box = _part_box(art, track, records, positions)
             art = dataclasses.replace(art, source="motion",
