@@ -290,10 +290,11 @@ def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], fram
         main = (int(frames[0]), int(frames[1]))
         others = [(int(span_frames[a]), int(span_frames[b])) for a, b in runs]
         held = held_strokes(art, main, others, cfg.flow.held_stroke_share)
+        # the part at the reference frame, for the direct looks across its strokes (the window does not move it)
+        mask = None if flow is None else _reference_mask(art, track, detections, frame_positions)
         values_window = art.moving_frames
         if flow is not None:
-            values_window = _seen_strokes(art, _reference_mask(art, track, detections, frame_positions), flow, camera,
-                                          span_frames, cfg, track.track_id)
+            values_window = _seen_strokes(art, mask, flow, camera, span_frames, cfg, track.track_id)
         window = moving_window(main, values_window, span_frames, least, held)
         if held:
             _LOG.debug("track %d: its stretches of moving pixels %s continue the main one %s after a hold (values "
@@ -316,7 +317,6 @@ def _finished(track: Track, detections: Sequence[Sequence[FrameDetection]], fram
             return None
         art = dataclasses.replace(art, moving_frames=window)
         if cfg.flow.min_stroke_frac > 0 and flow is not None:
-            mask = _reference_mask(art, track, detections, frame_positions)
             seen = None if mask is None else observed_stroke(art, mask, flow, camera, span_frames,
                                                              contrast_min=cfg.flow.stroke_contrast_min)
             if seen is not None:
@@ -366,12 +366,12 @@ def _seen_strokes(art: Articulation, mask: NDArray[np.bool_] | None, flow: PairS
     if len(strokes) <= 1:
         return art.moving_frames
     main = int(np.argmax([abs(float(values[b] - values[a])) for a, b in strokes]))
+    bar_px = cfg.flow.stroke_seen_frac * max(camera.width, camera.height)
+    share = cfg.flow.stroke_seen_share
 
     def seen(a: int, b: int) -> bool:
         over = dataclasses.replace(art, moving_frames=(int(frames[a]), int(frames[b])))
         look = observed_stroke(over, mask, flow, camera, span_frames, contrast_min=cfg.flow.stroke_contrast_min)
-        bar_px = cfg.flow.stroke_seen_frac * max(camera.width, camera.height)
-        share = cfg.flow.stroke_seen_share
         out = look is None or (share * look.predicted_px <= look.observed_px <= look.predicted_px / max(share, 1e-9)
                                or min(look.predicted_px, look.observed_px) >= bar_px)
         _LOG.debug("track %d: value stroke over frames %d-%d (%.3g): %s%s", track_id, int(frames[a]),
