@@ -187,6 +187,24 @@ def test_partner_is_the_frame_gap_s_later() -> None:
     assert [uneven.partner(i) for i in range(5)] == [1, 2, 4, 4, None]
 
 
+def test_no_frame_is_paired_across_an_exposure_jump(rng: np.random.Generator) -> None:
+    # a still scene whose exposure jumps as a camera's settles at the start of a clip (the RBO clips' mean grey
+    # 169 -> 82 -> 35 over 0.1 s), then climbs by 10 % a frame
+    dim = (_texture(rng, H, W) // 2).astype(np.float64)  # mean grey 64
+    gains = [1.0, 1.0, 2.4, 2.4, 1.0, 1.1, 1.21]
+    frames = [_rgb(np.clip(dim * g, 0, 255).astype(np.uint8)) for g in gains]
+    flow = _video_flow(frames, FlowConfig(gap_s=0.001))  # each frame's partner is the next
+    assert [flow.partner(i) for i in range(7)] == [1, None, 3, None, 5, 6, None]
+    assert [flow.steady(0, k) for k in range(7)] == [True, True, False, False, True, True, True]
+    # the last frame looks back, where that is steady; none does so across a jump
+    assert flow.motion_partner(6) == 5 and flow.motion_partner(1) is None and flow.motion_partner(0) == 1
+    jumped = _video_flow(frames[:3], FlowConfig(gap_s=0.001))
+    assert jumped.motion_partner(2) is None and jumped.partner(0) == 1
+    # inf pairs every frame
+    always = _video_flow(frames, FlowConfig(gap_s=0.001, exposure_ratio_max=math.inf))
+    assert [always.partner(i) for i in range(7)] == [1, 2, 3, 4, 5, 6, None] and always.motion_partner(6) == 5
+
+
 def test_pairs_are_computed_once_and_counted(rng: np.random.Generator) -> None:
     flow = _video_flow(_camera_clip(rng, [SHIFT, SHIFT @ SHIFT]))
     first = flow.pair(0, 1)
@@ -220,6 +238,8 @@ def test_cache_cap_evicts_the_least_recently_used_pair(rng: np.random.Generator)
     ({"analysis_side_px": 16}, "analysis_side_px must be >= 32"), ({"preset": "slow"}, "preset must be one of"),
     ({"min_background_inliers": 3}, "min_background_inliers >= 4"), ({"background_step_px": 0}, "background_step_px"),
     ({"ransac_px": 0.0}, "ransac_px > 0"), ({"cache_mb": -1.0}, "cache_mb >= 0"),
+    ({"exposure_ratio_max": 1.0}, "exposure_ratio_max must be > 1"),
+    ({"exposure_ratio_max": math.nan}, "exposure_ratio_max must be > 1"),
 ])
 def test_config_rejects_bad_values(kwargs: dict[str, object], match: str) -> None:
     with pytest.raises(ValueError, match=match):

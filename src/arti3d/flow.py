@@ -16,6 +16,10 @@ For a pair of analysed frames (source ``i``, target ``j``):
 least recently used first out), so the articulation fit, the video-level scores and the motion evidence
 share one computation per pair. Its ``partner(i)`` is the analysed frame about ``FlowConfig.gap_s`` after
 ``i``: at 30 fps a door opening over 1-2 s sweeps several pixels in 0.1 s, well above the flow's noise.
+
+DIS assumes a pixel keeps its brightness. Where a frame's exposure jumps (a camera still settling at the start of a
+clip, a corrupted frame) its flow is tens of pixels of nothing, so a frame has no partner across such a jump
+(:meth:`VideoFlow.steady`, ``FlowConfig.exposure_ratio_max``).
 """
 
 from __future__ import annotations
@@ -56,6 +60,11 @@ class FlowConfig:
         ransac_px: RANSAC reprojection threshold, analysis pixels.
         min_background_inliers: fewest RANSAC inliers that make the homography trusted (else the identity).
         cache_mb: most megabytes of flow fields kept (float16); the least recently used pair goes first.
+        exposure_ratio_max: two frames whose mean grey levels differ by more than this factor are not paired
+            (:meth:`VideoFlow.steady`). The RBO clips open on the camera's exposure settling: mean grey 38, 26,
+            169, 169, 82, 82, 35 over frames 0-6, then a steady climb of under 12 % per 0.1 s. Flow across those
+            jumps moved a still microwave door by 25-30 px (the mirrored rbo_microwave01: a track "moving" over
+            frames 0-33 was stitched onto the door's motion). inf: frames are always paired.
     """
 
     gap_s: float = 0.1
@@ -65,6 +74,7 @@ class FlowConfig:
     ransac_px: float = 1.0
     min_background_inliers: int = 40
     cache_mb: float = 768.0
+    exposure_ratio_max: float = 1.5
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gap_s) and self.gap_s > 0):
@@ -76,6 +86,9 @@ class FlowConfig:
         if self.background_step_px < 1 or self.min_background_inliers < 4:
             raise ValueError("FlowConfig: background_step_px >= 1 and min_background_inliers >= 4 are needed. "
                              f"Got {self.background_step_px}, {self.min_background_inliers}")
+        if not self.exposure_ratio_max > 1.0:  # inf allowed; NaN refused
+            raise ValueError(f"FlowConfig.exposure_ratio_max must be > 1 (inf: always pair). Got "
+                             f"{self.exposure_ratio_max}")
         if not (self.ransac_px > 0 and self.cache_mb >= 0):
             raise ValueError(f"FlowConfig: ransac_px > 0 and cache_mb >= 0 are needed. Got {self.ransac_px}, "
                              f"{self.cache_mb}")
@@ -231,6 +244,7 @@ class VideoFlow:
         self._times = np.asarray(times_s, dtype=np.float64)
         self._exclude = exclude
         self._grey: OrderedDict[int, tuple[NDArray[np.uint8], float]] = OrderedDict()
+        self._mean_grey: dict[int, float] = {}
         self._pairs: OrderedDict[tuple[int, int], PairFlow] = OrderedDict()
         self._bytes = 0
         self.stats = FlowStats()
@@ -244,11 +258,38 @@ class VideoFlow:
         return self._times
 
     def partner(self, i: int) -> int | None:
-        """The analysed frame nearest to ``config.gap_s`` after ``i`` (at least ``i + 1``); None at the end."""
+        """The analysed frame nearest to ``config.gap_s`` after ``i`` (at least ``i + 1``); None at the end, and
+        where the two are not :meth:`steady`."""
         if i + 1 >= self._times.size:
             return None
         later = self._times[i + 1:]
-        return i + 1 + int(np.argmin(np.abs(later - (self._times[i] + self.config.gap_s))))
+        j = i + 1 + int(np.argmin(np.abs(later - (self._times[i] + self.config.gap_s))))
+        return j if self.steady(i, j) else None
+
+    def motion_partner(self, i: int, gap_s: float | None = None) -> int | None:
+        """The analysed frame whose flow with ``i`` measures its motion: :meth:`partner`, and at the last frame
+        (which has none) the frame nearest to ``gap_s`` (None: ``config.gap_s``) before it, where the two are
+        :meth:`steady`; None for a video of one frame."""
+        j = self.partner(i)
+        if j is not None or i == 0 or i + 1 < self._times.size:
+            return j
+        gap = self.config.gap_s if gap_s is None else gap_s
+        k = int(np.argmin(np.abs(self._times[:i] - (self._times[i] - gap))))
+        return k if self.steady(k, i) else None
+
+    def steady(self, i: int, j: int) -> bool:
+        """Whether analysed frames ``i`` and ``j`` are alike enough in brightness for the flow between them: the
+        mean grey levels of their analysis images (floored at 1) within ``config.exposure_ratio_max`` of each
+        other."""
+        if math.isinf(self.config.exposure_ratio_max):
+            return True
+        a, b = self._mean_of(i), self._mean_of(j)
+        return max(a, b) <= self.config.exposure_ratio_max * min(a, b)
+
+    def _mean_of(self, i: int) -> float:
+        if i not in self._mean_grey:
+            self._mean_grey[i] = max(1.0, float(self.grey(i)[0].mean()))
+        return self._mean_grey[i]
 
     def grey(self, i: int) -> tuple[NDArray[np.uint8], float]:
         """The grey analysis image of analysed frame ``i`` (what the flow is computed on) and its scale (analysis

@@ -131,18 +131,17 @@ class FlowSource(Protocol):
 
     def partner(self, i: int) -> int | None: ...
 
+    def motion_partner(self, i: int, gap_s: float | None = None) -> int | None: ...
+
     def pair(self, i: int, j: int) -> PairFlow: ...
 
 
 # --------------------------------------------------------------------------------------------- evidence
 def flow_pair(flow: FlowSource, i: int) -> int | None:
-    """The analysed frame whose flow with ``i`` measures its motion: ``flow.partner(i)``, else (at the end)
-    the frame nearest to ``flow.config.gap_s`` before ``i``; None for a video of one frame."""
-    j = flow.partner(i)
-    if j is not None or i == 0:
-        return j
-    t = flow.times_s
-    return int(np.argmin(np.abs(t[:i] - (t[i] - flow.config.gap_s))))
+    """The analysed frame whose flow with ``i`` measures its motion (:meth:`arti3d.flow.VideoFlow.motion_partner`):
+    ``flow.partner(i)``, else at the last frame the frame about ``flow.config.gap_s`` before it; None for a video of
+    one frame and where the exposure jumps."""
+    return flow.motion_partner(i)
 
 
 def _sample(mask: NDArray[np.bool_], rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.bool_]:

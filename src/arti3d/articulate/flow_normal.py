@@ -77,6 +77,8 @@ class PairSource(Protocol):
 
     def partner(self, i: int) -> int | None: ...
 
+    def motion_partner(self, i: int, gap_s: float | None = None) -> int | None: ...
+
     def pair(self, i: int, j: int) -> PairFlow: ...
 
 
@@ -151,13 +153,8 @@ class FrameFlowMap:
 
 
 def _flow_pair(flow: PairSource, i: int, gap_s: float) -> tuple[int, int] | None:
-    j = flow.partner(i)
-    if j is not None:
-        return i, j
-    if i == 0:
-        return None
-    t = flow.times_s
-    return i, int(np.argmin(np.abs(t[:i] - (t[i] - gap_s))))
+    j = flow.motion_partner(i, gap_s)
+    return None if j is None else (i, j)
 
 
 def frame_flow_map(flow: PairSource, i: int, width: int, height: int, occluder: NDArray[np.bool_] | None,
