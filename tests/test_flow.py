@@ -3,6 +3,7 @@ warped by a known motion, a part moving on its own, pairing by time, and the pai
 
 from __future__ import annotations
 
+import logging
 import math
 
 import cv2
@@ -187,14 +188,19 @@ def test_partner_is_the_frame_gap_s_later() -> None:
     assert [uneven.partner(i) for i in range(5)] == [1, 2, 4, 4, None]
 
 
-def test_no_frame_is_paired_across_an_exposure_jump(rng: np.random.Generator) -> None:
+def test_no_frame_is_paired_across_an_exposure_jump(rng: np.random.Generator,
+                                                    caplog: pytest.LogCaptureFixture) -> None:
     # a still scene whose exposure jumps as a camera's settles at the start of a clip (the RBO clips' mean grey
     # 169 -> 82 -> 35 over 0.1 s), then climbs by 10 % a frame
     dim = (_texture(rng, H, W) // 2).astype(np.float64)  # mean grey 64
     gains = [1.0, 1.0, 2.4, 2.4, 1.0, 1.1, 1.21]
     frames = [_rgb(np.clip(dim * g, 0, 255).astype(np.uint8)) for g in gains]
     flow = _video_flow(frames, FlowConfig(gap_s=0.001))  # each frame's partner is the next
-    assert [flow.partner(i) for i in range(7)] == [1, None, 3, None, 5, 6, None]
+    with caplog.at_level(logging.DEBUG, logger="arti3d.flow"):
+        assert [flow.partner(i) for i in range(7)] == [1, None, 3, None, 5, 6, None]
+        flow.partner(1)  # asked again: logged once
+    refused = [r.getMessage() for r in caplog.records if "not paired" in r.getMessage()]
+    assert len(refused) == 2 and refused[0].startswith("analysed frames 1 and 2 not paired: mean grey 64 and 15")
     assert [flow.steady(0, k) for k in range(7)] == [True, True, False, False, True, True, True]
     # the last frame looks back, where that is steady; none does so across a jump
     assert flow.motion_partner(6) == 5 and flow.motion_partner(1) is None and flow.motion_partner(0) == 1

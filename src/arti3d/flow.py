@@ -24,6 +24,7 @@ clip, a corrupted frame) its flow is tens of pixels of nothing, so a frame has n
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections import OrderedDict
@@ -38,6 +39,8 @@ from numpy.typing import NDArray
 from arti3d.io.images import grey_at_most
 
 __all__ = ["FlowConfig", "FrameProvider", "PairFlow", "VideoFlow", "background_homography", "dense_flow"]
+
+_LOG = logging.getLogger(__name__)
 
 #: RGB (H, W, 3) uint8 of analysed frame ``i`` (a position, not a video frame index).
 FrameProvider = Callable[[int], NDArray[np.uint8]]
@@ -245,6 +248,7 @@ class VideoFlow:
         self._exclude = exclude
         self._grey: OrderedDict[int, tuple[NDArray[np.uint8], float]] = OrderedDict()
         self._mean_grey: dict[int, float] = {}
+        self._unpaired: set[int] = set()  # frames already logged as having no partner across an exposure jump
         self._pairs: OrderedDict[tuple[int, int], PairFlow] = OrderedDict()
         self._bytes = 0
         self.stats = FlowStats()
@@ -264,7 +268,13 @@ class VideoFlow:
             return None
         later = self._times[i + 1:]
         j = i + 1 + int(np.argmin(np.abs(later - (self._times[i] + self.config.gap_s))))
-        return j if self.steady(i, j) else None
+        if self.steady(i, j):
+            return j
+        if i not in self._unpaired:
+            self._unpaired.add(i)
+            _LOG.debug("analysed frames %d and %d not paired: mean grey %.0f and %.0f (exposure jump over %g x)", i, j,
+                       self._mean_of(i), self._mean_of(j), self.config.exposure_ratio_max)
+        return None
 
     def motion_partner(self, i: int, gap_s: float | None = None) -> int | None:
         """The analysed frame whose flow with ``i`` measures its motion: :meth:`partner`, and at the last frame
