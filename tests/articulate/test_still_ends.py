@@ -77,6 +77,9 @@ class _Biased:
     def grey(self, i: int):
         return self._flow.grey(i)
 
+    def steady(self, i: int, j: int) -> bool:
+        return bool(self._flow.steady(i, j))
+
 
 def _window(camera: Camera, cfg: ArticulationConfig, gain: float | Callable[[int], float],
             angles_deg: np.ndarray = ANGLES) -> tuple[int, int]:
@@ -149,6 +152,30 @@ def test_still_ends_steps_in_from_a_rest_and_not_into_a_stroke(camera: Camera) -
     # a rest shorter than min_rest positions is not cut
     assert still_ends(obs, (0, len(TIMES) - 1), flow, camera, None, STEP, REST + 10, threshold_px, 400) == (
         0, len(TIMES) - 1)
+
+
+def test_no_look_is_taken_across_an_exposure_jump(camera: Camera) -> None:
+    # the door turns, then rests while the camera's exposure doubles for the last 10 frames: a look from the last
+    # frame back across the jump would be tens of pixels of nothing, so none is taken, and an end that cannot be
+    # seen at rest stays where it is
+    frames, detections = _clip(camera, 0.0, angles_deg=ANGLES)
+    last = len(TIMES) - 1
+    bright = [f if k <= last - 10 else np.clip(f.astype(np.int32) * 2, 0, 255).astype(np.uint8)
+              for k, f in enumerate(frames)]
+    flow = _video_flow(bright, detections, TIMES)
+    assert not flow.steady(last, last - 12) and flow.steady(last, last - 9)
+    cfg = ArticulationConfig()
+    (track,) = build_tracks(detections, cfg.tracker)
+    obs = observe_track(track, detections, {k: k for k in range(len(TIMES))}, np.arange(len(TIMES)), camera, cfg,
+                        None, TIMES)
+    assert obs is not None
+    assert direct_displacement_px(obs, flow, camera, None, last, last - 12, 400) is None
+    within = direct_displacement_px(obs, flow, camera, None, last, last - 9, 400)
+    assert within is not None and within[0] < 1.0  # the door rests: within the bright frames it is seen so
+    threshold_px = cfg.flow.still_end_frac * W
+    assert still_ends(obs, (0, last), flow, camera, None, STEP, 30, threshold_px, 400)[1] == last
+    steady = _video_flow(frames, detections, TIMES)  # the same rest in one exposure is cut
+    assert still_ends(obs, (0, last), steady, camera, None, STEP, 30, threshold_px, 400)[1] <= TURN + STEP
 
 
 def test_flow_track_config_refuses_bad_still_end_settings() -> None:

@@ -49,6 +49,20 @@ def test_a_turning_doors_stroke_is_seen_where_the_fit_puts_it(camera: Camera, tu
     assert seen.observed_frac > ArticulationConfig().flow.min_stroke_frac
 
 
+def test_no_stroke_is_checked_across_an_exposure_jump(camera: Camera, turning) -> None:
+    # the same clip with the camera's exposure doubled from the stroke's last frame on: its one direct pair would
+    # be tens of pixels of nothing, so there is no check (and nothing is dropped on it)
+    art, mask = turning
+    frames, detections = _clip(camera, OPENING_DEG)
+    seen = observed_stroke(art, mask, _video_flow(frames, detections), camera, np.arange(len(TIMES)))
+    assert seen is not None
+    bright = [f if k < seen.last_frame else np.clip(f.astype(np.int32) * 2, 0, 255).astype(np.uint8)
+              for k, f in enumerate(frames)]
+    flow = _video_flow(bright, detections)
+    assert not flow.steady(seen.first_frame, seen.last_frame)
+    assert observed_stroke(art, mask, flow, camera, np.arange(len(TIMES))) is None
+
+
 def test_a_still_door_given_a_turning_fit_is_seen_not_to_move(camera: Camera, turning) -> None:
     art, mask = turning
     frames, detections = _clip(camera, 0.0)
@@ -74,6 +88,9 @@ class _Plain:
     def grey(self, i: int) -> tuple[np.ndarray, float]:
         grey, scale = self._flow.grey(i)
         return np.full_like(grey, 128), scale
+
+    def steady(self, i: int, j: int) -> bool:
+        return bool(self._flow.steady(i, j))
 
 
 def test_where_the_patches_cannot_tell_the_estimates_apart_the_larger_stands(camera: Camera, turning) -> None:

@@ -67,6 +67,10 @@ class PairSource(Protocol):
         """The grey image the flow of ``i`` is computed on, and its pixels per working pixel."""
         ...
 
+    def steady(self, i: int, j: int) -> bool:
+        """Whether the flow between ``i`` and ``j`` can be trusted: no exposure jump between them."""
+        ...
+
 
 class PairFlowLike(Protocol):
     """One pair's flow (``arti3d.flow.PairFlow``): raw and camera-compensated displacements, working pixels."""

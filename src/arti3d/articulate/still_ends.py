@@ -64,13 +64,19 @@ class _OnePair:
     def grey(self, i: int) -> tuple[NDArray[np.uint8], float]:
         return self.flow.grey(i)
 
+    def steady(self, i: int, j: int) -> bool:
+        return self.flow.steady(i, j)
+
 
 def direct_displacement_px(obs: TrackObservations, flow: PairSource, camera: Camera,
                            occluders: Sequence[NDArray[np.bool_] | None] | None, source: int, target: int,
                            max_points: int) -> tuple[float, float] | None:
     """How far the part's pixels at analysed position ``source`` moved by ``target`` in one direct flow pair:
     (median camera-compensated displacement, median of its surroundings' (the noise)), working pixels; None where
-    too few of its pixels can be followed (people over it, no texture)."""
+    too few of its pixels can be followed (people over it, no texture) or the exposure jumps between the two frames
+    (``arti3d.flow.VideoFlow.steady``: such a pair's flow is tens of pixels of nothing)."""
+    if not flow.steady(source, target):
+        return None
     samples = track_flow_samples(obs, _OnePair(flow, source, target), camera, occluders, max_points,
                                  pair_sources=[source])
     if not samples.residuals_px:

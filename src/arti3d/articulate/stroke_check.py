@@ -174,8 +174,9 @@ def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: 
 
     Returns:
         The check, or None where it cannot be made: no moving window, fewer than two analysed frames in it, the
-        values constant there, the reference frame not among the articulation's frames, or too few of the part's
-        pixels that lift onto its plane and project inside the image.
+        values constant there, the reference frame not among the articulation's frames, too few of the part's
+        pixels that lift onto its plane and project inside the image, or an exposure jump between the stroke's two
+        frames (``flow.steady``).
     """
     if art.moving_frames is None or art.reference_frame not in art.frames:
         return None
@@ -197,6 +198,8 @@ def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: 
     at_first, at_last = moved
     positions = np.searchsorted(span_frames, window_frames[[first, last]])
     a, b = int(positions[0]), int(positions[1])
+    if not flow.steady(a, b):
+        return None
     pair = flow.pair(a, b)
     direct, direct_residual = pair.displacement_px(at_first), pair.residual_px(at_first)
     chained, chained_residual = _chained(flow, a, b, at_first)
