@@ -278,8 +278,8 @@ class VideoFlow:
 
     def motion_partner(self, i: int, gap_s: float | None = None) -> int | None:
         """The analysed frame whose flow with ``i`` measures its motion: :meth:`partner`, and at the last frame
-        (which has none) the frame nearest to ``gap_s`` (None: ``config.gap_s``) before it, where the two are
-        :meth:`steady`; None for a video of one frame."""
+        (which has none) the frame nearest to ``gap_s`` (None: ``config.gap_s``) before it; None for a video of one
+        frame and across an exposure jump (:meth:`steady`)."""
         j = self.partner(i)
         if j is not None or i == 0 or i + 1 < self._times.size:
             return j
