@@ -191,15 +191,15 @@ def observed_stroke(art: Articulation, reference_mask: NDArray[np.bool_], flow: 
     if window_values[high] <= window_values[low]:
         return None
     first, last = sorted((low, high))
+    positions = np.searchsorted(span_frames, window_frames[[first, last]])
+    a, b = int(positions[0]), int(positions[1])
+    if not flow.steady(a, b):
+        return None
     moved = stroke_pixels(art, reference_mask, camera, float(window_values[first]), float(window_values[last]),
                           max_points)
     if moved is None:
         return None
     at_first, at_last = moved
-    positions = np.searchsorted(span_frames, window_frames[[first, last]])
-    a, b = int(positions[0]), int(positions[1])
-    if not flow.steady(a, b):
-        return None
     pair = flow.pair(a, b)
     direct, direct_residual = pair.displacement_px(at_first), pair.residual_px(at_first)
     chained, chained_residual = _chained(flow, a, b, at_first)
